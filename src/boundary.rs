@@ -1,0 +1,191 @@
+//! Rigid walls: line segments in named groups, each group with one motion law.
+//!
+//! A wall acts like a disc of infinite mass moving with its group's velocity. Groups
+//! translate only (no rotation), which keeps the Verlet-skin test a simple displacement bound.
+
+use crate::math::Vec2;
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum WallMotion {
+    Fixed,
+    /// Prescribed constant velocity.
+    Velocity {
+        velocity_m_s: Vec2,
+    },
+    /// Free translation along `axis` (unit) under the particle forces, with mass and a
+    /// viscous damper to ground.
+    Free {
+        axis: Vec2,
+        mass_kg: f64,
+        damping_n_s_m: f64,
+    },
+    /// Stress servo along `direction` (unit, pointing into the specimen):
+    /// `v = G (F_target − F_measured)`, `G = α / (K_c Δt)`, |v| ≤ `max_speed_m_s` (SPEC §5).
+    Servo {
+        direction: Vec2,
+        target_force_n: f64,
+        gain: f64,
+        max_speed_m_s: f64,
+    },
+}
+
+#[derive(Clone, Debug)]
+pub struct WallGroup {
+    pub name: String,
+    pub motion: WallMotion,
+    pub material: u16,
+    /// Velocity over the current half step.
+    pub velocity_m_s: Vec2,
+    /// Total displacement since the start of the run.
+    pub displacement_m: Vec2,
+    /// Force the particles exert on the group at the current step.
+    pub force_n: Vec2,
+    /// Summed normal stiffness of the group's active contacts (for the servo gain).
+    pub contact_stiffness_n_m: f64,
+    pub contact_count: u32,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Segment {
+    pub a: Vec2,
+    pub b: Vec2,
+    pub group: u16,
+}
+
+#[derive(Clone, Debug, Default)]
+pub struct Walls {
+    pub groups: Vec<WallGroup>,
+    pub segments: Vec<Segment>,
+}
+
+impl WallGroup {
+    pub fn new(name: &str, motion: WallMotion, material: u16) -> Self {
+        let velocity_m_s = match motion {
+            WallMotion::Velocity { velocity_m_s } => velocity_m_s,
+            _ => Vec2::ZERO,
+        };
+        WallGroup {
+            name: name.to_string(),
+            motion,
+            material,
+            velocity_m_s,
+            displacement_m: Vec2::ZERO,
+            force_n: Vec2::ZERO,
+            contact_stiffness_n_m: 0.0,
+            contact_count: 0,
+        }
+    }
+
+    /// The velocity for the next half step from the forces at the current step.
+    pub fn next_velocity(&self, dt_s: f64) -> Vec2 {
+        match self.motion {
+            WallMotion::Fixed => Vec2::ZERO,
+            WallMotion::Velocity { velocity_m_s } => velocity_m_s,
+            WallMotion::Free {
+                axis,
+                mass_kg,
+                damping_n_s_m,
+            } => {
+                let v = self.velocity_m_s.dot(axis);
+                let f = self.force_n.dot(axis) - damping_n_s_m * v;
+                axis * (v + dt_s * f / mass_kg)
+            }
+            WallMotion::Servo {
+                direction,
+                target_force_n,
+                gain,
+                max_speed_m_s,
+            } => {
+                // Particles push the wall back against `direction`.
+                let measured = -self.force_n.dot(direction);
+                let speed = if self.contact_stiffness_n_m > 0.0 {
+                    gain / (self.contact_stiffness_n_m * dt_s) * (target_force_n - measured)
+                } else {
+                    max_speed_m_s
+                };
+                direction * speed.clamp(-max_speed_m_s, max_speed_m_s)
+            }
+        }
+    }
+}
+
+impl Walls {
+    pub fn is_empty(&self) -> bool {
+        self.segments.is_empty()
+    }
+
+    pub fn group_index(&self, name: &str) -> Option<usize> {
+        self.groups.iter().position(|g| g.name == name)
+    }
+
+    /// Advances every group by one step: new velocities from the current forces, then
+    /// positions. Returns the work done on the particles by the moving walls (J).
+    pub fn advance(&mut self, dt_s: f64) -> f64 {
+        let mut work_j = 0.0;
+        for g in &mut self.groups {
+            g.velocity_m_s = g.next_velocity(dt_s);
+            let step = g.velocity_m_s * dt_s;
+            g.displacement_m += step;
+            // The particles feel −force_n; the wall moves by `step`.
+            work_j -= g.force_n.dot(step);
+        }
+        for s in &mut self.segments {
+            let step = self.groups[s.group as usize].velocity_m_s * dt_s;
+            s.a += step;
+            s.b += step;
+        }
+        work_j
+    }
+
+    /// True when any group may move (so the neighbour list must watch wall displacement).
+    pub fn any_moving(&self) -> bool {
+        self.groups
+            .iter()
+            .any(|g| !matches!(g.motion, WallMotion::Fixed))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn servo_moves_toward_target_and_is_capped() {
+        let mut g = WallGroup::new(
+            "cap",
+            WallMotion::Servo {
+                direction: Vec2::new(0.0, -1.0),
+                target_force_n: 1000.0,
+                gain: 0.5,
+                max_speed_m_s: 0.1,
+            },
+            0,
+        );
+        // No contacts: approach at the cap speed.
+        assert_eq!(g.next_velocity(1e-5), Vec2::new(0.0, -0.1));
+        // Particles push up with 600 N through 1e6 N/m: close the 400 N gap at half gain.
+        g.force_n = Vec2::new(0.0, 600.0);
+        g.contact_stiffness_n_m = 1e6;
+        let v = g.next_velocity(1e-3);
+        assert!((v.y - (-0.5 / (1e6 * 1e-3) * 400.0)).abs() < 1e-15);
+        // Too much force: back off.
+        g.force_n = Vec2::new(0.0, 5000.0);
+        assert!(g.next_velocity(1e-3).y > 0.0);
+    }
+
+    #[test]
+    fn free_wall_accelerates_under_force() {
+        let mut g = WallGroup::new(
+            "ring",
+            WallMotion::Free {
+                axis: Vec2::new(1.0, 0.0),
+                mass_kg: 2.0,
+                damping_n_s_m: 0.0,
+            },
+            0,
+        );
+        g.force_n = Vec2::new(4.0, 100.0);
+        let v = g.next_velocity(0.5);
+        assert_eq!(v, Vec2::new(1.0, 0.0));
+    }
+}

@@ -1,0 +1,412 @@
+//! The contact store: the Verlet list with tangential history, per-contact results, and
+//! the fixed-order force evaluation.
+//!
+//! Determinism: every pair's force is computed independently (in parallel, by fixed-size
+//! chunks) into a per-pair buffer; each particle then sums its own pairs in pair order
+//! through a CSR index built at the rebuild. No float is ever added in thread order, so the
+//! result is bit-identical for any thread count.
+
+use std::collections::HashMap;
+
+use rayon::prelude::*;
+
+use crate::boundary::Walls;
+use crate::contact::{linear_spring_dashpot, ContactLaw, KernelInput};
+use crate::geometry::{disc_disc, disc_segment};
+use crate::math::Vec2;
+use crate::neighbor::{candidate_pairs, wall_candidates, Grid};
+use crate::particles::Particles;
+
+/// Work items per parallel task: fixed, so reductions have the same shape for any thread count.
+pub const CHUNK: usize = 1024;
+
+/// What the force on a pair does to its two bodies (hot: read by the gather).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PairForce {
+    /// Force on body 2 (j, or the wall); body 1 gets the opposite.
+    pub on_j: Vec2,
+    pub torque_i: f64,
+    pub torque_j: f64,
+}
+
+/// The contact as the log and the measurements see it (cold).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PairRecord {
+    pub normal_n: f64,
+    pub tangential_n: f64,
+    pub overlap_m: f64,
+    /// Unit normal from body 1 to body 2.
+    pub normal: Vec2,
+    /// Lever arm of body 1 (centre to contact point along `normal`).
+    pub arm_i_m: f64,
+    /// Non-elastic normal force and the lagged overlap rate it was computed with: the next
+    /// evaluation books its work with the mid-step rate, second order in Δt.
+    pub damping_n: f64,
+    pub overlap_rate_m_s: f64,
+    pub active: bool,
+    pub sliding: bool,
+}
+
+/// Sums over one force evaluation, reduced in a fixed order.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ForceSummary {
+    pub dissipated_normal_j: f64,
+    pub dissipated_tangential_j: f64,
+    /// Largest overlap / smaller radius, and the id of that smaller disc.
+    pub max_overlap_ratio: f64,
+    pub max_overlap_particle: u64,
+    pub active_pairs: usize,
+    pub active_wall_pairs: usize,
+}
+
+impl ForceSummary {
+    fn merge(mut self, o: ForceSummary) -> ForceSummary {
+        self.dissipated_normal_j += o.dissipated_normal_j;
+        self.dissipated_tangential_j += o.dissipated_tangential_j;
+        if o.max_overlap_ratio > self.max_overlap_ratio {
+            self.max_overlap_ratio = o.max_overlap_ratio;
+            self.max_overlap_particle = o.max_overlap_particle;
+        }
+        self.active_pairs += o.active_pairs;
+        self.active_wall_pairs += o.active_wall_pairs;
+        self
+    }
+}
+
+/// Material tables the force loop needs, resolved once per stage.
+#[derive(Clone, Debug)]
+pub struct LawTable {
+    pub n_materials: usize,
+    /// `n × n` particle–particle laws, then `n × n_wall_materials` particle–wall laws.
+    pub laws: Vec<ContactLaw>,
+}
+
+impl LawTable {
+    #[inline(always)]
+    pub fn pair(&self, a: u16, b: u16) -> &ContactLaw {
+        &self.laws[a as usize * self.n_materials + b as usize]
+    }
+    /// Walls use the same material list as particles.
+    #[inline(always)]
+    pub fn wall(&self, a: u16, wall_material: u16) -> &ContactLaw {
+        self.pair(a, wall_material)
+    }
+    pub fn any_friction(&self) -> bool {
+        self.laws.iter().any(|l| l.friction > 0.0)
+    }
+}
+
+#[derive(Clone, Debug, Default)]
+pub struct ContactStore {
+    /// Disc–disc candidates, oriented so that `id[i] < id[j]`, sorted by (i, j).
+    pub i: Vec<u32>,
+    pub j: Vec<u32>,
+    /// The pair's ids, the key of its history (indices move when particles are removed).
+    pub ids: Vec<(u64, u64)>,
+    /// Tangential spring force (the history), along the current tangent.
+    pub spring_n: Vec<f64>,
+    pub force: Vec<PairForce>,
+    pub record: Vec<PairRecord>,
+    /// Disc–wall candidates: particle index and segment index, sorted.
+    pub wi: Vec<u32>,
+    pub wseg: Vec<u32>,
+    pub wids: Vec<u64>,
+    pub wspring_n: Vec<f64>,
+    pub wforce: Vec<PairForce>,
+    pub wrecord: Vec<PairRecord>,
+    /// CSR: `entries[start[p]..start[p+1]]` are particle p's contacts in pair order; an entry
+    /// `e < 2·npairs` is pair `e/2` on side `e%2`, otherwise wall pair `e − 2·npairs`.
+    start: Vec<u32>,
+    entries: Vec<u32>,
+    grid: Grid,
+    scratch: Vec<(u32, u32)>,
+}
+
+impl ContactStore {
+    pub fn pair_count(&self) -> usize {
+        self.i.len()
+    }
+    pub fn wall_pair_count(&self) -> usize {
+        self.wi.len()
+    }
+
+    /// Rebuilds the Verlet list with margin `skin_m`, carrying tangential history across
+    /// by the pair of ids (pairs that were not in contact have none).
+    pub fn rebuild(&mut self, p: &Particles, walls: &Walls, skin_m: f64) {
+        // Only active contacts have history (spring and the record the next step books from).
+        let mut history: HashMap<(u64, u64), (f64, PairRecord)> = HashMap::new();
+        for (k, rec) in self.record.iter().enumerate() {
+            if rec.active {
+                history.insert(self.ids[k], (self.spring_n[k], *rec));
+            }
+        }
+        let mut whistory: HashMap<(u64, u32), (f64, PairRecord)> = HashMap::new();
+        for (k, rec) in self.wrecord.iter().enumerate() {
+            if rec.active {
+                whistory.insert((self.wids[k], self.wseg[k]), (self.wspring_n[k], *rec));
+            }
+        }
+
+        candidate_pairs(&p.x, &p.radius_m, skin_m, &mut self.grid, &mut self.scratch);
+        // Orient each pair by id so the history's sign convention survives index moves.
+        for pair in self.scratch.iter_mut() {
+            if p.id[pair.0 as usize] > p.id[pair.1 as usize] {
+                *pair = (pair.1, pair.0);
+            }
+        }
+        self.scratch.sort_unstable();
+        let n = self.scratch.len();
+        self.i.clear();
+        self.j.clear();
+        self.ids.clear();
+        self.spring_n.clear();
+        self.record.clear();
+        for &(a, b) in &self.scratch {
+            let key = (p.id[a as usize], p.id[b as usize]);
+            let (spring, rec) = history.get(&key).copied().unwrap_or_default();
+            self.i.push(a);
+            self.j.push(b);
+            self.ids.push(key);
+            self.spring_n.push(spring);
+            self.record.push(rec);
+        }
+        self.force.clear();
+        self.force.resize(n, PairForce::default());
+
+        wall_candidates(&p.x, &p.radius_m, walls, skin_m, &mut self.scratch);
+        self.wi.clear();
+        self.wseg.clear();
+        self.wids.clear();
+        self.wspring_n.clear();
+        self.wrecord.clear();
+        for &(a, s) in &self.scratch {
+            let id = p.id[a as usize];
+            let (spring, rec) = whistory.get(&(id, s)).copied().unwrap_or_default();
+            self.wi.push(a);
+            self.wseg.push(s);
+            self.wids.push(id);
+            self.wspring_n.push(spring);
+            self.wrecord.push(rec);
+        }
+        let nw = self.wi.len();
+        self.wforce.clear();
+        self.wforce.resize(nw, PairForce::default());
+
+        // CSR in pair order per particle (counting sort keeps the order).
+        let np = p.len();
+        self.start.clear();
+        self.start.resize(np + 1, 0);
+        for k in 0..n {
+            self.start[self.i[k] as usize + 1] += 1;
+            self.start[self.j[k] as usize + 1] += 1;
+        }
+        for &a in &self.wi {
+            self.start[a as usize + 1] += 1;
+        }
+        for q in 0..np {
+            self.start[q + 1] += self.start[q];
+        }
+        self.entries.clear();
+        self.entries.resize(self.start[np] as usize, 0);
+        let mut fill: Vec<u32> = self.start[..np].to_vec();
+        for k in 0..n {
+            for (q, side) in [(self.i[k], 0u32), (self.j[k], 1)] {
+                self.entries[fill[q as usize] as usize] = 2 * k as u32 + side;
+                fill[q as usize] += 1;
+            }
+        }
+        for (k, &a) in self.wi.iter().enumerate() {
+            self.entries[fill[a as usize] as usize] = (2 * n + k) as u32;
+            fill[a as usize] += 1;
+        }
+    }
+
+    /// Contact forces at the current positions (with the lagged velocities), summed into
+    /// `p.force` / `p.torque` and into the wall groups' `force_n`.
+    ///
+    /// With `book`, the work the previous evaluation's normal damping force did over the
+    /// step just taken is booked as dissipation, with the mean of the rates before and after
+    /// the kick (the discrete energy identity of leapfrog); `book` is false when nothing moved.
+    pub fn compute_forces(
+        &mut self,
+        p: &mut Particles,
+        walls: &mut Walls,
+        laws: &LawTable,
+        dt_s: f64,
+        book: bool,
+    ) -> ForceSummary {
+        let (x, v, w, r) = (&p.x, &p.v, &p.omega, &p.radius_m);
+        let (inv_m, mat, ids) = (&p.inv_mass, &p.material, &p.id);
+        let (pi, pj) = (&self.i, &self.j);
+
+        let pair_sum = self
+            .force
+            .par_chunks_mut(CHUNK)
+            .zip(self.record.par_chunks_mut(CHUNK))
+            .zip(self.spring_n.par_chunks_mut(CHUNK))
+            .enumerate()
+            .map(|(c, ((force, record), spring))| {
+                let mut sum = ForceSummary::default();
+                for q in 0..force.len() {
+                    let k = c * CHUNK + q;
+                    let (a, b) = (pi[k] as usize, pj[k] as usize);
+                    let prev = &record[q];
+                    if book && prev.active {
+                        let rate = -(v[b] - v[a]).dot(prev.normal);
+                        sum.dissipated_normal_j +=
+                            prev.damping_n * 0.5 * (prev.overlap_rate_m_s + rate) * dt_s;
+                    }
+                    let Some(g) = disc_disc(x[a], r[a], x[b], r[b]) else {
+                        force[q] = PairForce::default();
+                        record[q] = PairRecord::default();
+                        spring[q] = 0.0;
+                        continue;
+                    };
+                    let dv = v[b] - v[a];
+                    let t = g.normal.perp();
+                    let rate = -dv.dot(g.normal);
+                    let input = KernelInput {
+                        overlap_m: g.overlap_m,
+                        overlap_rate_m_s: rate,
+                        slip_m_s: dv.dot(t) - (w[a] * g.arm1_m + w[b] * g.arm2_m),
+                        spring_n: spring[q],
+                        dt_s,
+                    };
+                    let params = laws
+                        .pair(mat[a], mat[b])
+                        .resolve(1.0 / (inv_m[a] + inv_m[b]));
+                    let out = linear_spring_dashpot(&input, &params);
+                    spring[q] = out.spring_n;
+                    force[q] = PairForce {
+                        on_j: g.normal * out.normal_n + t * out.tangential_n,
+                        torque_i: -g.arm1_m * out.tangential_n,
+                        torque_j: -g.arm2_m * out.tangential_n,
+                    };
+                    record[q] = PairRecord {
+                        normal_n: out.normal_n,
+                        tangential_n: out.tangential_n,
+                        overlap_m: g.overlap_m,
+                        normal: g.normal,
+                        arm_i_m: g.arm1_m,
+                        damping_n: out.damping_n,
+                        overlap_rate_m_s: rate,
+                        active: true,
+                        sliding: out.sliding,
+                    };
+                    sum.dissipated_tangential_j += out.dissipated_tangential_j;
+                    sum.active_pairs += 1;
+                    let (small, rs) = if r[a] <= r[b] { (a, r[a]) } else { (b, r[b]) };
+                    let ratio = g.overlap_m / rs;
+                    if ratio > sum.max_overlap_ratio {
+                        sum.max_overlap_ratio = ratio;
+                        sum.max_overlap_particle = ids[small];
+                    }
+                }
+                sum
+            })
+            .collect::<Vec<_>>();
+
+        // Wall contacts: few, evaluated serially.
+        let mut wall_sum = ForceSummary::default();
+        for g in &mut walls.groups {
+            g.force_n = Vec2::ZERO;
+            g.contact_stiffness_n_m = 0.0;
+            g.contact_count = 0;
+        }
+        for k in 0..self.wi.len() {
+            let a = self.wi[k] as usize;
+            let seg = walls.segments[self.wseg[k] as usize];
+            let group = &mut walls.groups[seg.group as usize];
+            let prev = &self.wrecord[k];
+            if book && prev.active {
+                let rate = -(group.velocity_m_s - v[a]).dot(prev.normal);
+                wall_sum.dissipated_normal_j +=
+                    prev.damping_n * 0.5 * (prev.overlap_rate_m_s + rate) * dt_s;
+            }
+            let Some(g) = disc_segment(x[a], r[a], seg.a, seg.b) else {
+                self.wforce[k] = PairForce::default();
+                self.wrecord[k] = PairRecord::default();
+                self.wspring_n[k] = 0.0;
+                continue;
+            };
+            let dv = group.velocity_m_s - v[a];
+            let t = g.normal.perp();
+            let rate = -dv.dot(g.normal);
+            let input = KernelInput {
+                overlap_m: g.overlap_m,
+                overlap_rate_m_s: rate,
+                slip_m_s: dv.dot(t) - w[a] * g.arm1_m,
+                spring_n: self.wspring_n[k],
+                dt_s,
+            };
+            let params = laws.wall(mat[a], group.material).resolve(1.0 / inv_m[a]);
+            let out = linear_spring_dashpot(&input, &params);
+            self.wspring_n[k] = out.spring_n;
+            let on_wall = g.normal * out.normal_n + t * out.tangential_n;
+            self.wforce[k] = PairForce {
+                on_j: on_wall,
+                torque_i: -g.arm1_m * out.tangential_n,
+                torque_j: 0.0,
+            };
+            self.wrecord[k] = PairRecord {
+                normal_n: out.normal_n,
+                tangential_n: out.tangential_n,
+                overlap_m: g.overlap_m,
+                normal: g.normal,
+                arm_i_m: g.arm1_m,
+                damping_n: out.damping_n,
+                overlap_rate_m_s: rate,
+                active: true,
+                sliding: out.sliding,
+            };
+            group.force_n += on_wall;
+            group.contact_stiffness_n_m += params.kn;
+            group.contact_count += 1;
+            wall_sum.dissipated_tangential_j += out.dissipated_tangential_j;
+            wall_sum.active_wall_pairs += 1;
+            let ratio = g.overlap_m / r[a];
+            if ratio > wall_sum.max_overlap_ratio {
+                wall_sum.max_overlap_ratio = ratio;
+                wall_sum.max_overlap_particle = ids[a];
+            }
+        }
+
+        // Gather: each particle sums its own contacts in pair order.
+        let npairs2 = 2 * self.i.len() as u32;
+        let (start, entries, force, wforce) =
+            (&self.start, &self.entries, &self.force, &self.wforce);
+        p.force
+            .par_chunks_mut(CHUNK)
+            .zip(p.torque.par_chunks_mut(CHUNK))
+            .enumerate()
+            .for_each(|(c, (f_out, t_out))| {
+                for q in 0..f_out.len() {
+                    let a = c * CHUNK + q;
+                    let (mut f, mut tq) = (Vec2::ZERO, 0.0);
+                    for &e in &entries[start[a] as usize..start[a + 1] as usize] {
+                        if e < npairs2 {
+                            let pf = &force[(e >> 1) as usize];
+                            if e & 1 == 0 {
+                                f -= pf.on_j;
+                                tq += pf.torque_i;
+                            } else {
+                                f += pf.on_j;
+                                tq += pf.torque_j;
+                            }
+                        } else {
+                            let pf = &wforce[(e - npairs2) as usize];
+                            f -= pf.on_j;
+                            tq += pf.torque_i;
+                        }
+                    }
+                    f_out[q] = f;
+                    t_out[q] = tq;
+                }
+            });
+
+        pair_sum
+            .into_iter()
+            .fold(ForceSummary::default(), ForceSummary::merge)
+            .merge(wall_sum)
+    }
+}

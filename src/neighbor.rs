@@ -1,0 +1,254 @@
+//! Broad phase: which pairs may touch before the next rebuild (a Verlet list).
+//!
+//! Polydisperse-aware uniform grid: the cell size follows the *median* disc, and a disc is
+//! entered into every cell its (skin-inflated) box covers, so a 1:100 size ratio costs a few
+//! hundred cell entries for each large disc instead of a grid sized for the largest one.
+//! A pair shared by several cells is reported only by the cell holding the lower-left
+//! corner of the two boxes' intersection: no hashing, no duplicates, a fixed order.
+
+use crate::boundary::Walls;
+use crate::geometry::segment_distance;
+use crate::math::Vec2;
+
+/// Reusable buffers of the grid, so a rebuild allocates nothing in steady state.
+#[derive(Clone, Debug, Default)]
+pub struct Grid {
+    cell_start: Vec<u32>,
+    items: Vec<u32>,
+    ranges: Vec<[u32; 4]>,
+    scratch: Vec<f64>,
+}
+
+/// All pairs `(i, j)`, `i < j`, with `|x_i − x_j| < r_i + r_j + margin`, sorted.
+pub fn candidate_pairs(
+    x: &[Vec2],
+    r: &[f64],
+    margin_m: f64,
+    grid: &mut Grid,
+    out: &mut Vec<(u32, u32)>,
+) {
+    out.clear();
+    let n = x.len();
+    if n < 2 {
+        return;
+    }
+    let half = 0.5 * margin_m;
+    let (mut lo, mut hi) = (
+        Vec2::new(f64::INFINITY, f64::INFINITY),
+        Vec2::new(f64::NEG_INFINITY, f64::NEG_INFINITY),
+    );
+    for k in 0..n {
+        let e = r[k] + half;
+        lo.x = lo.x.min(x[k].x - e);
+        lo.y = lo.y.min(x[k].y - e);
+        hi.x = hi.x.max(x[k].x + e);
+        hi.y = hi.y.max(x[k].y + e);
+    }
+    // Cell edge: twice the median inflated radius, grown if the grid would be too large.
+    grid.scratch.clear();
+    grid.scratch.extend(r.iter().map(|&ri| ri + half));
+    let mid = n / 2;
+    let (_, median, _) = grid
+        .scratch
+        .select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
+    let mut h = 2.0 * *median;
+    let (w, ht) = ((hi.x - lo.x).max(h), (hi.y - lo.y).max(h));
+    let max_cells = 4.0 * n as f64 + 16.0;
+    if (w / h).ceil() * (ht / h).ceil() > max_cells {
+        h = (w * ht / max_cells).sqrt() * 1.001;
+    }
+    let nx = ((w / h).ceil() as usize).max(1);
+    let ny = ((ht / h).ceil() as usize).max(1);
+    let inv_h = 1.0 / h;
+    let cell = |v: f64, lo: f64, nmax: usize| (((v - lo) * inv_h) as usize).min(nmax - 1) as u32;
+
+    grid.ranges.clear();
+    grid.cell_start.clear();
+    grid.cell_start.resize(nx * ny + 1, 0);
+    for k in 0..n {
+        let e = r[k] + half;
+        let rg = [
+            cell(x[k].x - e, lo.x, nx),
+            cell(x[k].x + e, lo.x, nx),
+            cell(x[k].y - e, lo.y, ny),
+            cell(x[k].y + e, lo.y, ny),
+        ];
+        for cy in rg[2]..=rg[3] {
+            for cx in rg[0]..=rg[1] {
+                grid.cell_start[cy as usize * nx + cx as usize + 1] += 1;
+            }
+        }
+        grid.ranges.push(rg);
+    }
+    for c in 0..nx * ny {
+        grid.cell_start[c + 1] += grid.cell_start[c];
+    }
+    grid.items.clear();
+    grid.items.resize(grid.cell_start[nx * ny] as usize, 0);
+    let mut fill: Vec<u32> = grid.cell_start[..nx * ny].to_vec();
+    for (k, rg) in grid.ranges.iter().enumerate() {
+        for cy in rg[2]..=rg[3] {
+            for cx in rg[0]..=rg[1] {
+                let c = cy as usize * nx + cx as usize;
+                grid.items[fill[c] as usize] = k as u32;
+                fill[c] += 1;
+            }
+        }
+    }
+    for cy in 0..ny {
+        for cx in 0..nx {
+            let c = cy * nx + cx;
+            let members = &grid.items[grid.cell_start[c] as usize..grid.cell_start[c + 1] as usize];
+            for (a, &i) in members.iter().enumerate() {
+                let ri = &grid.ranges[i as usize];
+                for &j in &members[a + 1..] {
+                    let rj = &grid.ranges[j as usize];
+                    // Report only from the cell at the lower-left corner of the overlap.
+                    if ri[0].max(rj[0]) as usize != cx || ri[2].max(rj[2]) as usize != cy {
+                        continue;
+                    }
+                    let (iu, ju) = (i as usize, j as usize);
+                    let reach = r[iu] + r[ju] + margin_m;
+                    if (x[ju] - x[iu]).norm2() < reach * reach {
+                        out.push((i, j));
+                    }
+                }
+            }
+        }
+    }
+    out.sort_unstable();
+}
+
+/// Reference O(n²) search, for tests and tiny systems.
+pub fn brute_force_pairs(x: &[Vec2], r: &[f64], margin_m: f64) -> Vec<(u32, u32)> {
+    let mut out = Vec::new();
+    for i in 0..x.len() {
+        for j in i + 1..x.len() {
+            let reach = r[i] + r[j] + margin_m;
+            if (x[j] - x[i]).norm2() < reach * reach {
+                out.push((i as u32, j as u32));
+            }
+        }
+    }
+    out
+}
+
+/// All (particle, segment) pairs closer than `r + margin`, sorted by particle then segment.
+pub fn wall_candidates(
+    x: &[Vec2],
+    r: &[f64],
+    walls: &Walls,
+    margin_m: f64,
+    out: &mut Vec<(u32, u32)>,
+) {
+    out.clear();
+    for (s, seg) in walls.segments.iter().enumerate() {
+        // Cheap box rejection before the exact distance.
+        let lo = Vec2::new(seg.a.x.min(seg.b.x), seg.a.y.min(seg.b.y));
+        let hi = Vec2::new(seg.a.x.max(seg.b.x), seg.a.y.max(seg.b.y));
+        for k in 0..x.len() {
+            let reach = r[k] + margin_m;
+            let p = x[k];
+            if p.x + reach < lo.x || p.x - reach > hi.x || p.y + reach < lo.y || p.y - reach > hi.y
+            {
+                continue;
+            }
+            if segment_distance(p, seg.a, seg.b) < reach {
+                out.push((k as u32, s as u32));
+            }
+        }
+    }
+    out.sort_unstable();
+}
+
+/// Decides when the Verlet list is stale: a pair can only come into contact after the
+/// two discs together moved more than the skin (and a wall contact after disc plus wall).
+#[derive(Clone, Debug, Default)]
+pub struct VerletTracker {
+    pub skin_m: f64,
+    x_ref: Vec<Vec2>,
+    r_ref: Vec<f64>,
+    wall_ref: Vec<Vec2>,
+    pub rebuilds: u64,
+    pub valid: bool,
+}
+
+impl VerletTracker {
+    pub fn new(skin_m: f64) -> Self {
+        VerletTracker {
+            skin_m,
+            ..Default::default()
+        }
+    }
+
+    pub fn record(&mut self, x: &[Vec2], r: &[f64], walls: &Walls) {
+        self.x_ref.clear();
+        self.x_ref.extend_from_slice(x);
+        self.r_ref.clear();
+        self.r_ref.extend_from_slice(r);
+        self.wall_ref.clear();
+        self.wall_ref
+            .extend(walls.groups.iter().map(|g| g.displacement_m));
+        self.rebuilds += 1;
+        self.valid = true;
+    }
+
+    pub fn invalidate(&mut self) {
+        self.valid = false;
+    }
+
+    pub fn needs_rebuild(&self, x: &[Vec2], r: &[f64], walls: &Walls) -> bool {
+        if !self.valid || x.len() != self.x_ref.len() {
+            return true;
+        }
+        // Displacement plus radius growth, the worst disc.
+        let mut worst2 = 0.0f64;
+        let mut growth = 0.0f64;
+        for k in 0..x.len() {
+            worst2 = worst2.max((x[k] - self.x_ref[k]).norm2());
+            growth = growth.max(r[k] - self.r_ref[k]);
+        }
+        let disc = worst2.sqrt() + growth;
+        if 2.0 * disc >= self.skin_m {
+            return true;
+        }
+        let wall = walls
+            .groups
+            .iter()
+            .zip(&self.wall_ref)
+            .map(|(g, d0)| (g.displacement_m - *d0).norm())
+            .fold(0.0, f64::max);
+        disc + wall >= self.skin_m
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::math::Rng;
+
+    #[test]
+    fn grid_matches_brute_force_for_wide_size_ratios() {
+        for (seed, ratio) in [(1u64, 1.0), (2, 24.0), (3, 100.0), (4, 300.0)] {
+            let mut rng = Rng::new(seed);
+            let rmin = 0.001;
+            let n = 1500;
+            let (mut x, mut r) = (Vec::new(), Vec::new());
+            for _ in 0..n {
+                // Log-uniform radii: many small, some very large.
+                let rr = rmin * ratio.powf(rng.uniform().powi(3));
+                x.push(Vec2::new(rng.range(0.0, 0.4), rng.range(0.0, 0.3)));
+                r.push(rr);
+            }
+            let mut grid = Grid::default();
+            let mut got = Vec::new();
+            candidate_pairs(&x, &r, 0.0005, &mut grid, &mut got);
+            assert_eq!(
+                got,
+                brute_force_pairs(&x, &r, 0.0005),
+                "seed {seed} ratio {ratio}"
+            );
+            assert!(!got.is_empty());
+        }
+    }
+}

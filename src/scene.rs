@@ -1,0 +1,848 @@
+//! Scene files: versioned TOML → validated domain objects → a `World` and its stages.
+//!
+//! Parsing is strict (`deny_unknown_fields`, so a typo is an error, not a silent default),
+//! and every error names the file, the key, the value and what was expected.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+
+use crate::boundary::{Segment, WallGroup, WallMotion};
+use crate::contact::{ContactLaw, Damping};
+use crate::math::{Rng, Vec2};
+use crate::particles::NewParticle;
+use crate::stages::{Stage, StageActions, StopWhen};
+use crate::world::{GuardSettings, Material, TimeStepPolicy, World};
+
+/// The scene format this build reads.
+pub const FORMAT_VERSION: u32 = 1;
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SceneError {
+    #[error("{file}: {key} = {value}: expected {expected}")]
+    Invalid {
+        file: String,
+        key: String,
+        value: String,
+        expected: String,
+    },
+    #[error("{file}: {key}: {message}")]
+    Parse {
+        file: String,
+        key: String,
+        message: String,
+    },
+    #[error("{file}: TOML syntax error: {message}")]
+    Syntax { file: String, message: String },
+    #[error("{file}: cannot read: {message}")]
+    Io { file: String, message: String },
+    #[error("--set {assignment}: {message}")]
+    Override { assignment: String, message: String },
+}
+
+// ---------------------------------------------------------------- raw (serde) layer
+
+#[derive(Deserialize, Debug)]
+#[serde(deny_unknown_fields)]
+struct RawScene {
+    format_version: u32,
+    #[serde(default)]
+    name: Option<String>,
+    #[serde(default)]
+    seed: u64,
+    #[serde(default)]
+    gravity_m_s2: Option<[f64; 2]>,
+    materials: BTreeMap<String, RawMaterial>,
+    #[serde(default)]
+    contact: RawContact,
+    #[serde(default)]
+    time_step: RawTimeStep,
+    #[serde(default)]
+    guard: RawGuard,
+    #[serde(default)]
+    particles: RawParticles,
+    #[serde(default)]
+    walls: BTreeMap<String, RawWallGroup>,
+    stages: Vec<RawStage>,
+    #[serde(default)]
+    output: RawOutput,
+}
+
+#[derive(Deserialize, Debug)]
+#[serde(deny_unknown_fields)]
+struct RawMaterial {
+    density_kg_m3: f64,
+    normal_stiffness_n_m: f64,
+    tangential_stiffness_n_m: f64,
+    friction: f64,
+    damping: RawDamping,
+}
+
+#[derive(Deserialize, Debug)]
+#[serde(tag = "model", rename_all = "snake_case", deny_unknown_fields)]
+enum RawDamping {
+    Constant {
+        normal_n_s_m: f64,
+        tangential_n_s_m: f64,
+    },
+    Ratio {
+        normal: f64,
+        tangential: f64,
+    },
+}
+
+#[derive(Deserialize, Debug, Default)]
+#[serde(deny_unknown_fields)]
+struct RawContact {
+    #[serde(default)]
+    allow_tension: bool,
+    verlet_skin_m: Option<f64>,
+}
+
+#[derive(Deserialize, Debug, Default)]
+#[serde(deny_unknown_fields)]
+struct RawTimeStep {
+    safety_factor: Option<f64>,
+    fixed_dt_s: Option<f64>,
+}
+
+#[derive(Deserialize, Debug, Default)]
+#[serde(deny_unknown_fields)]
+struct RawGuard {
+    max_overlap_ratio: Option<f64>,
+    energy_factor: Option<f64>,
+}
+
+#[derive(Deserialize, Debug, Default)]
+#[serde(deny_unknown_fields)]
+struct RawParticles {
+    material: Option<String>,
+    #[serde(default)]
+    list: Vec<RawParticle>,
+    file: Option<String>,
+    #[serde(default)]
+    lattice: Vec<RawLattice>,
+}
+
+#[derive(Deserialize, Debug, Clone)]
+#[serde(deny_unknown_fields)]
+struct RawParticle {
+    x_m: f64,
+    y_m: f64,
+    radius_m: f64,
+    #[serde(default)]
+    vx_m_s: f64,
+    #[serde(default)]
+    vy_m_s: f64,
+    #[serde(default)]
+    omega_rad_s: f64,
+    #[serde(default)]
+    material: Option<String>,
+}
+
+#[derive(Deserialize, Debug)]
+#[serde(deny_unknown_fields)]
+struct RawLattice {
+    origin_m: [f64; 2],
+    nx: u32,
+    ny: u32,
+    spacing_m: f64,
+    radius_min_m: f64,
+    radius_max_m: f64,
+    #[serde(default)]
+    velocity_m_s: [f64; 2],
+    material: Option<String>,
+}
+
+#[derive(Deserialize, Debug)]
+#[serde(deny_unknown_fields)]
+struct RawWallGroup {
+    segments: Vec<[f64; 4]>,
+    material: Option<String>,
+    #[serde(default)]
+    motion: RawMotion,
+}
+
+#[derive(Deserialize, Debug, Default, Clone)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+enum RawMotion {
+    #[default]
+    Fixed,
+    Velocity {
+        velocity_m_s: [f64; 2],
+    },
+    Free {
+        axis: [f64; 2],
+        mass_kg: f64,
+        #[serde(default)]
+        damping_n_s_m: f64,
+    },
+    Servo {
+        direction: [f64; 2],
+        target_stress_pa: Option<f64>,
+        target_force_n: Option<f64>,
+        length_m: Option<f64>,
+        #[serde(default = "default_gain")]
+        gain: f64,
+        max_speed_m_s: f64,
+    },
+}
+
+fn default_gain() -> f64 {
+    0.5
+}
+
+#[derive(Deserialize, Debug)]
+#[serde(deny_unknown_fields)]
+struct RawStage {
+    name: String,
+    max_steps: Option<u64>,
+    max_time_s: Option<f64>,
+    #[serde(default)]
+    stop_when: RawStopWhen,
+    #[serde(default = "default_check_interval")]
+    check_interval_steps: u64,
+    gravity_m_s2: Option<[f64; 2]>,
+    friction: Option<f64>,
+    #[serde(default)]
+    wall_motion: BTreeMap<String, RawMotion>,
+}
+
+fn default_check_interval() -> u64 {
+    100
+}
+
+#[derive(Deserialize, Debug, Default)]
+#[serde(deny_unknown_fields)]
+struct RawStopWhen {
+    kinetic_energy_below_j: Option<f64>,
+    unbalanced_force_ratio_below: Option<f64>,
+    #[serde(default)]
+    min_time_s: f64,
+}
+
+#[derive(Deserialize, Debug, Default)]
+#[serde(deny_unknown_fields)]
+struct RawOutput {
+    progress_interval_steps: Option<u64>,
+}
+
+// ---------------------------------------------------------------- validated layer
+
+/// Output settings the engine's callers read.
+#[derive(Clone, Debug, PartialEq)]
+pub struct OutputSettings {
+    pub progress_interval_steps: u64,
+}
+
+/// A validated scene, ready to build.
+#[derive(Clone, Debug)]
+pub struct Scene {
+    pub file: String,
+    /// The scene text after `--set` overrides (what the log will store verbatim).
+    pub toml: String,
+    pub name: String,
+    pub seed: u64,
+    pub world: World,
+    pub stages: Vec<Stage>,
+    pub output: OutputSettings,
+}
+
+struct Ctx<'a> {
+    file: &'a str,
+}
+
+impl Ctx<'_> {
+    fn invalid(&self, key: &str, value: impl std::fmt::Display, expected: &str) -> SceneError {
+        SceneError::Invalid {
+            file: self.file.to_string(),
+            key: key.to_string(),
+            value: value.to_string(),
+            expected: expected.to_string(),
+        }
+    }
+    fn positive(&self, key: &str, v: f64) -> Result<f64, SceneError> {
+        if v.is_finite() && v > 0.0 {
+            Ok(v)
+        } else {
+            Err(self.invalid(key, v, "a positive finite number"))
+        }
+    }
+    fn non_negative(&self, key: &str, v: f64) -> Result<f64, SceneError> {
+        if v.is_finite() && v >= 0.0 {
+            Ok(v)
+        } else {
+            Err(self.invalid(key, v, "a finite number ≥ 0"))
+        }
+    }
+    fn finite(&self, key: &str, v: f64) -> Result<f64, SceneError> {
+        if v.is_finite() {
+            Ok(v)
+        } else {
+            Err(self.invalid(key, v, "a finite number"))
+        }
+    }
+    fn vec(&self, key: &str, v: [f64; 2]) -> Result<Vec2, SceneError> {
+        if v[0].is_finite() && v[1].is_finite() {
+            Ok(Vec2::new(v[0], v[1]))
+        } else {
+            Err(self.invalid(key, format!("[{}, {}]", v[0], v[1]), "two finite numbers"))
+        }
+    }
+    fn unit(&self, key: &str, v: [f64; 2]) -> Result<Vec2, SceneError> {
+        self.vec(key, v)?.normalized().ok_or_else(|| {
+            self.invalid(key, format!("[{}, {}]", v[0], v[1]), "a non-zero direction")
+        })
+    }
+    fn material(&self, key: &str, name: &str, names: &[String]) -> Result<u16, SceneError> {
+        names
+            .iter()
+            .position(|n| n == name)
+            .map(|i| i as u16)
+            .ok_or_else(|| {
+                self.invalid(
+                    key,
+                    format!("\"{name}\""),
+                    &format!("one of the materials {names:?}"),
+                )
+            })
+    }
+}
+
+impl Scene {
+    /// Reads a scene file and applies `--set key.path=value` overrides.
+    pub fn from_file(path: &Path, overrides: &[String]) -> Result<Scene, SceneError> {
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| SceneError::Io {
+            file: file.clone(),
+            message: e.to_string(),
+        })?;
+        Scene::from_str(&text, &file, path.parent(), overrides)
+    }
+
+    /// Parses scene text; `base_dir` resolves relative particle files.
+    pub fn from_str(
+        text: &str,
+        file: &str,
+        base_dir: Option<&Path>,
+        overrides: &[String],
+    ) -> Result<Scene, SceneError> {
+        let mut table: toml::Table = toml::from_str(text).map_err(|e| SceneError::Syntax {
+            file: file.to_string(),
+            message: e.message().to_string(),
+        })?;
+        for o in overrides {
+            apply_override(&mut table, o)?;
+        }
+        let toml_text = if overrides.is_empty() {
+            text.to_string()
+        } else {
+            toml::to_string(&table).unwrap_or_default()
+        };
+        let raw: RawScene =
+            serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
+                SceneError::Parse {
+                    file: file.to_string(),
+                    key: e.path().to_string(),
+                    message: e.inner().to_string(),
+                }
+            })?;
+        build(raw, file, base_dir, toml_text)
+    }
+}
+
+/// `a.b.0.c=value`: the value is read as TOML (`1e-3`, `true`, `[0, 1]`, `"text"`), and a
+/// bare word that is not TOML is taken as a string.
+fn apply_override(table: &mut toml::Table, assignment: &str) -> Result<(), SceneError> {
+    let err = |m: String| SceneError::Override {
+        assignment: assignment.to_string(),
+        message: m,
+    };
+    let (path, raw) = assignment
+        .split_once('=')
+        .ok_or_else(|| err("expected key.path=value".into()))?;
+    let value = match toml::from_str::<toml::Table>(&format!("v = {raw}")) {
+        Ok(mut t) => t
+            .remove("v")
+            .unwrap_or(toml::Value::String(raw.to_string())),
+        Err(_) => toml::Value::String(raw.to_string()),
+    };
+    let keys: Vec<&str> = path.trim().split('.').collect();
+    if keys.iter().any(|k| k.is_empty()) {
+        return Err(err("empty key in path".into()));
+    }
+    let mut root = toml::Value::Table(std::mem::take(table));
+    let result = set_path(&mut root, &keys, value).map_err(err);
+    if let toml::Value::Table(t) = root {
+        *table = t;
+    }
+    result
+}
+
+fn set_path(cur: &mut toml::Value, keys: &[&str], value: toml::Value) -> Result<(), String> {
+    let (key, rest) = (keys[0], &keys[1..]);
+    let child = match cur {
+        toml::Value::Table(t) => {
+            if rest.is_empty() {
+                t.insert(key.to_string(), value);
+                return Ok(());
+            }
+            t.entry(key.to_string())
+                .or_insert_with(|| toml::Value::Table(toml::Table::new()))
+        }
+        toml::Value::Array(a) => {
+            let n = a.len();
+            let i = key
+                .parse::<usize>()
+                .map_err(|_| format!("`{key}` must be an index into an array of {n} entries"))?;
+            let slot = a
+                .get_mut(i)
+                .ok_or_else(|| format!("index {i} is out of range: the array has {n} entries"))?;
+            if rest.is_empty() {
+                *slot = value;
+                return Ok(());
+            }
+            slot
+        }
+        other => {
+            return Err(format!(
+                "cannot enter `{key}`: the value there is a {}, not a table",
+                other.type_str()
+            ))
+        }
+    };
+    set_path(child, rest, value)
+}
+
+fn build(
+    raw: RawScene,
+    file: &str,
+    base_dir: Option<&Path>,
+    toml_text: String,
+) -> Result<Scene, SceneError> {
+    let c = Ctx { file };
+    if raw.format_version != FORMAT_VERSION {
+        return Err(c.invalid(
+            "format_version",
+            raw.format_version,
+            &format!("{FORMAT_VERSION} (the version this build reads)"),
+        ));
+    }
+
+    // Materials, in name order (a BTreeMap), so indices do not depend on file layout.
+    if raw.materials.is_empty() {
+        return Err(c.invalid(
+            "materials",
+            "{}",
+            "at least one material table, e.g. [materials.grain]",
+        ));
+    }
+    let names: Vec<String> = raw.materials.keys().cloned().collect();
+    let mut materials = Vec::new();
+    for (name, m) in &raw.materials {
+        let k = |f: &str| format!("materials.{name}.{f}");
+        let damping = match m.damping {
+            RawDamping::Constant {
+                normal_n_s_m,
+                tangential_n_s_m,
+            } => Damping::Constant {
+                normal_n_s_m: c.non_negative(&k("damping.normal_n_s_m"), normal_n_s_m)?,
+                tangential_n_s_m: c
+                    .non_negative(&k("damping.tangential_n_s_m"), tangential_n_s_m)?,
+            },
+            RawDamping::Ratio { normal, tangential } => Damping::Ratio {
+                normal: c.non_negative(&k("damping.normal"), normal)?,
+                tangential: c.non_negative(&k("damping.tangential"), tangential)?,
+            },
+        };
+        materials.push(Material {
+            name: name.clone(),
+            density_kg_m3: c.positive(&k("density_kg_m3"), m.density_kg_m3)?,
+            law: ContactLaw {
+                normal_stiffness_n_m: c
+                    .positive(&k("normal_stiffness_n_m"), m.normal_stiffness_n_m)?,
+                tangential_stiffness_n_m: c
+                    .non_negative(&k("tangential_stiffness_n_m"), m.tangential_stiffness_n_m)?,
+                damping,
+                friction: c.non_negative(&k("friction"), m.friction)?,
+                allow_tension: raw.contact.allow_tension,
+            },
+        });
+    }
+
+    // Particles: explicit list, file, lattices.
+    let default_material = match &raw.particles.material {
+        Some(n) => c.material("particles.material", n, &names)?,
+        None => 0,
+    };
+    let mut new_particles = Vec::new();
+    for (i, p) in raw.particles.list.iter().enumerate() {
+        new_particles.push(particle(
+            &c,
+            &format!("particles.list[{i}]"),
+            p,
+            default_material,
+            &names,
+        )?);
+    }
+    if let Some(f) = &raw.particles.file {
+        let path = match base_dir {
+            Some(d) if Path::new(f).is_relative() => d.join(f),
+            _ => PathBuf::from(f),
+        };
+        for p in read_particle_csv(&c, &path, default_material, &names)? {
+            new_particles.push(p);
+        }
+    }
+    for (i, l) in raw.particles.lattice.iter().enumerate() {
+        let k = |f: &str| format!("particles.lattice[{i}].{f}");
+        let origin = c.vec(&k("origin_m"), l.origin_m)?;
+        let spacing = c.positive(&k("spacing_m"), l.spacing_m)?;
+        let rmin = c.positive(&k("radius_min_m"), l.radius_min_m)?;
+        let rmax = c.positive(&k("radius_max_m"), l.radius_max_m)?;
+        if rmax < rmin {
+            return Err(c.invalid(
+                &k("radius_max_m"),
+                rmax,
+                &format!("≥ radius_min_m = {rmin}"),
+            ));
+        }
+        if 2.0 * rmax > spacing {
+            return Err(c.invalid(
+                &k("spacing_m"),
+                spacing,
+                &format!("≥ 2 × radius_max_m = {}", 2.0 * rmax),
+            ));
+        }
+        let v = c.vec(&k("velocity_m_s"), l.velocity_m_s)?;
+        let material = match &l.material {
+            Some(n) => c.material(&k("material"), n, &names)?,
+            None => default_material,
+        };
+        // One random stream per lattice, so adding a lattice never changes another's radii.
+        let mut rng = Rng::stream(raw.seed, 0x1A77_1CE0 + i as u64);
+        for row in 0..l.ny {
+            for col in 0..l.nx {
+                let x = origin + Vec2::new(col as f64 * spacing, row as f64 * spacing);
+                let r = if rmax > rmin {
+                    rng.range(rmin, rmax)
+                } else {
+                    rmin
+                };
+                new_particles.push(NewParticle {
+                    v,
+                    material,
+                    ..NewParticle::at(x, r)
+                });
+            }
+        }
+    }
+
+    // Walls.
+    let mut walls = crate::boundary::Walls::default();
+    for (name, g) in &raw.walls {
+        let k = |f: &str| format!("walls.{name}.{f}");
+        if g.segments.is_empty() {
+            return Err(c.invalid(
+                &k("segments"),
+                "[]",
+                "at least one segment [x0, y0, x1, y1]",
+            ));
+        }
+        let gi = walls.groups.len() as u16;
+        let mut length = 0.0;
+        for (s, seg) in g.segments.iter().enumerate() {
+            let key = k(&format!("segments[{s}]"));
+            let a = c.vec(&key, [seg[0], seg[1]])?;
+            let b = c.vec(&key, [seg[2], seg[3]])?;
+            if (b - a).norm() == 0.0 {
+                return Err(c.invalid(&key, format!("{seg:?}"), "a segment of non-zero length"));
+            }
+            length += (b - a).norm();
+            walls.segments.push(Segment { a, b, group: gi });
+        }
+        let material = match &g.material {
+            Some(n) => c.material(&k("material"), n, &names)?,
+            None => default_material,
+        };
+        let motion = motion(&c, &k("motion"), &g.motion, length)?;
+        walls.groups.push(WallGroup::new(name, motion, material));
+    }
+
+    // Stages.
+    if raw.stages.is_empty() {
+        return Err(c.invalid("stages", "[]", "at least one [[stages]] table"));
+    }
+    let mut stages = Vec::new();
+    for (i, s) in raw.stages.iter().enumerate() {
+        let k = |f: &str| format!("stages[{i}].{f}");
+        if s.max_steps.is_none() && s.max_time_s.is_none() {
+            return Err(c.invalid(
+                &k("max_time_s"),
+                "(missing)",
+                "max_time_s or max_steps, so the stage ends",
+            ));
+        }
+        if let Some(t) = s.max_time_s {
+            c.positive(&k("max_time_s"), t)?;
+        }
+        let mut wall_motions = Vec::new();
+        for (g, m) in &s.wall_motion {
+            let key = k(&format!("wall_motion.{g}"));
+            let gi = walls.group_index(g).ok_or_else(|| {
+                c.invalid(
+                    &key,
+                    format!("\"{g}\""),
+                    &format!(
+                        "a wall group, one of {:?}",
+                        raw.walls.keys().collect::<Vec<_>>()
+                    ),
+                )
+            })?;
+            let length: f64 = walls
+                .segments
+                .iter()
+                .filter(|seg| seg.group as usize == gi)
+                .map(|seg| (seg.b - seg.a).norm())
+                .sum();
+            wall_motions.push((gi, motion(&c, &key, m, length)?));
+        }
+        let sw = &s.stop_when;
+        stages.push(Stage {
+            name: s.name.clone(),
+            max_steps: s.max_steps,
+            max_time_s: s.max_time_s,
+            stop_when: StopWhen {
+                kinetic_energy_below_j: sw
+                    .kinetic_energy_below_j
+                    .map(|v| c.positive(&k("stop_when.kinetic_energy_below_j"), v))
+                    .transpose()?,
+                unbalanced_force_ratio_below: sw
+                    .unbalanced_force_ratio_below
+                    .map(|v| c.positive(&k("stop_when.unbalanced_force_ratio_below"), v))
+                    .transpose()?,
+                min_time_s: c.non_negative(&k("stop_when.min_time_s"), sw.min_time_s)?,
+            },
+            check_interval_steps: s.check_interval_steps.max(1),
+            actions: StageActions {
+                gravity_m_s2: s
+                    .gravity_m_s2
+                    .map(|g| c.vec(&k("gravity_m_s2"), g))
+                    .transpose()?,
+                friction: s
+                    .friction
+                    .map(|f| c.non_negative(&k("friction"), f))
+                    .transpose()?,
+                wall_motions,
+            },
+        });
+    }
+
+    // Numerics.
+    let min_radius = new_particles
+        .iter()
+        .map(|p| p.radius_m)
+        .fold(f64::INFINITY, f64::min);
+    let skin = match raw.contact.verlet_skin_m {
+        Some(s) => c.positive("contact.verlet_skin_m", s)?,
+        None if min_radius.is_finite() => 0.5 * min_radius,
+        None => 1e-3,
+    };
+    let mut time_step = TimeStepPolicy::default();
+    if let Some(f) = raw.time_step.safety_factor {
+        if !(f > 0.0 && f <= 1.0) {
+            return Err(c.invalid("time_step.safety_factor", f, "a number in (0, 1]"));
+        }
+        time_step.safety_factor = f;
+    }
+    time_step.fixed_dt_s = raw
+        .time_step
+        .fixed_dt_s
+        .map(|d| c.positive("time_step.fixed_dt_s", d))
+        .transpose()?;
+    let mut guard = GuardSettings::default();
+    if let Some(r) = raw.guard.max_overlap_ratio {
+        guard.max_overlap_ratio = c.positive("guard.max_overlap_ratio", r)?;
+    }
+    if let Some(e) = raw.guard.energy_factor {
+        if !(e.is_finite() && e >= 1.0) {
+            return Err(c.invalid("guard.energy_factor", e, "a number ≥ 1"));
+        }
+        guard.energy_factor = e;
+    }
+
+    let mut world = World::new(materials, skin);
+    world.gravity_m_s2 = match raw.gravity_m_s2 {
+        Some(g) => c.vec("gravity_m_s2", g)?,
+        None => Vec2::ZERO,
+    };
+    world.time_step = time_step;
+    world.guard = guard;
+    world.walls = walls;
+    for p in new_particles {
+        world.add_particle(p);
+    }
+    world.refresh_time_step().map_err(|e| {
+        c.invalid(
+            "time_step.fixed_dt_s",
+            raw.time_step.fixed_dt_s.unwrap_or(0.0),
+            &e.to_string(),
+        )
+    })?;
+
+    Ok(Scene {
+        file: file.to_string(),
+        toml: toml_text,
+        name: raw.name.unwrap_or_else(|| {
+            Path::new(file)
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default()
+        }),
+        seed: raw.seed,
+        world,
+        stages,
+        output: OutputSettings {
+            progress_interval_steps: raw.output.progress_interval_steps.unwrap_or(1000).max(1),
+        },
+    })
+}
+
+fn particle(
+    c: &Ctx,
+    key: &str,
+    p: &RawParticle,
+    default_material: u16,
+    names: &[String],
+) -> Result<NewParticle, SceneError> {
+    let x = Vec2::new(
+        c.finite(&format!("{key}.x_m"), p.x_m)?,
+        c.finite(&format!("{key}.y_m"), p.y_m)?,
+    );
+    let r = c.positive(&format!("{key}.radius_m"), p.radius_m)?;
+    let v = Vec2::new(
+        c.finite(&format!("{key}.vx_m_s"), p.vx_m_s)?,
+        c.finite(&format!("{key}.vy_m_s"), p.vy_m_s)?,
+    );
+    let omega = c.finite(&format!("{key}.omega_rad_s"), p.omega_rad_s)?;
+    let material = match &p.material {
+        Some(n) => c.material(&format!("{key}.material"), n, names)?,
+        None => default_material,
+    };
+    Ok(NewParticle {
+        v,
+        omega,
+        material,
+        ..NewParticle::at(x, r)
+    })
+}
+
+/// A CSV with a header: `x_m,y_m,radius_m` and optionally `vx_m_s,vy_m_s,omega_rad_s,material`.
+fn read_particle_csv(
+    c: &Ctx,
+    path: &Path,
+    default_material: u16,
+    names: &[String],
+) -> Result<Vec<NewParticle>, SceneError> {
+    let shown = path.display().to_string();
+    let mut reader = csv::ReaderBuilder::new()
+        .trim(csv::Trim::All)
+        .from_path(path)
+        .map_err(|e| {
+            c.invalid(
+                "particles.file",
+                format!("\"{shown}\""),
+                &format!("a readable CSV file ({e})"),
+            )
+        })?;
+    let mut out = Vec::new();
+    for (row, rec) in reader.deserialize::<RawParticle>().enumerate() {
+        let rec = rec.map_err(|e| {
+            c.invalid(
+                "particles.file",
+                format!("\"{shown}\" row {}", row + 2),
+                &format!("columns x_m,y_m,radius_m[,vx_m_s,vy_m_s,omega_rad_s,material] ({e})"),
+            )
+        })?;
+        out.push(particle(
+            c,
+            &format!("particles.file \"{shown}\" row {}", row + 2),
+            &rec,
+            default_material,
+            names,
+        )?);
+    }
+    Ok(out)
+}
+
+fn motion(
+    c: &Ctx,
+    key: &str,
+    m: &RawMotion,
+    group_length_m: f64,
+) -> Result<WallMotion, SceneError> {
+    Ok(match *m {
+        RawMotion::Fixed => WallMotion::Fixed,
+        RawMotion::Velocity { velocity_m_s } => WallMotion::Velocity {
+            velocity_m_s: c.vec(&format!("{key}.velocity_m_s"), velocity_m_s)?,
+        },
+        RawMotion::Free {
+            axis,
+            mass_kg,
+            damping_n_s_m,
+        } => WallMotion::Free {
+            axis: c.unit(&format!("{key}.axis"), axis)?,
+            mass_kg: c.positive(&format!("{key}.mass_kg"), mass_kg)?,
+            damping_n_s_m: c.non_negative(&format!("{key}.damping_n_s_m"), damping_n_s_m)?,
+        },
+        RawMotion::Servo {
+            direction,
+            target_stress_pa,
+            target_force_n,
+            length_m,
+            gain,
+            max_speed_m_s,
+        } => {
+            let target_force_n = match (target_stress_pa, target_force_n) {
+                (Some(s), None) => {
+                    let l = match length_m {
+                        Some(l) => c.positive(&format!("{key}.length_m"), l)?,
+                        None => group_length_m,
+                    };
+                    c.positive(&format!("{key}.target_stress_pa"), s)?
+                        * l
+                        * crate::math::THICKNESS_M
+                }
+                (None, Some(f)) => c.positive(&format!("{key}.target_force_n"), f)?,
+                (Some(_), Some(f)) => {
+                    return Err(c.invalid(
+                        &format!("{key}.target_force_n"),
+                        f,
+                        "either target_stress_pa or target_force_n, not both",
+                    ))
+                }
+                (None, None) => {
+                    return Err(c.invalid(
+                        &format!("{key}.target_stress_pa"),
+                        "(missing)",
+                        "target_stress_pa or target_force_n",
+                    ))
+                }
+            };
+            if !(gain > 0.0 && gain <= 1.0) {
+                return Err(c.invalid(
+                    &format!("{key}.gain"),
+                    gain,
+                    "a number in (0, 1] (SPEC: 0.5–0.8)",
+                ));
+            }
+            WallMotion::Servo {
+                direction: c.unit(&format!("{key}.direction"), direction)?,
+                target_force_n,
+                gain,
+                max_speed_m_s: c.positive(&format!("{key}.max_speed_m_s"), max_speed_m_s)?,
+            }
+        }
+    })
+}

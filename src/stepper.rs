@@ -1,0 +1,137 @@
+//! One step: kick → walls → drift → (rebuild) → forces → guard. Positions, walls and
+//! contact forces are consistent after every step; velocities lag by half a step.
+
+use crate::world::{EngineError, World};
+
+/// Evaluates forces at the current positions if they are stale (start of a run, or after
+/// particles, laws or walls were changed by a stage).
+pub fn ensure_forces(world: &mut World) -> Result<(), EngineError> {
+    if world.forces_current {
+        return Ok(());
+    }
+    if world
+        .verlet
+        .needs_rebuild(&world.particles.x, &world.particles.radius_m, &world.walls)
+    {
+        rebuild(world);
+    }
+    let s = world.contacts.compute_forces(
+        &mut world.particles,
+        &mut world.walls,
+        &world.laws,
+        world.dt_s,
+        false,
+    );
+    // No dissipation is booked here: nothing moved since the last evaluation.
+    world.max_overlap_ratio = s.max_overlap_ratio;
+    world.max_overlap_particle = s.max_overlap_particle;
+    world.forces_current = true;
+    check_overlap(world)
+}
+
+fn rebuild(world: &mut World) {
+    let skin = world.verlet.skin_m;
+    world.contacts.rebuild(&world.particles, &world.walls, skin);
+    world
+        .verlet
+        .record(&world.particles.x, &world.particles.radius_m, &world.walls);
+}
+
+fn check_overlap(world: &World) -> Result<(), EngineError> {
+    if world.max_overlap_ratio > world.guard.max_overlap_ratio {
+        return Err(world.instability(
+            world.max_overlap_particle,
+            "overlap / radius",
+            world.max_overlap_ratio,
+            world.guard.max_overlap_ratio,
+        ));
+    }
+    Ok(())
+}
+
+impl World {
+    pub(crate) fn instability(
+        &self,
+        particle_id: u64,
+        quantity: &'static str,
+        value: f64,
+        limit: f64,
+    ) -> EngineError {
+        EngineError::Instability {
+            step: self.step,
+            time_s: self.time_s,
+            particle_id,
+            quantity,
+            value,
+            limit,
+            dt_s: self.dt_s,
+            limit_dt_s: self.limit.dt_s,
+        }
+    }
+}
+
+/// Advances the world by one Δt.
+pub fn step(world: &mut World) -> Result<(), EngineError> {
+    ensure_forces(world)?;
+    let dt = world.dt_s;
+
+    // Walls take their new velocities from the forces at this step, then move.
+    let wall_work = world.walls.advance(dt);
+    let s =
+        crate::integrate::leapfrog(&mut world.particles, world.gravity_m_s2, dt, world.rotation);
+    world.step += 1;
+    world.time_s += dt;
+
+    let e = &mut world.energy;
+    e.gravity_work_j += s.gravity_work_j;
+    e.wall_work_j += wall_work;
+    e.input_bound_j += s.gravity_work_j.abs() + wall_work.abs();
+    e.kinetic_j = s.kinetic_j;
+
+    if let Some(k) = s.non_finite {
+        let id = world.particles.id[k];
+        return Err(world.instability(id, "position or velocity", f64::NAN, f64::MAX));
+    }
+
+    if world
+        .verlet
+        .needs_rebuild(&world.particles.x, &world.particles.radius_m, &world.walls)
+    {
+        rebuild(world);
+    }
+    let f = world.contacts.compute_forces(
+        &mut world.particles,
+        &mut world.walls,
+        &world.laws,
+        dt,
+        true,
+    );
+    world.energy.dissipated_normal_j += f.dissipated_normal_j;
+    world.energy.dissipated_tangential_j += f.dissipated_tangential_j;
+    world.max_overlap_ratio = f.max_overlap_ratio;
+    world.max_overlap_particle = f.max_overlap_particle;
+    world.forces_current = true;
+    check_overlap(world)?;
+
+    let bound = world.energy.input_bound_j;
+    if s.kinetic_j > world.guard.energy_factor * bound && s.kinetic_j > 1e-300 {
+        let k = fastest(world);
+        return Err(world.instability(
+            world.particles.id[k],
+            "kinetic energy of the system (J)",
+            s.kinetic_j,
+            world.guard.energy_factor * bound,
+        ));
+    }
+    Ok(())
+}
+
+/// Index of the particle with the largest kinetic energy (reported by the guard).
+fn fastest(world: &World) -> usize {
+    let p = &world.particles;
+    (0..p.len())
+        .max_by(|&a, &b| {
+            (p.mass_kg[a] * p.v[a].norm2()).total_cmp(&(p.mass_kg[b] * p.v[b].norm2()))
+        })
+        .unwrap_or(0)
+}

@@ -1,0 +1,220 @@
+//! The World: particles, contacts, walls, materials, clock and ledgers — everything a step
+//! reads or writes, and nothing about files.
+
+use crate::boundary::Walls;
+use crate::contact::ContactLaw;
+use crate::contacts::{ContactStore, LawTable};
+use crate::integrate::{stable_limit, StepLimit};
+use crate::math::Vec2;
+use crate::neighbor::VerletTracker;
+use crate::particles::{NewParticle, Particles};
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Material {
+    pub name: String,
+    pub density_kg_m3: f64,
+    pub law: ContactLaw,
+}
+
+/// How Δt is chosen: a safety factor on the derived limit, or a fixed value that must pass it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TimeStepPolicy {
+    pub safety_factor: f64,
+    pub fixed_dt_s: Option<f64>,
+}
+
+impl Default for TimeStepPolicy {
+    fn default() -> Self {
+        TimeStepPolicy {
+            safety_factor: 0.5,
+            fixed_dt_s: None,
+        }
+    }
+}
+
+/// Thresholds of the instability guard.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GuardSettings {
+    /// Stop when an overlap exceeds this fraction of the smaller radius.
+    pub max_overlap_ratio: f64,
+    /// Stop when the kinetic energy exceeds this multiple of all energy put in so far.
+    pub energy_factor: f64,
+}
+
+impl Default for GuardSettings {
+    fn default() -> Self {
+        GuardSettings {
+            max_overlap_ratio: 0.5,
+            energy_factor: 2.0,
+        }
+    }
+}
+
+/// Running energy account since the start of the run (J).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct EnergyLedger {
+    pub initial_kinetic_j: f64,
+    pub initial_stored_j: f64,
+    pub gravity_work_j: f64,
+    pub wall_work_j: f64,
+    pub dissipated_normal_j: f64,
+    pub dissipated_tangential_j: f64,
+    /// Upper bound of the energy that entered the system: initial energy plus the absolute
+    /// value of every step's external work. Kinetic energy above it is numerical.
+    pub input_bound_j: f64,
+    /// Kinetic energy at the last step.
+    pub kinetic_j: f64,
+}
+
+/// Why the engine stopped a run.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum EngineError {
+    #[error(
+        "numerical instability at step {step} (t = {time_s:.6e} s): {quantity} of particle {particle_id} \
+         is {value:.4e}, limit {limit:.4e}; reduce time_step.safety_factor (Δt = {dt_s:.4e} s, derived limit {limit_dt_s:.4e} s)"
+    )]
+    Instability {
+        step: u64,
+        time_s: f64,
+        particle_id: u64,
+        quantity: &'static str,
+        value: f64,
+        limit: f64,
+        dt_s: f64,
+        limit_dt_s: f64,
+    },
+    #[error("time_step.fixed_dt_s = {fixed_dt_s:e} s exceeds the stable limit {limit_dt_s:e} s set by {mode}")]
+    TimeStepTooLarge {
+        fixed_dt_s: f64,
+        limit_dt_s: f64,
+        mode: String,
+    },
+    #[error("output failed at step {step}: {message}")]
+    Sink { step: u64, message: String },
+    #[error("interrupted at step {step} (t = {time_s:.6e} s)")]
+    Interrupted { step: u64, time_s: f64 },
+}
+
+#[derive(Clone, Debug)]
+pub struct World {
+    pub particles: Particles,
+    pub walls: Walls,
+    pub contacts: ContactStore,
+    pub materials: Vec<Material>,
+    pub laws: LawTable,
+    pub gravity_m_s2: Vec2,
+    pub time_step: TimeStepPolicy,
+    pub guard: GuardSettings,
+    pub verlet: VerletTracker,
+    pub dt_s: f64,
+    pub limit: StepLimit,
+    pub time_s: f64,
+    pub step: u64,
+    pub energy: EnergyLedger,
+    /// Rotational degrees of freedom are integrated (off when no law has friction and nothing spins).
+    pub rotation: bool,
+    /// Forces in `particles.force` belong to the current positions.
+    pub forces_current: bool,
+    /// The last force evaluation's overlap maximum, for the guard and reports.
+    pub max_overlap_ratio: f64,
+    pub max_overlap_particle: u64,
+}
+
+impl World {
+    pub fn new(materials: Vec<Material>, skin_m: f64) -> Self {
+        let mut w = World {
+            particles: Particles::default(),
+            walls: Walls::default(),
+            contacts: ContactStore::default(),
+            laws: LawTable {
+                n_materials: 0,
+                laws: Vec::new(),
+            },
+            materials,
+            gravity_m_s2: Vec2::ZERO,
+            time_step: TimeStepPolicy::default(),
+            guard: GuardSettings::default(),
+            verlet: VerletTracker::new(skin_m),
+            dt_s: 0.0,
+            limit: StepLimit {
+                dt_s: f64::INFINITY,
+                mode: crate::integrate::LimitingMode::None,
+            },
+            time_s: 0.0,
+            step: 0,
+            energy: EnergyLedger::default(),
+            rotation: true,
+            forces_current: false,
+            max_overlap_ratio: 0.0,
+            max_overlap_particle: 0,
+        };
+        w.refresh_laws();
+        w
+    }
+
+    /// Rebuilds the material-pair law table (after materials or friction change).
+    pub fn refresh_laws(&mut self) {
+        let n = self.materials.len();
+        let mut laws = Vec::with_capacity(n * n);
+        for a in &self.materials {
+            for b in &self.materials {
+                laws.push(ContactLaw::mix(&a.law, &b.law));
+            }
+        }
+        self.laws = LawTable {
+            n_materials: n,
+            laws,
+        };
+        self.forces_current = false;
+    }
+
+    pub fn add_particle(&mut self, p: NewParticle) -> u64 {
+        let rho = self.materials[p.material as usize].density_kg_m3;
+        self.verlet.invalidate();
+        self.forces_current = false;
+        self.particles.push(p, rho)
+    }
+
+    /// Removes a particle by index; its contacts and history go with the next rebuild.
+    pub fn remove_particle(&mut self, index: usize) {
+        self.particles.swap_remove(index);
+        self.verlet.invalidate();
+        self.forces_current = false;
+    }
+
+    /// Re-derives the stable limit and Δt from the current particles and laws. Call after
+    /// particles, materials or friction change.
+    pub fn refresh_time_step(&mut self) -> Result<(), EngineError> {
+        let wall_materials: Vec<u16> = {
+            let mut m: Vec<u16> = self.walls.groups.iter().map(|g| g.material).collect();
+            m.sort_unstable();
+            m.dedup();
+            m
+        };
+        self.limit = stable_limit(&self.particles, &self.laws, &wall_materials);
+        self.rotation = self.laws.any_friction() || self.particles.omega.iter().any(|&w| w != 0.0);
+        self.dt_s = match self.time_step.fixed_dt_s {
+            Some(dt) if dt > self.limit.dt_s => {
+                return Err(EngineError::TimeStepTooLarge {
+                    fixed_dt_s: dt,
+                    limit_dt_s: self.limit.dt_s,
+                    mode: format!("{:?}", self.limit.mode),
+                })
+            }
+            Some(dt) => dt,
+            None if self.limit.dt_s.is_finite() => self.time_step.safety_factor * self.limit.dt_s,
+            // No contact can ever form: any step is stable; take one that moves the fastest
+            // disc by a tenth of the skin, or a millisecond.
+            None => 1e-3,
+        };
+        Ok(())
+    }
+
+    /// Sets the friction of every material (a stage's preparation friction).
+    pub fn set_friction(&mut self, friction: f64) {
+        for m in &mut self.materials {
+            m.law.friction = friction;
+        }
+        self.refresh_laws();
+    }
+}
