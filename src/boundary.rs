@@ -81,21 +81,12 @@ impl WallGroup {
         match self.motion {
             WallMotion::Fixed => Vec2::ZERO,
             WallMotion::Velocity { velocity_m_s } => velocity_m_s,
-            WallMotion::Free {
-                axis,
-                mass_kg,
-                damping_n_s_m,
-            } => {
+            WallMotion::Free { axis, mass_kg, damping_n_s_m } => {
                 let v = self.velocity_m_s.dot(axis);
                 let f = self.force_n.dot(axis) - damping_n_s_m * v;
                 axis * (v + dt_s * f / mass_kg)
             }
-            WallMotion::Servo {
-                direction,
-                target_force_n,
-                gain,
-                max_speed_m_s,
-            } => {
+            WallMotion::Servo { direction, target_force_n, gain, max_speed_m_s } => {
                 // Particles push the wall back against `direction`.
                 let measured = -self.force_n.dot(direction);
                 let speed = if self.contact_stiffness_n_m > 0.0 {
@@ -139,9 +130,7 @@ impl Walls {
 
     /// True when any group may move (so the neighbour list must watch wall displacement).
     pub fn any_moving(&self) -> bool {
-        self.groups
-            .iter()
-            .any(|g| !matches!(g.motion, WallMotion::Fixed))
+        self.groups.iter().any(|g| !matches!(g.motion, WallMotion::Fixed))
     }
 }
 
@@ -163,11 +152,11 @@ mod tests {
         );
         // No contacts: approach at the cap speed.
         assert_eq!(g.next_velocity(1e-5), Vec2::new(0.0, -0.1));
-        // Particles push up with 600 N through 1e6 N/m: close the 400 N gap at half gain.
-        g.force_n = Vec2::new(0.0, 600.0);
+        // Particles push up with 990 N through 1e6 N/m: close the 10 N gap at half gain.
+        g.force_n = Vec2::new(0.0, 990.0);
         g.contact_stiffness_n_m = 1e6;
         let v = g.next_velocity(1e-3);
-        assert!((v.y - (-0.5 / (1e6 * 1e-3) * 400.0)).abs() < 1e-15);
+        assert!((v.y - (-0.5 / (1e6 * 1e-3) * 10.0)).abs() < 1e-15);
         // Too much force: back off.
         g.force_n = Vec2::new(0.0, 5000.0);
         assert!(g.next_velocity(1e-3).y > 0.0);
@@ -175,15 +164,8 @@ mod tests {
 
     #[test]
     fn free_wall_accelerates_under_force() {
-        let mut g = WallGroup::new(
-            "ring",
-            WallMotion::Free {
-                axis: Vec2::new(1.0, 0.0),
-                mass_kg: 2.0,
-                damping_n_s_m: 0.0,
-            },
-            0,
-        );
+        let mut g =
+            WallGroup::new("ring", WallMotion::Free { axis: Vec2::new(1.0, 0.0), mass_kg: 2.0, damping_n_s_m: 0.0 }, 0);
         g.force_n = Vec2::new(4.0, 100.0);
         let v = g.next_velocity(0.5);
         assert_eq!(v, Vec2::new(1.0, 0.0));

@@ -9,10 +9,7 @@
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Damping {
     /// One constant coefficient for every contact (the study: η = 2√(k m̄)).
-    Constant {
-        normal_n_s_m: f64,
-        tangential_n_s_m: f64,
-    },
+    Constant { normal_n_s_m: f64, tangential_n_s_m: f64 },
     /// A damping ratio per contact: η = 2β√(k m*), with m* the pair's reduced mass.
     Ratio { normal: f64, tangential: f64 },
 }
@@ -44,10 +41,7 @@ impl ContactLaw {
     #[inline(always)]
     pub fn resolve(&self, reduced_mass_kg: f64) -> KernelParams {
         let (eta_n, eta_s) = match self.damping {
-            Damping::Constant {
-                normal_n_s_m,
-                tangential_n_s_m,
-            } => (normal_n_s_m, tangential_n_s_m),
+            Damping::Constant { normal_n_s_m, tangential_n_s_m } => (normal_n_s_m, tangential_n_s_m),
             Damping::Ratio { normal, tangential } => (
                 2.0 * normal * (self.normal_stiffness_n_m * reduced_mass_kg).sqrt(),
                 2.0 * tangential * (self.tangential_stiffness_n_m * reduced_mass_kg).sqrt(),
@@ -71,38 +65,18 @@ impl ContactLaw {
         }
         let damping = match (a.damping, b.damping) {
             (
-                Damping::Constant {
-                    normal_n_s_m: an,
-                    tangential_n_s_m: at,
-                },
-                Damping::Constant {
-                    normal_n_s_m: bn,
-                    tangential_n_s_m: bt,
-                },
-            ) => Damping::Constant {
-                normal_n_s_m: 0.5 * (an + bn),
-                tangential_n_s_m: 0.5 * (at + bt),
-            },
-            (
-                Damping::Ratio {
-                    normal: an,
-                    tangential: at,
-                },
-                Damping::Ratio {
-                    normal: bn,
-                    tangential: bt,
-                },
-            ) => Damping::Ratio {
-                normal: 0.5 * (an + bn),
-                tangential: 0.5 * (at + bt),
-            },
+                Damping::Constant { normal_n_s_m: an, tangential_n_s_m: at },
+                Damping::Constant { normal_n_s_m: bn, tangential_n_s_m: bt },
+            ) => Damping::Constant { normal_n_s_m: 0.5 * (an + bn), tangential_n_s_m: 0.5 * (at + bt) },
+            (Damping::Ratio { normal: an, tangential: at }, Damping::Ratio { normal: bn, tangential: bt }) => {
+                Damping::Ratio { normal: 0.5 * (an + bn), tangential: 0.5 * (at + bt) }
+            }
             // Mixed models: the first body's model wins (documented in the scene reference).
             (d, _) => d,
         };
         ContactLaw {
             normal_stiffness_n_m: 0.5 * (a.normal_stiffness_n_m + b.normal_stiffness_n_m),
-            tangential_stiffness_n_m: 0.5
-                * (a.tangential_stiffness_n_m + b.tangential_stiffness_n_m),
+            tangential_stiffness_n_m: 0.5 * (a.tangential_stiffness_n_m + b.tangential_stiffness_n_m),
             damping,
             friction: a.friction.min(b.friction),
             allow_tension: a.allow_tension && b.allow_tension,
@@ -152,11 +126,7 @@ pub fn linear_spring_dashpot(inp: &KernelInput, p: &KernelParams) -> KernelOutpu
     let damping_n = normal - elastic_n;
 
     if p.mu == 0.0 {
-        return KernelOutput {
-            normal_n: normal,
-            damping_n,
-            ..Default::default()
-        };
+        return KernelOutput { normal_n: normal, damping_n, ..Default::default() };
     }
 
     let v_t = inp.slip_m_s;
@@ -184,11 +154,7 @@ pub fn linear_spring_dashpot(inp: &KernelInput, p: &KernelParams) -> KernelOutpu
 /// Elastic energy stored in one contact (J).
 #[inline]
 pub fn stored_energy_j(p: &KernelParams, overlap_m: f64, spring_n: f64) -> f64 {
-    let tangential = if p.ks > 0.0 {
-        spring_n * spring_n / (2.0 * p.ks)
-    } else {
-        0.0
-    };
+    let tangential = if p.ks > 0.0 { spring_n * spring_n / (2.0 * p.ks) } else { 0.0 };
     0.5 * p.kn * overlap_m * overlap_m + tangential
 }
 
@@ -197,24 +163,11 @@ mod tests {
     use super::*;
 
     fn params() -> KernelParams {
-        KernelParams {
-            kn: 1e6,
-            ks: 4e5,
-            eta_n: 10.0,
-            eta_s: 5.0,
-            mu: 0.5,
-            allow_tension: false,
-        }
+        KernelParams { kn: 1e6, ks: 4e5, eta_n: 10.0, eta_s: 5.0, mu: 0.5, allow_tension: false }
     }
 
     fn input(overlap: f64, rate: f64, slip: f64, spring: f64) -> KernelInput {
-        KernelInput {
-            overlap_m: overlap,
-            overlap_rate_m_s: rate,
-            slip_m_s: slip,
-            spring_n: spring,
-            dt_s: 1e-5,
-        }
+        KernelInput { overlap_m: overlap, overlap_rate_m_s: rate, slip_m_s: slip, spring_n: spring, dt_s: 1e-5 }
     }
 
     #[test]
@@ -226,10 +179,7 @@ mod tests {
         let out = linear_spring_dashpot(&input(1e-4, -20.0, 0.0, 0.0), &p);
         assert_eq!(out.normal_n, 0.0);
         assert_eq!(out.damping_n, -1e6 * 1e-4);
-        let tension = KernelParams {
-            allow_tension: true,
-            ..p
-        };
+        let tension = KernelParams { allow_tension: true, ..p };
         assert!(linear_spring_dashpot(&input(1e-4, -20.0, 0.0, 0.0), &tension).normal_n < 0.0);
     }
 
@@ -251,10 +201,7 @@ mod tests {
 
     #[test]
     fn frictionless_has_no_tangential_force() {
-        let p = KernelParams {
-            mu: 0.0,
-            ..params()
-        };
+        let p = KernelParams { mu: 0.0, ..params() };
         let out = linear_spring_dashpot(&input(1e-4, 0.0, 3.0, 0.0), &p);
         assert_eq!((out.tangential_n, out.spring_n), (0.0, 0.0));
     }
@@ -264,10 +211,7 @@ mod tests {
         let law = ContactLaw {
             normal_stiffness_n_m: 1e6,
             tangential_stiffness_n_m: 4e5,
-            damping: Damping::Ratio {
-                normal: 0.3,
-                tangential: 0.1,
-            },
+            damping: Damping::Ratio { normal: 0.3, tangential: 0.1 },
             friction: 0.5,
             allow_tension: false,
         };

@@ -221,23 +221,82 @@ impl ContactStore {
         }
     }
 
+    /// Stable-step bound from every particle's candidate contacts (they include every contact
+    /// that can form before the next rebuild).
+    ///
+    /// Per particle, a Gershgorin row sum of the mass-weighted stiffness and damping matrices,
+    /// `Σ_c k (1/m_i + 1/√(m_i m_j))` (tangential with the disc factor 3 of `1/m + R²/I`), normal
+    /// and tangential added, then the one-mode formula of `mode_limit_s`. For one contact of
+    /// equal discs and no friction this is the exact two-body limit; with several contacts it
+    /// bounds the collective modes (rotating "gear" modes reach 16 k_s/m at four contacts,
+    /// above the two-body 6 k_s/m). Returns (limit, id of the limiting particle).
+    pub fn coordination_limit(&self, p: &Particles, walls: &Walls, laws: &LawTable) -> (f64, u64) {
+        let npairs2 = 2 * self.i.len() as u32;
+        let (start, entries) = (&self.start, &self.entries);
+        if start.len() != p.len() + 1 {
+            return (f64::INFINITY, 0);
+        }
+        let per_chunk: Vec<(f64, u64)> = (0..p.len())
+            .collect::<Vec<_>>()
+            .par_chunks(CHUNK)
+            .map(|idx| {
+                let mut best = (f64::INFINITY, 0u64);
+                for &a in idx {
+                    let (mut stiff, mut damp) = (0.0, 0.0);
+                    let ma = p.mass_kg[a];
+                    for &e in &entries[start[a] as usize..start[a + 1] as usize] {
+                        let (law, mb) = if e < npairs2 {
+                            let k = (e >> 1) as usize;
+                            let b = if e & 1 == 0 { self.j[k] } else { self.i[k] } as usize;
+                            (laws.pair(p.material[a], p.material[b]), p.mass_kg[b])
+                        } else {
+                            let seg = walls.segments[self.wseg[(e - npairs2) as usize] as usize];
+                            (laws.wall(p.material[a], walls.groups[seg.group as usize].material), f64::INFINITY)
+                        };
+                        let reduced = if mb.is_finite() { ma * mb / (ma + mb) } else { ma };
+                        let k = law.resolve(reduced);
+                        let w = 1.0 / ma + 1.0 / (ma * mb).sqrt();
+                        stiff += k.kn * w;
+                        damp += k.eta_n * w;
+                        if k.mu > 0.0 {
+                            stiff += 3.0 * k.ks * w;
+                            damp += 3.0 * k.eta_s * w;
+                        }
+                    }
+                    if stiff > 0.0 {
+                        // `mode_limit_s` with unit mass: the sums are already per unit mass.
+                        let dt = crate::integrate::mode_limit_s(stiff, damp, 1.0);
+                        if dt < best.0 {
+                            best = (dt, p.id[a]);
+                        }
+                    }
+                }
+                best
+            })
+            .collect();
+        per_chunk.into_iter().fold((f64::INFINITY, 0), |a, b| if b.0 < a.0 { b } else { a })
+    }
+
     /// Contact forces at the current positions (with the lagged velocities), summed into
     /// `p.force` / `p.torque` and into the wall groups' `force_n`.
     ///
-    /// With `book`, the work the previous evaluation's normal damping force did over the
+    /// With `advance`, the work the previous evaluation's normal damping force did over the
     /// step just taken is booked as dissipation, with the mean of the rates before and after
-    /// the kick (the discrete energy identity of leapfrog); `book` is false when nothing moved.
+    /// the kick (the discrete energy identity of leapfrog), and the tangential springs take their
+    /// increment. Without it (re-evaluation at an unchanged state, e.g. after a removal) the
+    /// springs and the ledger stay as they are.
     pub fn compute_forces(
         &mut self,
         p: &mut Particles,
         walls: &mut Walls,
         laws: &LawTable,
         dt_s: f64,
-        book: bool,
+        advance: bool,
     ) -> ForceSummary {
         let (x, v, w, r) = (&p.x, &p.v, &p.omega, &p.radius_m);
         let (inv_m, mat, ids) = (&p.inv_mass, &p.material, &p.id);
         let (pi, pj) = (&self.i, &self.j);
+        let spring_dt = if advance { dt_s } else { 0.0 };
 
         let pair_sum = self
             .force
@@ -251,10 +310,9 @@ impl ContactStore {
                     let k = c * CHUNK + q;
                     let (a, b) = (pi[k] as usize, pj[k] as usize);
                     let prev = &record[q];
-                    if book && prev.active {
+                    if advance && prev.active {
                         let rate = -(v[b] - v[a]).dot(prev.normal);
-                        sum.dissipated_normal_j +=
-                            prev.damping_n * 0.5 * (prev.overlap_rate_m_s + rate) * dt_s;
+                        sum.dissipated_normal_j += prev.damping_n * 0.5 * (prev.overlap_rate_m_s + rate) * dt_s;
                     }
                     let Some(g) = disc_disc(x[a], r[a], x[b], r[b]) else {
                         force[q] = PairForce::default();
@@ -270,11 +328,9 @@ impl ContactStore {
                         overlap_rate_m_s: rate,
                         slip_m_s: dv.dot(t) - (w[a] * g.arm1_m + w[b] * g.arm2_m),
                         spring_n: spring[q],
-                        dt_s,
+                        dt_s: spring_dt,
                     };
-                    let params = laws
-                        .pair(mat[a], mat[b])
-                        .resolve(1.0 / (inv_m[a] + inv_m[b]));
+                    let params = laws.pair(mat[a], mat[b]).resolve(1.0 / (inv_m[a] + inv_m[b]));
                     let out = linear_spring_dashpot(&input, &params);
                     spring[q] = out.spring_n;
                     force[q] = PairForce {
@@ -318,10 +374,9 @@ impl ContactStore {
             let seg = walls.segments[self.wseg[k] as usize];
             let group = &mut walls.groups[seg.group as usize];
             let prev = &self.wrecord[k];
-            if book && prev.active {
+            if advance && prev.active {
                 let rate = -(group.velocity_m_s - v[a]).dot(prev.normal);
-                wall_sum.dissipated_normal_j +=
-                    prev.damping_n * 0.5 * (prev.overlap_rate_m_s + rate) * dt_s;
+                wall_sum.dissipated_normal_j += prev.damping_n * 0.5 * (prev.overlap_rate_m_s + rate) * dt_s;
             }
             let Some(g) = disc_segment(x[a], r[a], seg.a, seg.b) else {
                 self.wforce[k] = PairForce::default();
@@ -337,17 +392,13 @@ impl ContactStore {
                 overlap_rate_m_s: rate,
                 slip_m_s: dv.dot(t) - w[a] * g.arm1_m,
                 spring_n: self.wspring_n[k],
-                dt_s,
+                dt_s: spring_dt,
             };
             let params = laws.wall(mat[a], group.material).resolve(1.0 / inv_m[a]);
             let out = linear_spring_dashpot(&input, &params);
             self.wspring_n[k] = out.spring_n;
             let on_wall = g.normal * out.normal_n + t * out.tangential_n;
-            self.wforce[k] = PairForce {
-                on_j: on_wall,
-                torque_i: -g.arm1_m * out.tangential_n,
-                torque_j: 0.0,
-            };
+            self.wforce[k] = PairForce { on_j: on_wall, torque_i: -g.arm1_m * out.tangential_n, torque_j: 0.0 };
             self.wrecord[k] = PairRecord {
                 normal_n: out.normal_n,
                 tangential_n: out.tangential_n,
@@ -373,13 +424,9 @@ impl ContactStore {
 
         // Gather: each particle sums its own contacts in pair order.
         let npairs2 = 2 * self.i.len() as u32;
-        let (start, entries, force, wforce) =
-            (&self.start, &self.entries, &self.force, &self.wforce);
-        p.force
-            .par_chunks_mut(CHUNK)
-            .zip(p.torque.par_chunks_mut(CHUNK))
-            .enumerate()
-            .for_each(|(c, (f_out, t_out))| {
+        let (start, entries, force, wforce) = (&self.start, &self.entries, &self.force, &self.wforce);
+        p.force.par_chunks_mut(CHUNK).zip(p.torque.par_chunks_mut(CHUNK)).enumerate().for_each(
+            |(c, (f_out, t_out))| {
                 for q in 0..f_out.len() {
                     let a = c * CHUNK + q;
                     let (mut f, mut tq) = (Vec2::ZERO, 0.0);
@@ -402,11 +449,9 @@ impl ContactStore {
                     f_out[q] = f;
                     t_out[q] = tq;
                 }
-            });
+            },
+        );
 
-        pair_sum
-            .into_iter()
-            .fold(ForceSummary::default(), ForceSummary::merge)
-            .merge(wall_sum)
+        pair_sum.into_iter().fold(ForceSummary::default(), ForceSummary::merge).merge(wall_sum)
     }
 }

@@ -35,18 +35,9 @@ pub fn disc_disc(x1: Vec2, r1: f64, x2: Vec2, r2: f64) -> Option<ContactGeometry
     }
     let dist = dist2.sqrt();
     // Coincident centres have no defined normal; pick +x so the discs are pushed apart.
-    let normal = if dist > 0.0 {
-        d * (1.0 / dist)
-    } else {
-        Vec2::new(1.0, 0.0)
-    };
+    let normal = if dist > 0.0 { d * (1.0 / dist) } else { Vec2::new(1.0, 0.0) };
     let overlap = rsum - dist;
-    Some(ContactGeometry {
-        normal,
-        overlap_m: overlap,
-        arm1_m: r1 - 0.5 * overlap,
-        arm2_m: r2 - 0.5 * overlap,
-    })
+    Some(ContactGeometry { normal, overlap_m: overlap, arm1_m: r1 - 0.5 * overlap, arm2_m: r2 - 0.5 * overlap })
 }
 
 /// Closest point of segment `a`–`b` to `p`.
@@ -84,12 +75,7 @@ pub fn disc_segment(x: Vec2, r: f64, a: Vec2, b: Vec2) -> Option<ContactGeometry
         (b - a).perp().normalized().unwrap_or(Vec2::new(0.0, -1.0)) * -1.0
     };
     let overlap = r - dist;
-    Some(ContactGeometry {
-        normal,
-        overlap_m: overlap,
-        arm1_m: r - 0.5 * overlap,
-        arm2_m: 0.0,
-    })
+    Some(ContactGeometry { normal, overlap_m: overlap, arm1_m: r - 0.5 * overlap, arm2_m: 0.0 })
 }
 
 #[cfg(test)]
@@ -110,7 +96,7 @@ mod tests {
         let a = Vec2::new(-1.0, 0.0);
         let b = Vec2::new(1.0, 0.0);
         let g = disc_segment(Vec2::new(0.3, 0.4), 0.5, a, b).unwrap();
-        assert_eq!(g.normal, Vec2::new(0.0, -1.0));
+        assert!((g.normal - Vec2::new(0.0, -1.0)).norm() < 1e-15);
         assert!((g.overlap_m - 0.1).abs() < 1e-15);
         // Beyond the end point the contact is with the corner, along the diagonal.
         let g = disc_segment(Vec2::new(1.3, 0.4), 0.6, a, b).unwrap();

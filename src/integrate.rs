@@ -30,6 +30,10 @@ pub enum LimitingMode {
     DiscDiscTangential,
     DiscWallNormal,
     DiscWallTangential,
+    /// The summed stiffness and damping of one particle's candidate contacts (coordination).
+    Coordination {
+        particle_id: u64,
+    },
     /// No contact can form (a single disc and no walls).
     None,
 }
@@ -46,7 +50,7 @@ pub struct StepLimit {
 /// normal `m* = m_i m_j/(m_i+m_j)` (wall: `m`), tangential `1/m_t = 3/m_i + 3/m_j` (wall: `m/3`).
 /// The limit is increasing in the mass, so these pairs bound every contact that can form.
 /// Tangential modes count only where friction is on. A particle touching several others has a
-/// lower limit still; the scene's safety factor covers that.
+/// lower limit still: `ContactStore::coordination_limit` bounds that from the Verlet list.
 pub fn stable_limit(p: &Particles, laws: &LawTable, wall_materials: &[u16]) -> StepLimit {
     let nm = laws.n_materials;
     // Two smallest masses per material.
@@ -61,10 +65,7 @@ pub fn stable_limit(p: &Particles, laws: &LawTable, wall_materials: &[u16]) -> S
             s[1] = m;
         }
     }
-    let mut best = StepLimit {
-        dt_s: f64::INFINITY,
-        mode: LimitingMode::None,
-    };
+    let mut best = StepLimit { dt_s: f64::INFINITY, mode: LimitingMode::None };
     let mut consider = |dt: f64, mode| {
         if dt < best.dt_s {
             best = StepLimit { dt_s: dt, mode };
@@ -72,27 +73,17 @@ pub fn stable_limit(p: &Particles, laws: &LawTable, wall_materials: &[u16]) -> S
     };
     for a in 0..nm {
         for b in a..nm {
-            let (ma, mb) = if a == b {
-                (small[a][0], small[a][1])
-            } else {
-                (small[a][0], small[b][0])
-            };
+            let (ma, mb) = if a == b { (small[a][0], small[a][1]) } else { (small[a][0], small[b][0]) };
             if !ma.is_finite() || !mb.is_finite() {
                 continue;
             }
             let law = laws.pair(a as u16, b as u16);
             let reduced = ma * mb / (ma + mb);
             let k = law.resolve(reduced);
-            consider(
-                mode_limit_s(k.kn, k.eta_n, reduced),
-                LimitingMode::DiscDiscNormal,
-            );
+            consider(mode_limit_s(k.kn, k.eta_n, reduced), LimitingMode::DiscDiscNormal);
             if k.mu > 0.0 {
                 let mt = 1.0 / (3.0 / ma + 3.0 / mb);
-                consider(
-                    mode_limit_s(k.ks, k.eta_s, mt),
-                    LimitingMode::DiscDiscTangential,
-                );
+                consider(mode_limit_s(k.ks, k.eta_s, mt), LimitingMode::DiscDiscTangential);
             }
         }
         for &wm in wall_materials {
@@ -103,10 +94,7 @@ pub fn stable_limit(p: &Particles, laws: &LawTable, wall_materials: &[u16]) -> S
             let k = laws.wall(a as u16, wm).resolve(m);
             consider(mode_limit_s(k.kn, k.eta_n, m), LimitingMode::DiscWallNormal);
             if k.mu > 0.0 {
-                consider(
-                    mode_limit_s(k.ks, k.eta_s, m / 3.0),
-                    LimitingMode::DiscWallTangential,
-                );
+                consider(mode_limit_s(k.ks, k.eta_s, m / 3.0), LimitingMode::DiscWallTangential);
             }
         }
     }
@@ -126,10 +114,10 @@ pub struct StepSummary {
     pub non_finite: Option<usize>,
 }
 
-/// One leapfrog step for every particle: kick with the current forces, then drift.
-pub fn leapfrog(p: &mut Particles, gravity: Vec2, dt_s: f64, rotation: bool) -> StepSummary {
-    let (force, torque, inv_m, inv_i, mass) =
-        (&p.force, &p.torque, &p.inv_mass, &p.inv_inertia, &p.mass_kg);
+/// One leapfrog step for every particle: kick with the current forces over `kick_s` (the
+/// mean of the previous and the new Δt), then drift over `dt_s`.
+pub fn leapfrog(p: &mut Particles, gravity: Vec2, kick_s: f64, dt_s: f64, rotation: bool) -> StepSummary {
+    let (force, torque, inv_m, inv_i, mass) = (&p.force, &p.torque, &p.inv_mass, &p.inv_inertia, &p.mass_kg);
     let sums: Vec<StepSummary> =
         p.x.par_chunks_mut(CHUNK)
             .zip(p.v.par_chunks_mut(CHUNK))
@@ -140,23 +128,21 @@ pub fn leapfrog(p: &mut Particles, gravity: Vec2, dt_s: f64, rotation: bool) -> 
                 let mut max2 = 0.0f64;
                 for q in 0..x.len() {
                     let k = c * CHUNK + q;
-                    let vk = v[q] + (force[k] * inv_m[k] + gravity) * dt_s;
+                    let vk = v[q] + (force[k] * inv_m[k] + gravity) * kick_s;
                     let step = vk * dt_s;
                     v[q] = vk;
                     x[q] += step;
                     let m = mass[k];
                     let mut ke = 0.5 * m * vk.norm2();
                     if rotation {
-                        let wk = w[q] + torque[k] * inv_i[k] * dt_s;
+                        let wk = w[q] + torque[k] * inv_i[k] * kick_s;
                         w[q] = wk;
                         ke += 0.5 * wk * wk / inv_i[k];
                     }
                     s.kinetic_j += ke;
                     s.gravity_work_j += m * gravity.dot(step);
                     max2 = max2.max(step.norm2());
-                    if s.non_finite.is_none()
-                        && !(x[q].is_finite() && vk.is_finite() && w[q].is_finite())
-                    {
+                    if s.non_finite.is_none() && !(x[q].is_finite() && vk.is_finite() && w[q].is_finite()) {
                         s.non_finite = Some(k);
                     }
                 }
@@ -164,13 +150,12 @@ pub fn leapfrog(p: &mut Particles, gravity: Vec2, dt_s: f64, rotation: bool) -> 
                 s
             })
             .collect();
-    sums.into_iter()
-        .fold(StepSummary::default(), |a, b| StepSummary {
-            kinetic_j: a.kinetic_j + b.kinetic_j,
-            gravity_work_j: a.gravity_work_j + b.gravity_work_j,
-            max_step_m: a.max_step_m.max(b.max_step_m),
-            non_finite: a.non_finite.or(b.non_finite),
-        })
+    sums.into_iter().fold(StepSummary::default(), |a, b| StepSummary {
+        kinetic_j: a.kinetic_j + b.kinetic_j,
+        gravity_work_j: a.gravity_work_j + b.gravity_work_j,
+        max_step_m: a.max_step_m.max(b.max_step_m),
+        non_finite: a.non_finite.or(b.non_finite),
+    })
 }
 
 #[cfg(test)]
@@ -179,12 +164,12 @@ mod tests {
 
     #[test]
     fn mode_limit_matches_closed_form() {
-        let (k, m) = (1e6, 0.01);
-        let omega = (k / m as f64).sqrt();
+        let (k, m) = (1e6f64, 0.01f64);
+        let omega = (k / m).sqrt();
         assert!((mode_limit_s(k, 0.0, m) - 2.0 / omega).abs() < 1e-15);
         for zeta in [0.1, 1.0, 5.0] {
-            let eta = zeta * 2.0 * (k * m as f64).sqrt();
-            let expect = 2.0 / omega * ((1.0 + zeta * zeta as f64).sqrt() - zeta);
+            let eta = zeta * 2.0 * (k * m).sqrt();
+            let expect = 2.0 / omega * ((1.0 + zeta * zeta).sqrt() - zeta);
             assert!((mode_limit_s(k, eta, m) / expect - 1.0).abs() < 1e-12);
         }
         // Strongly over-damped: tends to 2m/η.

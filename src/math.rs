@@ -110,51 +110,27 @@ impl Mat2 {
     /// Dyadic product `a ⊗ b` (component `ij = a_i b_j`).
     #[inline(always)]
     pub fn outer(a: Vec2, b: Vec2) -> Mat2 {
-        Mat2 {
-            xx: a.x * b.x,
-            xy: a.x * b.y,
-            yx: a.y * b.x,
-            yy: a.y * b.y,
-        }
+        Mat2 { xx: a.x * b.x, xy: a.x * b.y, yx: a.y * b.x, yy: a.y * b.y }
     }
     pub fn scale(self, s: f64) -> Mat2 {
-        Mat2 {
-            xx: self.xx * s,
-            xy: self.xy * s,
-            yx: self.yx * s,
-            yy: self.yy * s,
-        }
+        Mat2 { xx: self.xx * s, xy: self.xy * s, yx: self.yx * s, yy: self.yy * s }
     }
     /// Largest absolute component, for relative comparisons.
     pub fn max_abs(self) -> f64 {
-        self.xx
-            .abs()
-            .max(self.xy.abs())
-            .max(self.yx.abs())
-            .max(self.yy.abs())
+        self.xx.abs().max(self.xy.abs()).max(self.yx.abs()).max(self.yy.abs())
     }
 }
 
 impl Add for Mat2 {
     type Output = Mat2;
     fn add(self, o: Mat2) -> Mat2 {
-        Mat2 {
-            xx: self.xx + o.xx,
-            xy: self.xy + o.xy,
-            yx: self.yx + o.yx,
-            yy: self.yy + o.yy,
-        }
+        Mat2 { xx: self.xx + o.xx, xy: self.xy + o.xy, yx: self.yx + o.yx, yy: self.yy + o.yy }
     }
 }
 impl Sub for Mat2 {
     type Output = Mat2;
     fn sub(self, o: Mat2) -> Mat2 {
-        Mat2 {
-            xx: self.xx - o.xx,
-            xy: self.xy - o.xy,
-            yx: self.yx - o.yx,
-            yy: self.yy - o.yy,
-        }
+        Mat2 { xx: self.xx - o.xx, xy: self.xy - o.xy, yx: self.yx - o.yx, yy: self.yy - o.yy }
     }
 }
 impl AddAssign for Mat2 {

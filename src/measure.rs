@@ -23,11 +23,7 @@ impl Region {
 /// Translational plus rotational kinetic energy at the half-step velocities (J).
 pub fn kinetic_energy_j(w: &World) -> f64 {
     let p = &w.particles;
-    (0..p.len())
-        .map(|k| {
-            0.5 * p.mass_kg[k] * p.v[k].norm2() + 0.5 * p.omega[k] * p.omega[k] / p.inv_inertia[k]
-        })
-        .sum()
+    (0..p.len()).map(|k| 0.5 * p.mass_kg[k] * p.v[k].norm2() + 0.5 * p.omega[k] * p.omega[k] / p.inv_inertia[k]).sum()
 }
 
 /// Elastic energy stored in all contact springs (J).
@@ -38,10 +34,7 @@ pub fn stored_energy(w: &World) -> f64 {
         let rec = &c.record[k];
         if rec.active {
             let (a, b) = (c.i[k] as usize, c.j[k] as usize);
-            let params = w
-                .laws
-                .pair(p.material[a], p.material[b])
-                .resolve(1.0 / (p.inv_mass[a] + p.inv_mass[b]));
+            let params = w.laws.pair(p.material[a], p.material[b]).resolve(1.0 / (p.inv_mass[a] + p.inv_mass[b]));
             e += stored_energy_j(&params, rec.overlap_m, c.spring_n[k]);
         }
     }
@@ -50,10 +43,7 @@ pub fn stored_energy(w: &World) -> f64 {
         if rec.active {
             let a = c.wi[k] as usize;
             let g = w.walls.segments[c.wseg[k] as usize].group as usize;
-            let params = w
-                .laws
-                .wall(p.material[a], w.walls.groups[g].material)
-                .resolve(p.mass_kg[a]);
+            let params = w.laws.wall(p.material[a], w.walls.groups[g].material).resolve(p.mass_kg[a]);
             e += stored_energy_j(&params, rec.overlap_m, c.wspring_n[k]);
         }
     }
@@ -67,18 +57,11 @@ pub fn unbalanced_force_ratio(w: &World) -> f64 {
     if p.is_empty() {
         return 0.0;
     }
-    let net: f64 = (0..p.len())
-        .map(|k| (p.force[k] + w.gravity_m_s2 * p.mass_kg[k]).norm())
-        .sum::<f64>()
-        / p.len() as f64;
+    let net: f64 =
+        (0..p.len()).map(|k| (p.force[k] + w.gravity_m_s2 * p.mass_kg[k]).norm()).sum::<f64>() / p.len() as f64;
     let c = &w.contacts;
     let (mut sum, mut n) = (0.0, 0usize);
-    for (f, r) in c
-        .force
-        .iter()
-        .zip(&c.record)
-        .chain(c.wforce.iter().zip(&c.wrecord))
-    {
+    for (f, r) in c.force.iter().zip(&c.record).chain(c.wforce.iter().zip(&c.wrecord)) {
         if r.active {
             sum += f.on_j.norm();
             n += 1;
@@ -152,18 +135,13 @@ pub fn coordination_number(w: &World) -> f64 {
 
 /// Per-group wall force (N per metre of thickness), in group order.
 pub fn wall_forces(w: &World) -> Vec<(String, Vec2)> {
-    w.walls
-        .groups
-        .iter()
-        .map(|g| (g.name.clone(), g.force_n))
-        .collect()
+    w.walls.groups.iter().map(|g| (g.name.clone(), g.force_n)).collect()
 }
 
 /// The energy balance: (kinetic + stored + dissipated, initial energy + external work) (J).
 pub fn energy_balance(w: &World) -> (f64, f64) {
     let e = &w.energy;
-    let have =
-        kinetic_energy_j(w) + stored_energy(w) + e.dissipated_normal_j + e.dissipated_tangential_j;
+    let have = kinetic_energy_j(w) + stored_energy(w) + e.dissipated_normal_j + e.dissipated_tangential_j;
     let put_in = e.initial_kinetic_j + e.initial_stored_j + e.gravity_work_j + e.wall_work_j;
     (have, put_in)
 }

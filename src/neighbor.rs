@@ -20,23 +20,14 @@ pub struct Grid {
 }
 
 /// All pairs `(i, j)`, `i < j`, with `|x_i − x_j| < r_i + r_j + margin`, sorted.
-pub fn candidate_pairs(
-    x: &[Vec2],
-    r: &[f64],
-    margin_m: f64,
-    grid: &mut Grid,
-    out: &mut Vec<(u32, u32)>,
-) {
+pub fn candidate_pairs(x: &[Vec2], r: &[f64], margin_m: f64, grid: &mut Grid, out: &mut Vec<(u32, u32)>) {
     out.clear();
     let n = x.len();
     if n < 2 {
         return;
     }
     let half = 0.5 * margin_m;
-    let (mut lo, mut hi) = (
-        Vec2::new(f64::INFINITY, f64::INFINITY),
-        Vec2::new(f64::NEG_INFINITY, f64::NEG_INFINITY),
-    );
+    let (mut lo, mut hi) = (Vec2::new(f64::INFINITY, f64::INFINITY), Vec2::new(f64::NEG_INFINITY, f64::NEG_INFINITY));
     for k in 0..n {
         let e = r[k] + half;
         lo.x = lo.x.min(x[k].x - e);
@@ -48,9 +39,7 @@ pub fn candidate_pairs(
     grid.scratch.clear();
     grid.scratch.extend(r.iter().map(|&ri| ri + half));
     let mid = n / 2;
-    let (_, median, _) = grid
-        .scratch
-        .select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
+    let (_, median, _) = grid.scratch.select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
     let mut h = 2.0 * *median;
     let (w, ht) = ((hi.x - lo.x).max(h), (hi.y - lo.y).max(h));
     let max_cells = 4.0 * n as f64 + 16.0;
@@ -134,13 +123,7 @@ pub fn brute_force_pairs(x: &[Vec2], r: &[f64], margin_m: f64) -> Vec<(u32, u32)
 }
 
 /// All (particle, segment) pairs closer than `r + margin`, sorted by particle then segment.
-pub fn wall_candidates(
-    x: &[Vec2],
-    r: &[f64],
-    walls: &Walls,
-    margin_m: f64,
-    out: &mut Vec<(u32, u32)>,
-) {
+pub fn wall_candidates(x: &[Vec2], r: &[f64], walls: &Walls, margin_m: f64, out: &mut Vec<(u32, u32)>) {
     out.clear();
     for (s, seg) in walls.segments.iter().enumerate() {
         // Cheap box rejection before the exact distance.
@@ -149,8 +132,7 @@ pub fn wall_candidates(
         for k in 0..x.len() {
             let reach = r[k] + margin_m;
             let p = x[k];
-            if p.x + reach < lo.x || p.x - reach > hi.x || p.y + reach < lo.y || p.y - reach > hi.y
-            {
+            if p.x + reach < lo.x || p.x - reach > hi.x || p.y + reach < lo.y || p.y - reach > hi.y {
                 continue;
             }
             if segment_distance(p, seg.a, seg.b) < reach {
@@ -175,10 +157,7 @@ pub struct VerletTracker {
 
 impl VerletTracker {
     pub fn new(skin_m: f64) -> Self {
-        VerletTracker {
-            skin_m,
-            ..Default::default()
-        }
+        VerletTracker { skin_m, ..Default::default() }
     }
 
     pub fn record(&mut self, x: &[Vec2], r: &[f64], walls: &Walls) {
@@ -187,8 +166,7 @@ impl VerletTracker {
         self.r_ref.clear();
         self.r_ref.extend_from_slice(r);
         self.wall_ref.clear();
-        self.wall_ref
-            .extend(walls.groups.iter().map(|g| g.displacement_m));
+        self.wall_ref.extend(walls.groups.iter().map(|g| g.displacement_m));
         self.rebuilds += 1;
         self.valid = true;
     }
@@ -212,12 +190,8 @@ impl VerletTracker {
         if 2.0 * disc >= self.skin_m {
             return true;
         }
-        let wall = walls
-            .groups
-            .iter()
-            .zip(&self.wall_ref)
-            .map(|(g, d0)| (g.displacement_m - *d0).norm())
-            .fold(0.0, f64::max);
+        let wall =
+            walls.groups.iter().zip(&self.wall_ref).map(|(g, d0)| (g.displacement_m - *d0).norm()).fold(0.0, f64::max);
         disc + wall >= self.skin_m
     }
 }
@@ -229,7 +203,7 @@ mod tests {
 
     #[test]
     fn grid_matches_brute_force_for_wide_size_ratios() {
-        for (seed, ratio) in [(1u64, 1.0), (2, 24.0), (3, 100.0), (4, 300.0)] {
+        for (seed, ratio) in [(1u64, 1.0f64), (2, 24.0), (3, 100.0), (4, 300.0)] {
             let mut rng = Rng::new(seed);
             let rmin = 0.001;
             let n = 1500;
@@ -243,11 +217,7 @@ mod tests {
             let mut grid = Grid::default();
             let mut got = Vec::new();
             candidate_pairs(&x, &r, 0.0005, &mut grid, &mut got);
-            assert_eq!(
-                got,
-                brute_force_pairs(&x, &r, 0.0005),
-                "seed {seed} ratio {ratio}"
-            );
+            assert_eq!(got, brute_force_pairs(&x, &r, 0.0005), "seed {seed} ratio {ratio}");
             assert!(!got.is_empty());
         }
     }

@@ -22,15 +22,7 @@ pub struct NewParticle {
 
 impl NewParticle {
     pub fn at(x: Vec2, radius_m: f64) -> Self {
-        NewParticle {
-            x,
-            v: Vec2::ZERO,
-            omega: 0.0,
-            radius_m,
-            material: 0,
-            parent: NO_PARENT,
-            generation: 0,
-        }
+        NewParticle { x, v: Vec2::ZERO, omega: 0.0, radius_m, material: 0, parent: NO_PARENT, generation: 0 }
     }
 }
 
@@ -134,9 +126,6 @@ impl Particles {
 
     /// Total solid area Σ π r² (m² per metre of thickness).
     pub fn solid_area_m2(&self) -> f64 {
-        self.radius_m
-            .iter()
-            .map(|r| std::f64::consts::PI * r * r)
-            .sum()
+        self.radius_m.iter().map(|r| std::f64::consts::PI * r * r).sum()
     }
 }

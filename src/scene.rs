@@ -21,18 +21,9 @@ pub const FORMAT_VERSION: u32 = 1;
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SceneError {
     #[error("{file}: {key} = {value}: expected {expected}")]
-    Invalid {
-        file: String,
-        key: String,
-        value: String,
-        expected: String,
-    },
+    Invalid { file: String, key: String, value: String, expected: String },
     #[error("{file}: {key}: {message}")]
-    Parse {
-        file: String,
-        key: String,
-        message: String,
-    },
+    Parse { file: String, key: String, message: String },
     #[error("{file}: TOML syntax error: {message}")]
     Syntax { file: String, message: String },
     #[error("{file}: cannot read: {message}")]
@@ -82,14 +73,8 @@ struct RawMaterial {
 #[derive(Deserialize, Debug)]
 #[serde(tag = "model", rename_all = "snake_case", deny_unknown_fields)]
 enum RawDamping {
-    Constant {
-        normal_n_s_m: f64,
-        tangential_n_s_m: f64,
-    },
-    Ratio {
-        normal: f64,
-        tangential: f64,
-    },
+    Constant { normal_n_s_m: f64, tangential_n_s_m: f64 },
+    Ratio { normal: f64, tangential: f64 },
 }
 
 #[derive(Deserialize, Debug, Default)]
@@ -105,6 +90,8 @@ struct RawContact {
 struct RawTimeStep {
     safety_factor: Option<f64>,
     fixed_dt_s: Option<f64>,
+    #[serde(default)]
+    allow_beyond_limit: bool,
 }
 
 #[derive(Deserialize, Debug, Default)]
@@ -291,22 +278,16 @@ impl Ctx<'_> {
         }
     }
     fn unit(&self, key: &str, v: [f64; 2]) -> Result<Vec2, SceneError> {
-        self.vec(key, v)?.normalized().ok_or_else(|| {
-            self.invalid(key, format!("[{}, {}]", v[0], v[1]), "a non-zero direction")
-        })
+        self.vec(key, v)?
+            .normalized()
+            .ok_or_else(|| self.invalid(key, format!("[{}, {}]", v[0], v[1]), "a non-zero direction"))
     }
     fn material(&self, key: &str, name: &str, names: &[String]) -> Result<u16, SceneError> {
         names
             .iter()
             .position(|n| n == name)
             .map(|i| i as u16)
-            .ok_or_else(|| {
-                self.invalid(
-                    key,
-                    format!("\"{name}\""),
-                    &format!("one of the materials {names:?}"),
-                )
-            })
+            .ok_or_else(|| self.invalid(key, format!("\"{name}\""), &format!("one of the materials {names:?}")))
     }
 }
 
@@ -314,10 +295,8 @@ impl Scene {
     /// Reads a scene file and applies `--set key.path=value` overrides.
     pub fn from_file(path: &Path, overrides: &[String]) -> Result<Scene, SceneError> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| SceneError::Io {
-            file: file.clone(),
-            message: e.to_string(),
-        })?;
+        let text =
+            std::fs::read_to_string(path).map_err(|e| SceneError::Io { file: file.clone(), message: e.to_string() })?;
         Scene::from_str(&text, &file, path.parent(), overrides)
     }
 
@@ -328,26 +307,16 @@ impl Scene {
         base_dir: Option<&Path>,
         overrides: &[String],
     ) -> Result<Scene, SceneError> {
-        let mut table: toml::Table = toml::from_str(text).map_err(|e| SceneError::Syntax {
-            file: file.to_string(),
-            message: e.message().to_string(),
-        })?;
+        let mut table: toml::Table = toml::from_str(text)
+            .map_err(|e| SceneError::Syntax { file: file.to_string(), message: e.message().to_string() })?;
         for o in overrides {
             apply_override(&mut table, o)?;
         }
-        let toml_text = if overrides.is_empty() {
-            text.to_string()
-        } else {
-            toml::to_string(&table).unwrap_or_default()
-        };
-        let raw: RawScene =
-            serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
-                SceneError::Parse {
-                    file: file.to_string(),
-                    key: e.path().to_string(),
-                    message: e.inner().to_string(),
-                }
-            })?;
+        let toml_text =
+            if overrides.is_empty() { text.to_string() } else { toml::to_string(&table).unwrap_or_default() };
+        let raw: RawScene = serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
+            SceneError::Parse { file: file.to_string(), key: e.path().to_string(), message: e.inner().to_string() }
+        })?;
         build(raw, file, base_dir, toml_text)
     }
 }
@@ -355,17 +324,10 @@ impl Scene {
 /// `a.b.0.c=value`: the value is read as TOML (`1e-3`, `true`, `[0, 1]`, `"text"`), and a
 /// bare word that is not TOML is taken as a string.
 fn apply_override(table: &mut toml::Table, assignment: &str) -> Result<(), SceneError> {
-    let err = |m: String| SceneError::Override {
-        assignment: assignment.to_string(),
-        message: m,
-    };
-    let (path, raw) = assignment
-        .split_once('=')
-        .ok_or_else(|| err("expected key.path=value".into()))?;
+    let err = |m: String| SceneError::Override { assignment: assignment.to_string(), message: m };
+    let (path, raw) = assignment.split_once('=').ok_or_else(|| err("expected key.path=value".into()))?;
     let value = match toml::from_str::<toml::Table>(&format!("v = {raw}")) {
-        Ok(mut t) => t
-            .remove("v")
-            .unwrap_or(toml::Value::String(raw.to_string())),
+        Ok(mut t) => t.remove("v").unwrap_or(toml::Value::String(raw.to_string())),
         Err(_) => toml::Value::String(raw.to_string()),
     };
     let keys: Vec<&str> = path.trim().split('.').collect();
@@ -388,39 +350,25 @@ fn set_path(cur: &mut toml::Value, keys: &[&str], value: toml::Value) -> Result<
                 t.insert(key.to_string(), value);
                 return Ok(());
             }
-            t.entry(key.to_string())
-                .or_insert_with(|| toml::Value::Table(toml::Table::new()))
+            t.entry(key.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()))
         }
         toml::Value::Array(a) => {
             let n = a.len();
-            let i = key
-                .parse::<usize>()
-                .map_err(|_| format!("`{key}` must be an index into an array of {n} entries"))?;
-            let slot = a
-                .get_mut(i)
-                .ok_or_else(|| format!("index {i} is out of range: the array has {n} entries"))?;
+            let i =
+                key.parse::<usize>().map_err(|_| format!("`{key}` must be an index into an array of {n} entries"))?;
+            let slot = a.get_mut(i).ok_or_else(|| format!("index {i} is out of range: the array has {n} entries"))?;
             if rest.is_empty() {
                 *slot = value;
                 return Ok(());
             }
             slot
         }
-        other => {
-            return Err(format!(
-                "cannot enter `{key}`: the value there is a {}, not a table",
-                other.type_str()
-            ))
-        }
+        other => return Err(format!("cannot enter `{key}`: the value there is a {}, not a table", other.type_str())),
     };
     set_path(child, rest, value)
 }
 
-fn build(
-    raw: RawScene,
-    file: &str,
-    base_dir: Option<&Path>,
-    toml_text: String,
-) -> Result<Scene, SceneError> {
+fn build(raw: RawScene, file: &str, base_dir: Option<&Path>, toml_text: String) -> Result<Scene, SceneError> {
     let c = Ctx { file };
     if raw.format_version != FORMAT_VERSION {
         return Err(c.invalid(
@@ -432,24 +380,16 @@ fn build(
 
     // Materials, in name order (a BTreeMap), so indices do not depend on file layout.
     if raw.materials.is_empty() {
-        return Err(c.invalid(
-            "materials",
-            "{}",
-            "at least one material table, e.g. [materials.grain]",
-        ));
+        return Err(c.invalid("materials", "{}", "at least one material table, e.g. [materials.grain]"));
     }
     let names: Vec<String> = raw.materials.keys().cloned().collect();
     let mut materials = Vec::new();
     for (name, m) in &raw.materials {
         let k = |f: &str| format!("materials.{name}.{f}");
         let damping = match m.damping {
-            RawDamping::Constant {
-                normal_n_s_m,
-                tangential_n_s_m,
-            } => Damping::Constant {
+            RawDamping::Constant { normal_n_s_m, tangential_n_s_m } => Damping::Constant {
                 normal_n_s_m: c.non_negative(&k("damping.normal_n_s_m"), normal_n_s_m)?,
-                tangential_n_s_m: c
-                    .non_negative(&k("damping.tangential_n_s_m"), tangential_n_s_m)?,
+                tangential_n_s_m: c.non_negative(&k("damping.tangential_n_s_m"), tangential_n_s_m)?,
             },
             RawDamping::Ratio { normal, tangential } => Damping::Ratio {
                 normal: c.non_negative(&k("damping.normal"), normal)?,
@@ -460,10 +400,8 @@ fn build(
             name: name.clone(),
             density_kg_m3: c.positive(&k("density_kg_m3"), m.density_kg_m3)?,
             law: ContactLaw {
-                normal_stiffness_n_m: c
-                    .positive(&k("normal_stiffness_n_m"), m.normal_stiffness_n_m)?,
-                tangential_stiffness_n_m: c
-                    .non_negative(&k("tangential_stiffness_n_m"), m.tangential_stiffness_n_m)?,
+                normal_stiffness_n_m: c.positive(&k("normal_stiffness_n_m"), m.normal_stiffness_n_m)?,
+                tangential_stiffness_n_m: c.non_negative(&k("tangential_stiffness_n_m"), m.tangential_stiffness_n_m)?,
                 damping,
                 friction: c.non_negative(&k("friction"), m.friction)?,
                 allow_tension: raw.contact.allow_tension,
@@ -478,13 +416,7 @@ fn build(
     };
     let mut new_particles = Vec::new();
     for (i, p) in raw.particles.list.iter().enumerate() {
-        new_particles.push(particle(
-            &c,
-            &format!("particles.list[{i}]"),
-            p,
-            default_material,
-            &names,
-        )?);
+        new_particles.push(particle(&c, &format!("particles.list[{i}]"), p, default_material, &names)?);
     }
     if let Some(f) = &raw.particles.file {
         let path = match base_dir {
@@ -502,18 +434,10 @@ fn build(
         let rmin = c.positive(&k("radius_min_m"), l.radius_min_m)?;
         let rmax = c.positive(&k("radius_max_m"), l.radius_max_m)?;
         if rmax < rmin {
-            return Err(c.invalid(
-                &k("radius_max_m"),
-                rmax,
-                &format!("≥ radius_min_m = {rmin}"),
-            ));
+            return Err(c.invalid(&k("radius_max_m"), rmax, &format!("≥ radius_min_m = {rmin}")));
         }
         if 2.0 * rmax > spacing {
-            return Err(c.invalid(
-                &k("spacing_m"),
-                spacing,
-                &format!("≥ 2 × radius_max_m = {}", 2.0 * rmax),
-            ));
+            return Err(c.invalid(&k("spacing_m"), spacing, &format!("≥ 2 × radius_max_m = {}", 2.0 * rmax)));
         }
         let v = c.vec(&k("velocity_m_s"), l.velocity_m_s)?;
         let material = match &l.material {
@@ -525,16 +449,8 @@ fn build(
         for row in 0..l.ny {
             for col in 0..l.nx {
                 let x = origin + Vec2::new(col as f64 * spacing, row as f64 * spacing);
-                let r = if rmax > rmin {
-                    rng.range(rmin, rmax)
-                } else {
-                    rmin
-                };
-                new_particles.push(NewParticle {
-                    v,
-                    material,
-                    ..NewParticle::at(x, r)
-                });
+                let r = if rmax > rmin { rng.range(rmin, rmax) } else { rmin };
+                new_particles.push(NewParticle { v, material, ..NewParticle::at(x, r) });
             }
         }
     }
@@ -544,11 +460,7 @@ fn build(
     for (name, g) in &raw.walls {
         let k = |f: &str| format!("walls.{name}.{f}");
         if g.segments.is_empty() {
-            return Err(c.invalid(
-                &k("segments"),
-                "[]",
-                "at least one segment [x0, y0, x1, y1]",
-            ));
+            return Err(c.invalid(&k("segments"), "[]", "at least one segment [x0, y0, x1, y1]"));
         }
         let gi = walls.groups.len() as u16;
         let mut length = 0.0;
@@ -578,11 +490,7 @@ fn build(
     for (i, s) in raw.stages.iter().enumerate() {
         let k = |f: &str| format!("stages[{i}].{f}");
         if s.max_steps.is_none() && s.max_time_s.is_none() {
-            return Err(c.invalid(
-                &k("max_time_s"),
-                "(missing)",
-                "max_time_s or max_steps, so the stage ends",
-            ));
+            return Err(c.invalid(&k("max_time_s"), "(missing)", "max_time_s or max_steps, so the stage ends"));
         }
         if let Some(t) = s.max_time_s {
             c.positive(&k("max_time_s"), t)?;
@@ -594,18 +502,11 @@ fn build(
                 c.invalid(
                     &key,
                     format!("\"{g}\""),
-                    &format!(
-                        "a wall group, one of {:?}",
-                        raw.walls.keys().collect::<Vec<_>>()
-                    ),
+                    &format!("a wall group, one of {:?}", raw.walls.keys().collect::<Vec<_>>()),
                 )
             })?;
-            let length: f64 = walls
-                .segments
-                .iter()
-                .filter(|seg| seg.group as usize == gi)
-                .map(|seg| (seg.b - seg.a).norm())
-                .sum();
+            let length: f64 =
+                walls.segments.iter().filter(|seg| seg.group as usize == gi).map(|seg| (seg.b - seg.a).norm()).sum();
             wall_motions.push((gi, motion(&c, &key, m, length)?));
         }
         let sw = &s.stop_when;
@@ -626,41 +527,34 @@ fn build(
             },
             check_interval_steps: s.check_interval_steps.max(1),
             actions: StageActions {
-                gravity_m_s2: s
-                    .gravity_m_s2
-                    .map(|g| c.vec(&k("gravity_m_s2"), g))
-                    .transpose()?,
-                friction: s
-                    .friction
-                    .map(|f| c.non_negative(&k("friction"), f))
-                    .transpose()?,
+                gravity_m_s2: s.gravity_m_s2.map(|g| c.vec(&k("gravity_m_s2"), g)).transpose()?,
+                friction: s.friction.map(|f| c.non_negative(&k("friction"), f)).transpose()?,
                 wall_motions,
             },
         });
     }
 
     // Numerics.
-    let min_radius = new_particles
-        .iter()
-        .map(|p| p.radius_m)
-        .fold(f64::INFINITY, f64::min);
+    let min_radius = new_particles.iter().map(|p| p.radius_m).fold(f64::INFINITY, f64::min);
     let skin = match raw.contact.verlet_skin_m {
         Some(s) => c.positive("contact.verlet_skin_m", s)?,
         None if min_radius.is_finite() => 0.5 * min_radius,
         None => 1e-3,
     };
-    let mut time_step = TimeStepPolicy::default();
+    let mut time_step = TimeStepPolicy { allow_beyond_limit: raw.time_step.allow_beyond_limit, ..Default::default() };
     if let Some(f) = raw.time_step.safety_factor {
-        if !(f > 0.0 && f <= 1.0) {
-            return Err(c.invalid("time_step.safety_factor", f, "a number in (0, 1]"));
+        let max = if time_step.allow_beyond_limit { 10.0 } else { 1.0 };
+        if !(f > 0.0 && f <= max) {
+            let expected = if time_step.allow_beyond_limit {
+                "a number in (0, 10]"
+            } else {
+                "a number in (0, 1] (beyond 1 only with time_step.allow_beyond_limit = true)"
+            };
+            return Err(c.invalid("time_step.safety_factor", f, expected));
         }
         time_step.safety_factor = f;
     }
-    time_step.fixed_dt_s = raw
-        .time_step
-        .fixed_dt_s
-        .map(|d| c.positive("time_step.fixed_dt_s", d))
-        .transpose()?;
+    time_step.fixed_dt_s = raw.time_step.fixed_dt_s.map(|d| c.positive("time_step.fixed_dt_s", d)).transpose()?;
     let mut guard = GuardSettings::default();
     if let Some(r) = raw.guard.max_overlap_ratio {
         guard.max_overlap_ratio = c.positive("guard.max_overlap_ratio", r)?;
@@ -683,29 +577,20 @@ fn build(
     for p in new_particles {
         world.add_particle(p);
     }
-    world.refresh_time_step().map_err(|e| {
-        c.invalid(
-            "time_step.fixed_dt_s",
-            raw.time_step.fixed_dt_s.unwrap_or(0.0),
-            &e.to_string(),
-        )
-    })?;
+    world
+        .refresh_time_step()
+        .map_err(|e| c.invalid("time_step.fixed_dt_s", raw.time_step.fixed_dt_s.unwrap_or(0.0), &e.to_string()))?;
 
     Ok(Scene {
         file: file.to_string(),
         toml: toml_text,
         name: raw.name.unwrap_or_else(|| {
-            Path::new(file)
-                .file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_default()
+            Path::new(file).file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default()
         }),
         seed: raw.seed,
         world,
         stages,
-        output: OutputSettings {
-            progress_interval_steps: raw.output.progress_interval_steps.unwrap_or(1000).max(1),
-        },
+        output: OutputSettings { progress_interval_steps: raw.output.progress_interval_steps.unwrap_or(1000).max(1) },
     })
 }
 
@@ -716,26 +601,15 @@ fn particle(
     default_material: u16,
     names: &[String],
 ) -> Result<NewParticle, SceneError> {
-    let x = Vec2::new(
-        c.finite(&format!("{key}.x_m"), p.x_m)?,
-        c.finite(&format!("{key}.y_m"), p.y_m)?,
-    );
+    let x = Vec2::new(c.finite(&format!("{key}.x_m"), p.x_m)?, c.finite(&format!("{key}.y_m"), p.y_m)?);
     let r = c.positive(&format!("{key}.radius_m"), p.radius_m)?;
-    let v = Vec2::new(
-        c.finite(&format!("{key}.vx_m_s"), p.vx_m_s)?,
-        c.finite(&format!("{key}.vy_m_s"), p.vy_m_s)?,
-    );
+    let v = Vec2::new(c.finite(&format!("{key}.vx_m_s"), p.vx_m_s)?, c.finite(&format!("{key}.vy_m_s"), p.vy_m_s)?);
     let omega = c.finite(&format!("{key}.omega_rad_s"), p.omega_rad_s)?;
     let material = match &p.material {
         Some(n) => c.material(&format!("{key}.material"), n, names)?,
         None => default_material,
     };
-    Ok(NewParticle {
-        v,
-        omega,
-        material,
-        ..NewParticle::at(x, r)
-    })
+    Ok(NewParticle { v, omega, material, ..NewParticle::at(x, r) })
 }
 
 /// A CSV with a header: `x_m,y_m,radius_m` and optionally `vx_m_s,vy_m_s,omega_rad_s,material`.
@@ -749,13 +623,7 @@ fn read_particle_csv(
     let mut reader = csv::ReaderBuilder::new()
         .trim(csv::Trim::All)
         .from_path(path)
-        .map_err(|e| {
-            c.invalid(
-                "particles.file",
-                format!("\"{shown}\""),
-                &format!("a readable CSV file ({e})"),
-            )
-        })?;
+        .map_err(|e| c.invalid("particles.file", format!("\"{shown}\""), &format!("a readable CSV file ({e})")))?;
     let mut out = Vec::new();
     for (row, rec) in reader.deserialize::<RawParticle>().enumerate() {
         let rec = rec.map_err(|e| {
@@ -765,54 +633,30 @@ fn read_particle_csv(
                 &format!("columns x_m,y_m,radius_m[,vx_m_s,vy_m_s,omega_rad_s,material] ({e})"),
             )
         })?;
-        out.push(particle(
-            c,
-            &format!("particles.file \"{shown}\" row {}", row + 2),
-            &rec,
-            default_material,
-            names,
-        )?);
+        out.push(particle(c, &format!("particles.file \"{shown}\" row {}", row + 2), &rec, default_material, names)?);
     }
     Ok(out)
 }
 
-fn motion(
-    c: &Ctx,
-    key: &str,
-    m: &RawMotion,
-    group_length_m: f64,
-) -> Result<WallMotion, SceneError> {
+fn motion(c: &Ctx, key: &str, m: &RawMotion, group_length_m: f64) -> Result<WallMotion, SceneError> {
     Ok(match *m {
         RawMotion::Fixed => WallMotion::Fixed,
-        RawMotion::Velocity { velocity_m_s } => WallMotion::Velocity {
-            velocity_m_s: c.vec(&format!("{key}.velocity_m_s"), velocity_m_s)?,
-        },
-        RawMotion::Free {
-            axis,
-            mass_kg,
-            damping_n_s_m,
-        } => WallMotion::Free {
+        RawMotion::Velocity { velocity_m_s } => {
+            WallMotion::Velocity { velocity_m_s: c.vec(&format!("{key}.velocity_m_s"), velocity_m_s)? }
+        }
+        RawMotion::Free { axis, mass_kg, damping_n_s_m } => WallMotion::Free {
             axis: c.unit(&format!("{key}.axis"), axis)?,
             mass_kg: c.positive(&format!("{key}.mass_kg"), mass_kg)?,
             damping_n_s_m: c.non_negative(&format!("{key}.damping_n_s_m"), damping_n_s_m)?,
         },
-        RawMotion::Servo {
-            direction,
-            target_stress_pa,
-            target_force_n,
-            length_m,
-            gain,
-            max_speed_m_s,
-        } => {
+        RawMotion::Servo { direction, target_stress_pa, target_force_n, length_m, gain, max_speed_m_s } => {
             let target_force_n = match (target_stress_pa, target_force_n) {
                 (Some(s), None) => {
                     let l = match length_m {
                         Some(l) => c.positive(&format!("{key}.length_m"), l)?,
                         None => group_length_m,
                     };
-                    c.positive(&format!("{key}.target_stress_pa"), s)?
-                        * l
-                        * crate::math::THICKNESS_M
+                    c.positive(&format!("{key}.target_stress_pa"), s)? * l * crate::math::THICKNESS_M
                 }
                 (None, Some(f)) => c.positive(&format!("{key}.target_force_n"), f)?,
                 (Some(_), Some(f)) => {
@@ -831,11 +675,7 @@ fn motion(
                 }
             };
             if !(gain > 0.0 && gain <= 1.0) {
-                return Err(c.invalid(
-                    &format!("{key}.gain"),
-                    gain,
-                    "a number in (0, 1] (SPEC: 0.5–0.8)",
-                ));
+                return Err(c.invalid(&format!("{key}.gain"), gain, "a number in (0, 1] (SPEC: 0.5–0.8)"));
             }
             WallMotion::Servo {
                 direction: c.unit(&format!("{key}.direction"), direction)?,

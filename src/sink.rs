@@ -19,13 +19,7 @@ pub trait EventSink {
     fn step_done(&mut self, _world: &World) -> SinkResult {
         Ok(())
     }
-    fn stage_ended(
-        &mut self,
-        _world: &World,
-        _index: usize,
-        _stage: &Stage,
-        _outcome: &StageOutcome,
-    ) -> SinkResult {
+    fn stage_ended(&mut self, _world: &World, _index: usize, _stage: &Stage, _outcome: &StageOutcome) -> SinkResult {
         Ok(())
     }
     /// Always called, also when the run failed, so a logger can finalise its file.
@@ -50,17 +44,13 @@ impl EventSink for Tee<'_> {
         self.0.iter_mut().try_for_each(|s| s.run_started(w))
     }
     fn stage_started(&mut self, w: &World, i: usize, st: &Stage) -> SinkResult {
-        self.0
-            .iter_mut()
-            .try_for_each(|s| s.stage_started(w, i, st))
+        self.0.iter_mut().try_for_each(|s| s.stage_started(w, i, st))
     }
     fn step_done(&mut self, w: &World) -> SinkResult {
         self.0.iter_mut().try_for_each(|s| s.step_done(w))
     }
     fn stage_ended(&mut self, w: &World, i: usize, st: &Stage, o: &StageOutcome) -> SinkResult {
-        self.0
-            .iter_mut()
-            .try_for_each(|s| s.stage_ended(w, i, st, o))
+        self.0.iter_mut().try_for_each(|s| s.stage_ended(w, i, st, o))
     }
     fn run_ended(&mut self, w: &World, r: Result<(), &EngineError>) -> SinkResult {
         // Every sink gets to finalise, even if one fails; the first error is returned.

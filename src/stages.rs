@@ -83,10 +83,8 @@ impl Stage {
         if s.is_empty() {
             return false;
         }
-        s.kinetic_energy_below_j
-            .is_none_or(|e| w.energy.kinetic_j < e)
-            && s.unbalanced_force_ratio_below
-                .is_none_or(|r| unbalanced_force_ratio(w) < r)
+        s.kinetic_energy_below_j.is_none_or(|e| w.energy.kinetic_j < e)
+            && s.unbalanced_force_ratio_below.is_none_or(|r| unbalanced_force_ratio(w) < r)
     }
 }
 
@@ -110,12 +108,8 @@ pub fn run_stage(
     sink: &mut dyn EventSink,
 ) -> Result<StageOutcome, EngineError> {
     stage.apply(w)?;
-    let sink_err = |w: &World, e: crate::sink::SinkError| EngineError::Sink {
-        step: w.step,
-        message: e.to_string(),
-    };
-    sink.stage_started(w, index, stage)
-        .map_err(|e| sink_err(w, e))?;
+    let sink_err = |w: &World, e: crate::sink::SinkError| EngineError::Sink { step: w.step, message: e.to_string() };
+    sink.stage_started(w, index, stage).map_err(|e| sink_err(w, e))?;
     let (step0, t0) = (w.step, w.time_s);
     let interval = stage.check_interval_steps.max(1);
     let reason = loop {
@@ -125,52 +119,30 @@ pub fn run_stage(
             break StopReason::MaxSteps;
         }
         // Half a step of tolerance so a duration that is a multiple of Δt ends on time.
-        if stage
-            .max_time_s
-            .is_some_and(|t| elapsed >= t - 0.5 * w.dt_s)
-        {
+        if stage.max_time_s.is_some_and(|t| elapsed >= t - 0.5 * w.dt_s) {
             break StopReason::MaxTime;
         }
-        if steps % interval == 0
-            && elapsed >= stage.stop_when.min_time_s
-            && steps > 0
-            && stage.criteria_hold(w)
-        {
+        if steps % interval == 0 && elapsed >= stage.stop_when.min_time_s && steps > 0 && stage.criteria_hold(w) {
             break StopReason::Settled;
         }
         step(w)?;
         sink.step_done(w).map_err(|e| sink_err(w, e))?;
         if sink.interrupted() {
-            return Err(EngineError::Interrupted {
-                step: w.step,
-                time_s: w.time_s,
-            });
+            return Err(EngineError::Interrupted { step: w.step, time_s: w.time_s });
         }
     };
-    let outcome = StageOutcome {
-        reason,
-        steps: w.step - step0,
-        time_s: w.time_s - t0,
-    };
-    sink.stage_ended(w, index, stage, &outcome)
-        .map_err(|e| sink_err(w, e))?;
+    let outcome = StageOutcome { reason, steps: w.step - step0, time_s: w.time_s - t0 };
+    sink.stage_ended(w, index, stage, &outcome).map_err(|e| sink_err(w, e))?;
     Ok(outcome)
 }
 
 /// Runs all stages in order. The sink's `run_ended` is called whatever happens.
-pub fn run(
-    w: &mut World,
-    stages: &[Stage],
-    sink: &mut dyn EventSink,
-) -> Result<Vec<StageOutcome>, EngineError> {
+pub fn run(w: &mut World, stages: &[Stage], sink: &mut dyn EventSink) -> Result<Vec<StageOutcome>, EngineError> {
     let result = (|| {
         w.refresh_time_step()?;
         ensure_forces(w)?;
         start_ledger(w);
-        sink.run_started(w).map_err(|e| EngineError::Sink {
-            step: w.step,
-            message: e.to_string(),
-        })?;
+        sink.run_started(w).map_err(|e| EngineError::Sink { step: w.step, message: e.to_string() })?;
         let mut outcomes = Vec::new();
         for (i, s) in stages.iter().enumerate() {
             outcomes.push(run_stage(w, i, s, sink)?);
@@ -180,10 +152,7 @@ pub fn run(
     let end = sink.run_ended(w, result.as_ref().map(|_| ()));
     match (result, end) {
         (Err(e), _) => Err(e),
-        (Ok(_), Err(e)) => Err(EngineError::Sink {
-            step: w.step,
-            message: e.to_string(),
-        }),
+        (Ok(_), Err(e)) => Err(EngineError::Sink { step: w.step, message: e.to_string() }),
         (Ok(o), Ok(())) => Ok(o),
     }
 }

@@ -9,19 +9,10 @@ pub fn ensure_forces(world: &mut World) -> Result<(), EngineError> {
     if world.forces_current {
         return Ok(());
     }
-    if world
-        .verlet
-        .needs_rebuild(&world.particles.x, &world.particles.radius_m, &world.walls)
-    {
-        rebuild(world);
+    if world.verlet.needs_rebuild(&world.particles.x, &world.particles.radius_m, &world.walls) {
+        rebuild(world)?;
     }
-    let s = world.contacts.compute_forces(
-        &mut world.particles,
-        &mut world.walls,
-        &world.laws,
-        world.dt_s,
-        false,
-    );
+    let s = world.contacts.compute_forces(&mut world.particles, &mut world.walls, &world.laws, world.dt_s, false);
     // No dissipation is booked here: nothing moved since the last evaluation.
     world.max_overlap_ratio = s.max_overlap_ratio;
     world.max_overlap_particle = s.max_overlap_particle;
@@ -29,12 +20,12 @@ pub fn ensure_forces(world: &mut World) -> Result<(), EngineError> {
     check_overlap(world)
 }
 
-fn rebuild(world: &mut World) {
+fn rebuild(world: &mut World) -> Result<(), EngineError> {
     let skin = world.verlet.skin_m;
     world.contacts.rebuild(&world.particles, &world.walls, skin);
-    world
-        .verlet
-        .record(&world.particles.x, &world.particles.radius_m, &world.walls);
+    world.verlet.record(&world.particles.x, &world.particles.radius_m, &world.walls);
+    // The candidate contacts changed: so may the stable step.
+    world.refresh_time_step()
 }
 
 fn check_overlap(world: &World) -> Result<(), EngineError> {
@@ -50,13 +41,7 @@ fn check_overlap(world: &World) -> Result<(), EngineError> {
 }
 
 impl World {
-    pub(crate) fn instability(
-        &self,
-        particle_id: u64,
-        quantity: &'static str,
-        value: f64,
-        limit: f64,
-    ) -> EngineError {
+    pub(crate) fn instability(&self, particle_id: u64, quantity: &'static str, value: f64, limit: f64) -> EngineError {
         EngineError::Instability {
             step: self.step,
             time_s: self.time_s,
@@ -77,8 +62,9 @@ pub fn step(world: &mut World) -> Result<(), EngineError> {
 
     // Walls take their new velocities from the forces at this step, then move.
     let wall_work = world.walls.advance(dt);
-    let s =
-        crate::integrate::leapfrog(&mut world.particles, world.gravity_m_s2, dt, world.rotation);
+    let kick = 0.5 * (world.dt_prev_s + dt);
+    let s = crate::integrate::leapfrog(&mut world.particles, world.gravity_m_s2, kick, dt, world.rotation);
+    world.dt_prev_s = dt;
     world.step += 1;
     world.time_s += dt;
 
@@ -93,19 +79,10 @@ pub fn step(world: &mut World) -> Result<(), EngineError> {
         return Err(world.instability(id, "position or velocity", f64::NAN, f64::MAX));
     }
 
-    if world
-        .verlet
-        .needs_rebuild(&world.particles.x, &world.particles.radius_m, &world.walls)
-    {
-        rebuild(world);
+    if world.verlet.needs_rebuild(&world.particles.x, &world.particles.radius_m, &world.walls) {
+        rebuild(world)?;
     }
-    let f = world.contacts.compute_forces(
-        &mut world.particles,
-        &mut world.walls,
-        &world.laws,
-        dt,
-        true,
-    );
+    let f = world.contacts.compute_forces(&mut world.particles, &mut world.walls, &world.laws, dt, true);
     world.energy.dissipated_normal_j += f.dissipated_normal_j;
     world.energy.dissipated_tangential_j += f.dissipated_tangential_j;
     world.max_overlap_ratio = f.max_overlap_ratio;
@@ -130,8 +107,6 @@ pub fn step(world: &mut World) -> Result<(), EngineError> {
 fn fastest(world: &World) -> usize {
     let p = &world.particles;
     (0..p.len())
-        .max_by(|&a, &b| {
-            (p.mass_kg[a] * p.v[a].norm2()).total_cmp(&(p.mass_kg[b] * p.v[b].norm2()))
-        })
+        .max_by(|&a, &b| (p.mass_kg[a] * p.v[a].norm2()).total_cmp(&(p.mass_kg[b] * p.v[b].norm2())))
         .unwrap_or(0)
 }

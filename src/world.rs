@@ -21,14 +21,14 @@ pub struct Material {
 pub struct TimeStepPolicy {
     pub safety_factor: f64,
     pub fixed_dt_s: Option<f64>,
+    /// For stability studies only: accept a fixed Δt or a safety factor beyond the limit
+    /// (the instability guard still watches the run).
+    pub allow_beyond_limit: bool,
 }
 
 impl Default for TimeStepPolicy {
     fn default() -> Self {
-        TimeStepPolicy {
-            safety_factor: 0.5,
-            fixed_dt_s: None,
-        }
+        TimeStepPolicy { safety_factor: 0.5, fixed_dt_s: None, allow_beyond_limit: false }
     }
 }
 
@@ -43,10 +43,7 @@ pub struct GuardSettings {
 
 impl Default for GuardSettings {
     fn default() -> Self {
-        GuardSettings {
-            max_overlap_ratio: 0.5,
-            energy_factor: 2.0,
-        }
+        GuardSettings { max_overlap_ratio: 0.5, energy_factor: 2.0 }
     }
 }
 
@@ -84,11 +81,7 @@ pub enum EngineError {
         limit_dt_s: f64,
     },
     #[error("time_step.fixed_dt_s = {fixed_dt_s:e} s exceeds the stable limit {limit_dt_s:e} s set by {mode}")]
-    TimeStepTooLarge {
-        fixed_dt_s: f64,
-        limit_dt_s: f64,
-        mode: String,
-    },
+    TimeStepTooLarge { fixed_dt_s: f64, limit_dt_s: f64, mode: String },
     #[error("output failed at step {step}: {message}")]
     Sink { step: u64, message: String },
     #[error("interrupted at step {step} (t = {time_s:.6e} s)")]
@@ -107,6 +100,9 @@ pub struct World {
     pub guard: GuardSettings,
     pub verlet: VerletTracker,
     pub dt_s: f64,
+    /// Δt of the previous step: the kick spans the mean of the two when Δt changes. Zero
+    /// before the first step, so the first kick is the half step `v(Δt/2) = v(0) + a Δt/2`.
+    pub dt_prev_s: f64,
     pub limit: StepLimit,
     pub time_s: f64,
     pub step: u64,
@@ -126,20 +122,15 @@ impl World {
             particles: Particles::default(),
             walls: Walls::default(),
             contacts: ContactStore::default(),
-            laws: LawTable {
-                n_materials: 0,
-                laws: Vec::new(),
-            },
+            laws: LawTable { n_materials: 0, laws: Vec::new() },
             materials,
             gravity_m_s2: Vec2::ZERO,
             time_step: TimeStepPolicy::default(),
             guard: GuardSettings::default(),
             verlet: VerletTracker::new(skin_m),
             dt_s: 0.0,
-            limit: StepLimit {
-                dt_s: f64::INFINITY,
-                mode: crate::integrate::LimitingMode::None,
-            },
+            dt_prev_s: 0.0,
+            limit: StepLimit { dt_s: f64::INFINITY, mode: crate::integrate::LimitingMode::None },
             time_s: 0.0,
             step: 0,
             energy: EnergyLedger::default(),
@@ -161,10 +152,7 @@ impl World {
                 laws.push(ContactLaw::mix(&a.law, &b.law));
             }
         }
-        self.laws = LawTable {
-            n_materials: n,
-            laws,
-        };
+        self.laws = LawTable { n_materials: n, laws };
         self.forces_current = false;
     }
 
@@ -182,8 +170,12 @@ impl World {
         self.forces_current = false;
     }
 
-    /// Re-derives the stable limit and Δt from the current particles and laws. Call after
-    /// particles, materials or friction change.
+    /// Re-derives the stable limit and Δt from the current particles, laws and (when the
+    /// Verlet list is current) candidate contacts. Called after particles, materials or
+    /// friction change and after every neighbour rebuild.
+    ///
+    /// Δt is lowered at once when the limit falls, and raised only when the safe value
+    /// exceeds it by 10 %, so it does not flicker with every rebuild.
     pub fn refresh_time_step(&mut self) -> Result<(), EngineError> {
         let wall_materials: Vec<u16> = {
             let mut m: Vec<u16> = self.walls.groups.iter().map(|g| g.material).collect();
@@ -192,9 +184,16 @@ impl World {
             m
         };
         self.limit = stable_limit(&self.particles, &self.laws, &wall_materials);
+        if self.verlet.valid {
+            let (dt, id) = self.contacts.coordination_limit(&self.particles, &self.walls, &self.laws);
+            if dt < self.limit.dt_s {
+                self.limit =
+                    StepLimit { dt_s: dt, mode: crate::integrate::LimitingMode::Coordination { particle_id: id } };
+            }
+        }
         self.rotation = self.laws.any_friction() || self.particles.omega.iter().any(|&w| w != 0.0);
-        self.dt_s = match self.time_step.fixed_dt_s {
-            Some(dt) if dt > self.limit.dt_s => {
+        let wanted = match self.time_step.fixed_dt_s {
+            Some(dt) if dt > self.limit.dt_s && !self.time_step.allow_beyond_limit => {
                 return Err(EngineError::TimeStepTooLarge {
                     fixed_dt_s: dt,
                     limit_dt_s: self.limit.dt_s,
@@ -203,10 +202,13 @@ impl World {
             }
             Some(dt) => dt,
             None if self.limit.dt_s.is_finite() => self.time_step.safety_factor * self.limit.dt_s,
-            // No contact can ever form: any step is stable; take one that moves the fastest
-            // disc by a tenth of the skin, or a millisecond.
+            // No contact can ever form (one disc, no walls): any step is stable.
             None => 1e-3,
         };
+        let fixed = self.time_step.fixed_dt_s.is_some();
+        if fixed || self.dt_s == 0.0 || wanted < self.dt_s || wanted > 1.1 * self.dt_s {
+            self.dt_s = wanted;
+        }
         Ok(())
     }
 

@@ -101,10 +101,7 @@ fn main() {
 fn real_main() -> Result<()> {
     let args = Args::parse();
     if let Some(n) = args.threads {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(n)
-            .build_global()
-            .context("--threads")?;
+        rayon::ThreadPoolBuilder::new().num_threads(n).build_global().context("--threads")?;
     }
     let mut overrides = args.set.clone();
     if let Some(seed) = args.seed {
@@ -112,12 +109,7 @@ fn real_main() -> Result<()> {
     }
     let mut scene = match &args.scene {
         Some(p) => Scene::from_file(p, &overrides)?,
-        None => Scene::from_str(
-            DEFAULT_SCENE,
-            "<embedded deposition.toml>",
-            None,
-            &overrides,
-        )?,
+        None => Scene::from_str(DEFAULT_SCENE, "<embedded deposition.toml>", None, &overrides)?,
     };
     let verbose = !args.quiet;
     let mut progress = Progress {
@@ -160,17 +152,19 @@ fn summary(scene: &Scene, wall_s: f64) {
         w.step as f64 * w.particles.len() as f64 / wall_s.max(1e-9),
         w.verlet.rebuilds
     );
-    println!("energy (J)      kinetic {:.4e}  stored {:.4e}  dissipated {:.4e} (normal {:.4e}, tangential {:.4e})",
-        e.kinetic_j, measure::stored_energy(w), e.dissipated_normal_j + e.dissipated_tangential_j, e.dissipated_normal_j, e.dissipated_tangential_j);
+    println!(
+        "energy (J)      kinetic {:.4e}  stored {:.4e}  dissipated {:.4e} (normal {:.4e}, tangential {:.4e})",
+        e.kinetic_j,
+        measure::stored_energy(w),
+        e.dissipated_normal_j + e.dissipated_tangential_j,
+        e.dissipated_normal_j,
+        e.dissipated_tangential_j
+    );
     println!(
         "                work of gravity {:.4e}  work of walls {:.4e}  balance error {:.3e}",
         e.gravity_work_j,
         e.wall_work_j,
-        if put_in.abs() > 0.0 {
-            (have - put_in) / put_in.abs()
-        } else {
-            0.0
-        }
+        if put_in.abs() > 0.0 { (have - put_in) / put_in.abs() } else { 0.0 }
     );
     println!(
         "max overlap     {:.3e} of the smaller radius   unbalanced force ratio {:.3e}",

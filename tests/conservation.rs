@@ -1,0 +1,158 @@
+//! Energy balance, thread-count determinism, and particle insert/remove consistency.
+
+mod common;
+use common::*;
+use crushdem::contact::Damping;
+use crushdem::math::{Rng, Vec2};
+use crushdem::measure::energy_balance;
+use crushdem::particles::NewParticle;
+use crushdem::sink::NullSink;
+use crushdem::stages::run;
+use crushdem::world::World;
+
+/// Polydisperse discs dropped into a box under gravity, with the study's contact law.
+fn deposition(nx: usize, ny: usize, seed: u64, r_min: f64, r_max: f64) -> World {
+    let mut w =
+        world(law(3.5e7, 1.2e7, Damping::Constant { normal_n_s_m: 2.7e3, tangential_n_s_m: 1.6e3 }, 0.5, false));
+    w.gravity_m_s2 = Vec2::new(0.0, -9.81);
+    let s = 0.01;
+    let mut rng = Rng::new(seed);
+    for j in 0..ny {
+        for i in 0..nx {
+            let jitter = Vec2::new(rng.range(-0.5, 0.5), rng.range(-0.5, 0.5)) * (0.05 * s);
+            let v = Vec2::new(rng.range(-0.1, 0.1), 0.0);
+            w.add_particle(NewParticle {
+                v,
+                omega: rng.range(-5.0, 5.0),
+                ..NewParticle::at(
+                    Vec2::new((i as f64 + 0.5) * s, (j as f64 + 0.5) * s) + jitter,
+                    rng.range(r_min, r_max) * s,
+                )
+            });
+        }
+    }
+    let (wx, wy) = (nx as f64 * s, 2.0 * ny as f64 * s);
+    fixed_wall(
+        &mut w,
+        "box",
+        &[
+            (Vec2::new(0.0, 0.0), Vec2::new(wx, 0.0)),
+            (Vec2::new(0.0, 0.0), Vec2::new(0.0, wy)),
+            (Vec2::new(wx, 0.0), Vec2::new(wx, wy)),
+        ],
+    );
+    w
+}
+
+#[test]
+fn damped_deposition_energy_balance_within_one_percent() {
+    // Kinetic + stored + dissipated = initial + work of gravity and walls. The dashpot work is
+    // booked with mid-step rates (second order); the residual is the tangential spring's
+    // first-order booking and the unbooked last step, well under 1 % at the default Δt.
+    let mut w = deposition(15, 10, 5, 0.25, 0.45);
+    run(&mut w, &[stage("deposit", 0.3)], &mut NullSink).unwrap();
+    let (have, put_in) = energy_balance(&w);
+    assert!(w.energy.dissipated_tangential_j > 0.01 * w.energy.dissipated_normal_j, "friction must take part");
+    assert!(w.energy.gravity_work_j > 0.0);
+    let err = (have - put_in) / put_in;
+    assert!(err.abs() < 0.01, "energy balance error {err:e} (have {have:e}, put in {put_in:e})");
+}
+
+fn bits(w: &World) -> Vec<u64> {
+    let p = &w.particles;
+    let mut out = Vec::new();
+    for k in 0..p.len() {
+        out.extend([
+            p.id[k],
+            p.x[k].x.to_bits(),
+            p.x[k].y.to_bits(),
+            p.v[k].x.to_bits(),
+            p.v[k].y.to_bits(),
+            p.omega[k].to_bits(),
+        ]);
+        out.extend([p.force[k].x.to_bits(), p.force[k].y.to_bits(), p.torque[k].to_bits()]);
+    }
+    out.extend(w.contacts.spring_n.iter().map(|s| s.to_bits()));
+    out.extend([
+        w.energy.dissipated_normal_j.to_bits(),
+        w.energy.dissipated_tangential_j.to_bits(),
+        w.energy.kinetic_j.to_bits(),
+    ]);
+    out
+}
+
+#[test]
+fn state_is_bit_identical_for_one_and_two_threads() {
+    // Enough discs and pairs to span several parallel chunks.
+    let go = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| {
+            // A jammed box: discs start overlapping their neighbours, so thousands of
+            // frictional contacts stay closed through the run.
+            let mut w = deposition(60, 40, 9, 0.5, 0.56);
+            w.gravity_m_s2 = Vec2::new(0.0, -9.81);
+            let g = w.walls.segments[0].group;
+            w.walls.segments.push(crushdem::boundary::Segment {
+                a: Vec2::new(0.0, 0.4),
+                b: Vec2::new(0.6, 0.4),
+                group: g,
+            });
+            let mut st = stage("deposit", 1.0);
+            st.max_steps = Some(3000);
+            run(&mut w, &[st], &mut NullSink).unwrap();
+            assert!(w.contacts.pair_count() > 2 * crushdem::contacts::CHUNK, "{} pairs", w.contacts.pair_count());
+            bits(&w)
+        })
+    };
+    let (one, two) = (go(1), go(2));
+    assert!(one == two, "1 and 2 threads diverged");
+}
+
+#[test]
+fn removal_keeps_contacts_and_history_consistent() {
+    let mut w = deposition(8, 6, 2, 0.25, 0.45);
+    run(&mut w, &[stage("deposit", 0.25)], &mut NullSink).unwrap();
+    // Remember every sticking contact's history by ids.
+    let before: Vec<((u64, u64), f64)> =
+        w.contacts.ids.iter().zip(&w.contacts.spring_n).filter(|(_, &s)| s != 0.0).map(|(k, &s)| (*k, s)).collect();
+    assert!(before.len() > 5);
+    let victim = w.contacts.ids[w.contacts.spring_n.iter().position(|&s| s != 0.0).unwrap()].0;
+    let n = w.particles.len();
+    let idx = w.particles.index_of(victim).unwrap();
+    w.remove_particle(idx);
+    crushdem::stepper::ensure_forces(&mut w).unwrap();
+    assert_eq!(w.particles.len(), n - 1);
+    assert!(w.particles.index_of(victim).is_none());
+    // No contact refers to the removed id, every index is in range and matches its ids.
+    for (k, &(a, b)) in w.contacts.ids.iter().enumerate() {
+        assert!(a != victim && b != victim);
+        assert_eq!(w.particles.id[w.contacts.i[k] as usize], a);
+        assert_eq!(w.particles.id[w.contacts.j[k] as usize], b);
+        assert!(a < b, "pairs are oriented by id");
+    }
+    // Surviving contacts kept their tangential history across the rebuild.
+    for ((a, b), s) in before.into_iter().filter(|((a, b), _)| *a != victim && *b != victim) {
+        let k = w.contacts.ids.iter().position(|&key| key == (a, b)).expect("contact survived");
+        assert_eq!(w.contacts.spring_n[k], s, "history of ({a}, {b})");
+    }
+    // New ids are never reused.
+    let id = w.add_particle(NewParticle::at(Vec2::new(0.04, 0.2), 0.003));
+    assert!(id > victim && id >= n as u64);
+}
+
+#[test]
+fn wall_candidates_match_brute_force() {
+    let w = deposition(20, 10, 4, 0.25, 0.45);
+    let mut got = Vec::new();
+    crushdem::neighbor::wall_candidates(&w.particles.x, &w.particles.radius_m, &w.walls, 0.002, &mut got);
+    let mut want = Vec::new();
+    for k in 0..w.particles.len() {
+        for (s, seg) in w.walls.segments.iter().enumerate() {
+            if crushdem::geometry::segment_distance(w.particles.x[k], seg.a, seg.b) < w.particles.radius_m[k] + 0.002 {
+                want.push((k as u32, s as u32));
+            }
+        }
+    }
+    assert!(!want.is_empty());
+    assert_eq!(got, want);
+}

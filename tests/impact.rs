@@ -1,0 +1,165 @@
+//! Normal impacts against the closed forms of the linear spring–dashpot oscillator.
+//!
+//! Tolerances: the scheme's errors scale with the step measured in the fastest time scale of
+//! the contact, `s = Δt·ω(ζ + √(1+ζ²))` (ω alone when undamped, the dashpot rate 2ζω when
+//! over-damped): the lagged dashpot and the unresolved instant at which the force vanishes
+//! each shift e by O(s). The tests run at ω·Δt = 0.01 and allow |Δe| ≤ s, and on the contact
+//! duration one step at each end plus s·t_c.
+
+mod common;
+use common::*;
+use crushdem::contact::Damping;
+use crushdem::math::Vec2;
+use crushdem::sink::NullSink;
+use crushdem::stepper::step;
+use crushdem::world::World;
+
+/// Closed-form restitution and contact time of a linear spring–dashpot impact.
+/// `clip`: no tension (contact ends when the force vanishes, Schwager & Pöschel 2007).
+fn analytic(omega: f64, zeta: f64, clip: bool) -> (f64, f64) {
+    let beta = zeta * omega;
+    // Overlap and rate per unit approach speed, for every damping regime.
+    let xv = |t: f64| -> (f64, f64) {
+        let e = (-beta * t).exp();
+        if zeta < 1.0 {
+            let wd = omega * (1.0 - zeta * zeta).sqrt();
+            (e * (wd * t).sin() / wd, e * ((wd * t).cos() - beta / wd * (wd * t).sin()))
+        } else if zeta == 1.0 {
+            (t * e, e * (1.0 - beta * t))
+        } else {
+            let wt = omega * (zeta * zeta - 1.0).sqrt();
+            (e * (wt * t).sinh() / wt, e * ((wt * t).cosh() - beta / wt * (wt * t).sinh()))
+        }
+    };
+    // End of contact: overlap (tension) or force (clip) returns to zero.
+    let end = |t: f64| {
+        let (x, v) = xv(t);
+        if clip {
+            omega * omega * x + 2.0 * beta * v
+        } else {
+            x
+        }
+    };
+    // March to the first sign change, then bisect.
+    let dt = 1e-4 / omega;
+    let mut t = dt;
+    while end(t) > 0.0 {
+        t += dt;
+        assert!(t < 1e3 / omega, "no end of contact");
+    }
+    let (mut lo, mut hi) = (t - dt, t);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if end(mid) > 0.0 {
+            lo = mid
+        } else {
+            hi = mid
+        }
+    }
+    let tc = 0.5 * (lo + hi);
+    (-xv(tc).1, tc)
+}
+
+struct Impact {
+    restitution: f64,
+    duration_s: f64,
+}
+
+/// Runs a disc into a wall (or into an equal disc) and measures the outcome.
+fn run_impact(zeta: f64, clip: bool, disc_disc: bool, omega_dt: f64) -> (Impact, f64) {
+    let (r, kn, v0) = (0.005, 1e6, 0.5);
+    let m_eff = if disc_disc { 0.5 * mass(r) } else { mass(r) };
+    let omega = (kn / m_eff).sqrt();
+    let eta = zeta * 2.0 * (kn * m_eff).sqrt();
+    let mut w = world(law(kn, 0.0, Damping::Constant { normal_n_s_m: eta, tangential_n_s_m: 0.0 }, 0.0, !clip));
+    // Start just out of contact, approaching head-on.
+    let gap = 1e-5;
+    if disc_disc {
+        disc(&mut w, Vec2::new(-r - gap, 0.0), r, Vec2::new(v0, 0.0), 0.0);
+        disc(&mut w, Vec2::new(r + gap, 0.0), r, Vec2::new(-v0, 0.0), 0.0);
+    } else {
+        disc(&mut w, Vec2::new(0.0, r + gap), r, Vec2::new(0.0, -v0), 0.0);
+        fixed_wall(&mut w, "floor", &[(Vec2::new(-1.0, 0.0), Vec2::new(1.0, 0.0))]);
+    }
+    w.time_step.fixed_dt_s = Some(omega_dt / omega);
+    crushdem::stages::run(&mut w, &[], &mut NullSink).unwrap();
+    let (mut t_in, mut t_out) = (None, None);
+    for _ in 0..2_000_000 {
+        step(&mut w).unwrap();
+        let touching = w.contacts.record.iter().chain(&w.contacts.wrecord).any(|c| c.active && c.normal_n != 0.0);
+        if touching && t_in.is_none() {
+            t_in = Some(w.time_s);
+        }
+        if !touching && t_in.is_some() {
+            t_out = Some(w.time_s);
+            break;
+        }
+    }
+    let speed = |w: &World| if disc_disc { w.particles.v[1].x - w.particles.v[0].x } else { w.particles.v[0].y };
+    let e = speed(&w) / (if disc_disc { 2.0 } else { 1.0 } * v0);
+    (Impact { restitution: e, duration_s: t_out.unwrap() - t_in.unwrap() }, omega)
+}
+
+fn check(zeta: f64, clip: bool, disc_disc: bool) {
+    let wdt = 0.01;
+    let (got, omega) = run_impact(zeta, clip, disc_disc, wdt);
+    let (e, tc) = analytic(omega, zeta, clip);
+    let dt = wdt / omega;
+    let s = wdt * (zeta + (1.0 + zeta * zeta).sqrt());
+    let what = format!("ζ = {zeta}, clip = {clip}, disc-disc = {disc_disc}");
+    assert!((got.restitution - e).abs() <= s, "{what}: e = {} vs {e}", got.restitution);
+    assert!((got.duration_s - tc).abs() <= 2.0 * dt + s * tc, "{what}: t_c = {} vs {tc}", got.duration_s);
+}
+
+#[test]
+fn restitution_and_duration_with_tension_allowed() {
+    for zeta in [0.0, 0.1, 0.3, 0.7] {
+        check(zeta, false, false);
+        check(zeta, false, true);
+    }
+}
+
+#[test]
+fn restitution_and_duration_with_no_tension_clip() {
+    for zeta in [0.1, 0.5, 1.0, 1.5, 3.0] {
+        check(zeta, true, false);
+        check(zeta, true, true);
+    }
+}
+
+#[test]
+fn undamped_impact_is_elastic() {
+    let (got, omega) = run_impact(0.0, true, false, 0.01);
+    assert!((got.restitution - 1.0).abs() < 1e-3, "e = {}", got.restitution);
+    assert!((got.duration_s - std::f64::consts::PI / omega).abs() < 2.0 * 0.01 / omega);
+}
+
+#[test]
+fn undamped_bouncing_conserves_energy_over_many_impacts() {
+    let (r, kn) = (0.005, 1e6);
+    let mut w = world(law(kn, 0.0, Damping::Constant { normal_n_s_m: 0.0, tangential_n_s_m: 0.0 }, 0.0, false));
+    disc(&mut w, Vec2::new(0.02, 0.013), r, Vec2::new(0.7, -0.3), 0.0);
+    let (a, b, c, d) = (Vec2::new(0.0, 0.0), Vec2::new(0.04, 0.0), Vec2::new(0.04, 0.03), Vec2::new(0.0, 0.03));
+    fixed_wall(&mut w, "box", &[(a, b), (b, c), (c, d), (d, a)]);
+    let omega = (kn / mass(r)).sqrt();
+    let wdt = 0.05;
+    w.time_step.fixed_dt_s = Some(wdt / omega);
+    crushdem::stages::run(&mut w, &[], &mut NullSink).unwrap();
+    let e0 = crushdem::measure::kinetic_energy_j(&w);
+    let mut impacts = 0;
+    let mut touching = false;
+    let mut worst: f64 = 0.0;
+    while impacts < 200 {
+        step(&mut w).unwrap();
+        let now = w.contacts.wrecord.iter().any(|c| c.active);
+        if now && !touching {
+            impacts += 1;
+        }
+        touching = now;
+        if !now {
+            worst = worst.max((crushdem::measure::kinetic_energy_j(&w) / e0 - 1.0).abs());
+        }
+    }
+    // Leapfrog is symplectic: the energy error between impacts is O((ωΔt)²) and does not grow.
+    assert!(worst < wdt * wdt, "energy error {worst:e} after {impacts} impacts");
+}
