@@ -76,7 +76,13 @@ pub fn step(world: &mut World) -> Result<(), EngineError> {
 
     if let Some(k) = s.non_finite {
         let id = world.particles.id[k];
-        return Err(world.instability(id, "position or velocity", f64::NAN, f64::MAX));
+        return Err(EngineError::NonFinite {
+            step: world.step,
+            time_s: world.time_s,
+            particle_id: id,
+            dt_s: world.dt_s,
+            limit_dt_s: world.limit.dt_s,
+        });
     }
 
     if world.verlet.needs_rebuild(&world.particles.x, &world.particles.radius_m, &world.walls) {
@@ -95,7 +101,7 @@ pub fn step(world: &mut World) -> Result<(), EngineError> {
         let k = fastest(world);
         return Err(world.instability(
             world.particles.id[k],
-            "kinetic energy of the system (J)",
+            "system kinetic energy (J; the particle named is the fastest)",
             s.kinetic_j,
             world.guard.energy_factor * bound,
         ));

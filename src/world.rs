@@ -67,8 +67,8 @@ pub struct EnergyLedger {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum EngineError {
     #[error(
-        "numerical instability at step {step} (t = {time_s:.6e} s): {quantity} of particle {particle_id} \
-         is {value:.4e}, limit {limit:.4e}; reduce time_step.safety_factor (Δt = {dt_s:.4e} s, derived limit {limit_dt_s:.4e} s)"
+        "numerical instability at step {step} (t = {time_s:.6e} s): {quantity} = {value:.4e} exceeds {limit:.4e}, \
+         at particle {particle_id}; reduce time_step.safety_factor (Δt = {dt_s:.4e} s, derived limit {limit_dt_s:.4e} s)"
     )]
     Instability {
         step: u64,
@@ -80,6 +80,11 @@ pub enum EngineError {
         dt_s: f64,
         limit_dt_s: f64,
     },
+    #[error(
+        "numerical instability at step {step} (t = {time_s:.6e} s): non-finite position or velocity at particle \
+         {particle_id}; reduce time_step.safety_factor (Δt = {dt_s:.4e} s, derived limit {limit_dt_s:.4e} s)"
+    )]
+    NonFinite { step: u64, time_s: f64, particle_id: u64, dt_s: f64, limit_dt_s: f64 },
     #[error("time_step.fixed_dt_s = {fixed_dt_s:e} s exceeds the stable limit {limit_dt_s:e} s set by {mode}")]
     TimeStepTooLarge { fixed_dt_s: f64, limit_dt_s: f64, mode: String },
     #[error("output failed at step {step}: {message}")]
