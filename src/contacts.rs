@@ -236,12 +236,13 @@ impl ContactStore {
         if start.len() != p.len() + 1 {
             return (f64::INFINITY, 0);
         }
-        let per_chunk: Vec<(f64, u64)> = (0..p.len())
-            .collect::<Vec<_>>()
+        let per_chunk: Vec<(f64, u64)> = p
+            .mass_kg
             .par_chunks(CHUNK)
-            .map(|idx| {
+            .enumerate()
+            .map(|(ci, chunk)| {
                 let mut best = (f64::INFINITY, 0u64);
-                for &a in idx {
+                for a in ci * CHUNK..ci * CHUNK + chunk.len() {
                     let (mut stiff, mut damp) = (0.0, 0.0);
                     let ma = p.mass_kg[a];
                     for &e in &entries[start[a] as usize..start[a + 1] as usize] {

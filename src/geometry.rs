@@ -18,12 +18,6 @@ pub struct ContactGeometry {
     pub arm2_m: f64,
 }
 
-impl ContactGeometry {
-    pub fn point(&self, x1: Vec2) -> Vec2 {
-        x1 + self.normal * self.arm1_m
-    }
-}
-
 /// Disc–disc contact, `None` when the discs do not overlap.
 #[inline(always)]
 pub fn disc_disc(x1: Vec2, r1: f64, x2: Vec2, r2: f64) -> Option<ContactGeometry> {

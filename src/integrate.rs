@@ -108,8 +108,6 @@ pub struct StepSummary {
     pub kinetic_j: f64,
     /// Work of gravity over the step, `Σ m g·Δx` (J).
     pub gravity_work_j: f64,
-    /// Largest displacement this step (m).
-    pub max_step_m: f64,
     /// First particle (index) with a non-finite position or velocity.
     pub non_finite: Option<usize>,
 }
@@ -125,7 +123,6 @@ pub fn leapfrog(p: &mut Particles, gravity: Vec2, kick_s: f64, dt_s: f64, rotati
             .enumerate()
             .map(|(c, ((x, v), w))| {
                 let mut s = StepSummary::default();
-                let mut max2 = 0.0f64;
                 for q in 0..x.len() {
                     let k = c * CHUNK + q;
                     let vk = v[q] + (force[k] * inv_m[k] + gravity) * kick_s;
@@ -141,19 +138,16 @@ pub fn leapfrog(p: &mut Particles, gravity: Vec2, kick_s: f64, dt_s: f64, rotati
                     }
                     s.kinetic_j += ke;
                     s.gravity_work_j += m * gravity.dot(step);
-                    max2 = max2.max(step.norm2());
                     if s.non_finite.is_none() && !(x[q].is_finite() && vk.is_finite() && w[q].is_finite()) {
                         s.non_finite = Some(k);
                     }
                 }
-                s.max_step_m = max2.sqrt();
                 s
             })
             .collect();
     sums.into_iter().fold(StepSummary::default(), |a, b| StepSummary {
         kinetic_j: a.kinetic_j + b.kinetic_j,
         gravity_work_j: a.gravity_work_j + b.gravity_work_j,
-        max_step_m: a.max_step_m.max(b.max_step_m),
         non_finite: a.non_finite.or(b.non_finite),
     })
 }
