@@ -1,21 +1,27 @@
 //! crushdem: a 2D discrete-element simulator of crushable granular materials.
 //!
-//! Layers, bottom up: `math` → `particles`, `geometry` → `contact` (pure kernels),
+//! Engine layers, bottom up: `math` → `particles`, `geometry` → `contact` (pure kernels),
 //! `neighbor`, `boundary` → `contacts` (store + force loop), `integrate` → `world` →
-//! `stepper`, `stages`, `measure` → `scene` (TOML in, World out). Reporting goes through
-//! the `sink::EventSink` trait; nothing here writes a file format.
+//! `stepper`, `stages`, `measure` → `scene` (TOML in, World out). The engine reports
+//! through the `sink::EventSink` trait and names no file format. Above it: `log` (sinks
+//! writing MCAP / HDF5), `replay` (bounded-memory readers of those logs) and `tables`
+//! (Parquet), which the `simulate` and `analyze` binaries wire together.
 
 pub mod boundary;
 pub mod contact;
 pub mod contacts;
+pub mod events;
 pub mod geometry;
 pub mod integrate;
+pub mod log;
 pub mod math;
 pub mod measure;
 pub mod neighbor;
 pub mod particles;
+pub mod replay;
 pub mod scene;
 pub mod sink;
 pub mod stages;
 pub mod stepper;
+pub mod tables;
 pub mod world;

@@ -11,6 +11,7 @@ use serde::Deserialize;
 use crate::boundary::{Segment, WallGroup, WallMotion};
 use crate::contact::{ContactLaw, Damping};
 use crate::math::{Rng, Vec2};
+use crate::log::{ChannelSettings, LogSettings};
 use crate::particles::NewParticle;
 use crate::stages::{Stage, StageActions, StopWhen};
 use crate::world::{GuardSettings, Material, TimeStepPolicy, World};
@@ -213,6 +214,25 @@ struct RawStopWhen {
 #[serde(deny_unknown_fields)]
 struct RawOutput {
     progress_interval_steps: Option<u64>,
+    flush_interval_steps: Option<u64>,
+    particles: Option<RawChannel>,
+    contacts: Option<RawChannel>,
+    walls: Option<RawChannel>,
+    #[serde(rename = "macro")]
+    macro_series: Option<RawChannel>,
+    breakage: Option<bool>,
+}
+
+#[derive(Deserialize, Debug)]
+#[serde(deny_unknown_fields)]
+struct RawChannel {
+    interval_steps: u64,
+    #[serde(default = "yes")]
+    at_stage_end: bool,
+}
+
+fn yes() -> bool {
+    true
 }
 
 // ---------------------------------------------------------------- validated layer
@@ -221,6 +241,8 @@ struct RawOutput {
 #[derive(Clone, Debug, PartialEq)]
 pub struct OutputSettings {
     pub progress_interval_steps: u64,
+    /// What the log writes, and how often.
+    pub log: LogSettings,
 }
 
 /// A validated scene, ready to build.
@@ -590,7 +612,35 @@ fn build(raw: RawScene, file: &str, base_dir: Option<&Path>, toml_text: String) 
         seed: raw.seed,
         world,
         stages,
-        output: OutputSettings { progress_interval_steps: raw.output.progress_interval_steps.unwrap_or(1000).max(1) },
+        output: output_settings(&c, &raw.output)?,
+    })
+}
+
+fn output_settings(c: &Ctx, o: &RawOutput) -> Result<OutputSettings, SceneError> {
+    let channel = |name: &str, ch: &Option<RawChannel>| -> Result<Option<ChannelSettings>, SceneError> {
+        match ch {
+            None => Ok(None),
+            Some(r) if r.interval_steps == 0 => {
+                Err(c.invalid(&format!("output.{name}.interval_steps"), 0, "a whole number of steps ≥ 1 (leave the table out to turn the channel off)"))
+            }
+            Some(r) => Ok(Some(ChannelSettings { interval_steps: r.interval_steps, at_stage_end: r.at_stage_end })),
+        }
+    };
+    let positive = |key: &str, v: Option<u64>, default: u64| match v {
+        Some(0) => Err(c.invalid(key, 0, "a whole number of steps ≥ 1")),
+        Some(n) => Ok(n),
+        None => Ok(default),
+    };
+    Ok(OutputSettings {
+        progress_interval_steps: positive("output.progress_interval_steps", o.progress_interval_steps, 1000)?,
+        log: LogSettings {
+            particles: channel("particles", &o.particles)?,
+            contacts: channel("contacts", &o.contacts)?,
+            walls: channel("walls", &o.walls)?,
+            macro_series: channel("macro", &o.macro_series)?,
+            breakage: o.breakage.unwrap_or(true),
+            flush_interval_steps: positive("output.flush_interval_steps", o.flush_interval_steps, 10_000)?,
+        },
     })
 }
 

@@ -2,6 +2,7 @@
 //! calls it; loggers, progress displays and test recorders implement it. The engine never
 //! names a file format.
 
+use crate::events::BreakageEvent;
 use crate::stages::{Stage, StageOutcome};
 use crate::world::{EngineError, World};
 
@@ -20,6 +21,10 @@ pub trait EventSink {
         Ok(())
     }
     fn stage_ended(&mut self, _world: &World, _index: usize, _stage: &Stage, _outcome: &StageOutcome) -> SinkResult {
+        Ok(())
+    }
+    /// A particle broke (after the replacement, so `world` holds the fragments).
+    fn breakage(&mut self, _world: &World, _event: &BreakageEvent) -> SinkResult {
         Ok(())
     }
     /// Always called, also when the run failed, so a logger can finalise its file.
@@ -51,6 +56,9 @@ impl EventSink for Tee<'_> {
     }
     fn stage_ended(&mut self, w: &World, i: usize, st: &Stage, o: &StageOutcome) -> SinkResult {
         self.0.iter_mut().try_for_each(|s| s.stage_ended(w, i, st, o))
+    }
+    fn breakage(&mut self, w: &World, e: &BreakageEvent) -> SinkResult {
+        self.0.iter_mut().try_for_each(|s| s.breakage(w, e))
     }
     fn run_ended(&mut self, w: &World, r: Result<(), &EngineError>) -> SinkResult {
         // Every sink gets to finalise, even if one fails; the first error is returned.

@@ -51,6 +51,16 @@ pub enum StopReason {
     Settled,
 }
 
+impl StopReason {
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            StopReason::MaxSteps => "max_steps",
+            StopReason::MaxTime => "max_time",
+            StopReason::Settled => "settled",
+        }
+    }
+}
+
 #[derive(Clone, Debug, PartialEq)]
 pub struct StageOutcome {
     pub reason: StopReason,

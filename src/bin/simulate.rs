@@ -1,26 +1,45 @@
-//! `simulate [SCENE.toml] [--set key=value ...] [--seed N] [--threads N]`
+//! `simulate [SCENE.toml] [-o RUN_DIR] [--format mcap|hdf5|both] [--seed N] [--threads N] [--set key=value ...]`
 //!
-//! Thin: parse arguments, load the scene, run the stages, print a summary.
+//! Thin: parse arguments, load the scene, open the log, run the stages, print a summary.
+//! SIGINT/SIGTERM stop the run cleanly (the log is finalised); a second SIGINT exits at once.
 
-use std::path::PathBuf;
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::Instant;
 
-use anyhow::{Context, Result};
-use clap::Parser;
+use anyhow::{bail, Context, Result};
+use clap::{Parser, ValueEnum};
+use crushdem::log::{Backend, Logger, McapLog, RunInfo};
 use crushdem::measure;
 use crushdem::scene::Scene;
-use crushdem::sink::{EventSink, SinkResult};
+use crushdem::sink::{EventSink, SinkResult, Tee};
 use crushdem::stages::{Stage, StageOutcome};
 use crushdem::world::{EngineError, World};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 /// The embedded default scene: a small gravity deposition that runs in seconds.
 const DEFAULT_SCENE: &str = include_str!("../../examples/deposition.toml");
 
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum Format {
+    Mcap,
+    Hdf5,
+    Both,
+}
+
 #[derive(Parser, Debug)]
-#[command(version, about = "Run a crushdem scene")]
+#[command(version, about = "Run a crushdem scene and log everything it asks for")]
 struct Args {
     /// Scene file (TOML). Without one, the embedded deposition example runs.
     scene: Option<PathBuf>,
+    /// Run directory for the log (run.mcap / run.h5). Default: runs/<scene name>.
+    #[arg(short, long, value_name = "RUN_DIR")]
+    out: Option<PathBuf>,
+    /// Log format.
+    #[arg(long, value_enum, default_value = "mcap")]
+    format: Format,
     /// Override any scene key, e.g. --set time_step.safety_factor=0.3 (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     set: Vec<String>,
@@ -30,75 +49,130 @@ struct Args {
     /// Worker threads (default: all cores). Results do not depend on it.
     #[arg(long)]
     threads: Option<usize>,
-    /// No progress lines on stderr.
+    /// Replace a log already in RUN_DIR.
+    #[arg(long)]
+    force: bool,
+    /// No progress on stderr.
     #[arg(long, short)]
     quiet: bool,
 }
 
+/// Stage lines on stderr, and a progress bar when stderr is a terminal.
 struct Progress {
-    every: u64,
-    verbose: bool,
-    started: Instant,
+    lines: bool,
+    bar: ProgressBar,
     stage_started: Instant,
-    stage_name: String,
+    stage_step0: u64,
+    stage_t0: f64,
+    stage: Option<Stage>,
+    sigint: Arc<AtomicBool>,
+    sigterm: Arc<AtomicBool>,
+}
+
+impl Progress {
+    fn fraction(&self, w: &World) -> f64 {
+        let Some(s) = &self.stage else { return 0.0 };
+        let by_steps = s.max_steps.map_or(0.0, |n| (w.step - self.stage_step0) as f64 / n.max(1) as f64);
+        let by_time = s.max_time_s.map_or(0.0, |t| (w.time_s - self.stage_t0) / t);
+        by_steps.max(by_time).clamp(0.0, 1.0)
+    }
+    fn say(&self, line: String) {
+        if self.lines {
+            self.bar.suspend(|| eprintln!("{line}"));
+        }
+    }
 }
 
 impl EventSink for Progress {
     fn stage_started(&mut self, w: &World, i: usize, s: &Stage) -> SinkResult {
         self.stage_started = Instant::now();
-        self.stage_name = s.name.clone();
-        if self.verbose {
-            eprintln!(
-                "stage {i} `{}`: {} particles, Δt = {:.3e} s ({:.2} × limit {:.3e} s, {:?})",
-                s.name,
-                w.particles.len(),
-                w.dt_s,
-                w.dt_s / w.limit.dt_s,
-                w.limit.dt_s,
-                w.limit.mode
-            );
-        }
+        self.stage_step0 = w.step;
+        self.stage_t0 = w.time_s;
+        self.stage = Some(s.clone());
+        self.bar.reset();
+        self.bar.set_position(0);
+        self.say(format!(
+            "stage {i} `{}`: {} particles, Δt = {:.3e} s ({:.2} × limit {:.3e} s, {:?})",
+            s.name,
+            w.particles.len(),
+            w.dt_s,
+            w.dt_s / w.limit.dt_s,
+            w.limit.dt_s,
+            w.limit.mode
+        ));
         Ok(())
     }
     fn step_done(&mut self, w: &World) -> SinkResult {
-        if self.verbose && w.step % self.every == 0 {
-            let rate = w.step as f64 / self.started.elapsed().as_secs_f64().max(1e-9);
-            eprintln!(
-                "  [{}] step {} t = {:.4e} s  KE = {:.3e} J  contacts {}  {:.0} steps/s",
-                self.stage_name,
-                w.step,
-                w.time_s,
-                w.energy.kinetic_j,
-                w.contacts.record.iter().filter(|r| r.active).count(),
-                rate
-            );
+        if !self.bar.is_hidden() && w.step % 128 == 0 {
+            let name = self.stage.as_ref().map_or("", |s| s.name.as_str());
+            let rate = (w.step - self.stage_step0) as f64 / self.stage_started.elapsed().as_secs_f64().max(1e-9);
+            self.bar.set_position((self.fraction(w) * 1000.0) as u64);
+            self.bar.set_message(format!("{name}  step {}  t = {:.4e} s  {:.0} steps/s", w.step, w.time_s, rate));
         }
         Ok(())
     }
     fn stage_ended(&mut self, w: &World, i: usize, s: &Stage, o: &StageOutcome) -> SinkResult {
-        if self.verbose {
-            eprintln!(
-                "stage {i} `{}` ended ({:?}) after {} steps, {:.4e} s simulated, {:.2} s wall, UFR {:.2e}",
-                s.name,
-                o.reason,
-                o.steps,
-                o.time_s,
-                self.stage_started.elapsed().as_secs_f64(),
-                measure::unbalanced_force_ratio(w)
-            );
-        }
+        self.say(format!(
+            "stage {i} `{}` ended ({}) after {} steps, {:.4e} s simulated, {:.2} s wall, UFR {:.2e}",
+            s.name,
+            o.reason.as_str(),
+            o.steps,
+            o.time_s,
+            self.stage_started.elapsed().as_secs_f64(),
+            measure::unbalanced_force_ratio(w)
+        ));
         Ok(())
+    }
+    fn run_ended(&mut self, _w: &World, _r: Result<(), &EngineError>) -> SinkResult {
+        self.bar.finish_and_clear();
+        Ok(())
+    }
+    fn interrupted(&self) -> bool {
+        self.sigint.load(Ordering::Relaxed) || self.sigterm.load(Ordering::Relaxed)
     }
 }
 
 fn main() {
-    if let Err(e) = real_main() {
-        eprintln!("error: {e:#}");
-        std::process::exit(1);
+    match real_main() {
+        Ok(code) => std::process::exit(code),
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::exit(1);
+        }
     }
 }
 
-fn real_main() -> Result<()> {
+/// Creates the run directory and refuses to overwrite a log unless asked to.
+fn prepare_run_dir(dir: &Path, names: &[&str], force: bool) -> Result<()> {
+    if dir.exists() && !dir.is_dir() {
+        bail!("output {} exists and is not a directory", dir.display());
+    }
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create the run directory {}", dir.display()))?;
+    for n in names {
+        let p = dir.join(n);
+        if p.exists() && !force {
+            bail!("{} already holds a log; choose another -o or pass --force to replace it", p.display());
+        }
+    }
+    // Writability is checked by creating the log itself, before the first step.
+    if let Some(free) = free_bytes(dir) {
+        if free < 1 << 20 {
+            bail!("the run directory {} has only {free} bytes free", dir.display());
+        }
+    }
+    Ok(())
+}
+
+fn free_bytes(dir: &Path) -> Option<u64> {
+    use std::os::unix::ffi::OsStrExt;
+    let c = std::ffi::CString::new(dir.as_os_str().as_bytes()).ok()?;
+    let mut s: libc::statvfs = unsafe { std::mem::zeroed() };
+    // SAFETY: `c` is a valid NUL-terminated path and `s` a properly sized out-parameter.
+    let rc = unsafe { libc::statvfs(c.as_ptr(), &mut s) };
+    (rc == 0).then(|| s.f_bavail as u64 * s.f_frsize as u64)
+}
+
+fn real_main() -> Result<i32> {
     let args = Args::parse();
     if let Some(n) = args.threads {
         rayon::ThreadPoolBuilder::new().num_threads(n).build_global().context("--threads")?;
@@ -111,26 +185,116 @@ fn real_main() -> Result<()> {
         Some(p) => Scene::from_file(p, &overrides)?,
         None => Scene::from_str(DEFAULT_SCENE, "<embedded deposition.toml>", None, &overrides)?,
     };
-    let verbose = !args.quiet;
-    let mut progress = Progress {
-        every: scene.output.progress_interval_steps,
-        verbose,
-        started: Instant::now(),
-        stage_started: Instant::now(),
-        stage_name: String::new(),
+    let run_dir = args.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(&scene.name));
+    let want_mcap = matches!(args.format, Format::Mcap | Format::Both);
+    let want_hdf5 = matches!(args.format, Format::Hdf5 | Format::Both);
+    if want_hdf5 && !cfg!(feature = "hdf5") {
+        bail!("--format {:?}: this build has no HDF5 support; rebuild with `cargo build --release --features hdf5` (needs libhdf5-dev)", args.format);
+    }
+    let mut names = Vec::new();
+    if want_mcap {
+        names.push("run.mcap");
+    }
+    if want_hdf5 {
+        names.push("run.h5");
+    }
+    prepare_run_dir(&run_dir, &names, args.force)?;
+
+    let info = RunInfo {
+        scene_name: scene.name.clone(),
+        scene_file: scene.file.clone(),
+        scene_toml: scene.toml.clone(),
+        overrides: overrides.clone(),
+        seed: scene.seed,
+        threads: rayon::current_num_threads() as u32,
     };
+    let log_settings = scene.output.log.clone();
+    let sink_err = |e: crushdem::sink::SinkError| anyhow::anyhow!("{e}");
+    let mut backends: Vec<Box<dyn Backend>> = Vec::new();
+    if want_mcap {
+        backends.push(Box::new(McapLog::create(&run_dir.join("run.mcap"), &log_settings).map_err(sink_err)?));
+    }
+    #[cfg(feature = "hdf5")]
+    if want_hdf5 {
+        let h5 = crushdem::log::hdf5_log::Hdf5Log::create(&run_dir.join("run.h5"), &log_settings).map_err(sink_err)?;
+        backends.push(Box::new(h5));
+    }
+    let mut logger = Logger::new(backends, log_settings, info);
+
+    let sigint = Arc::new(AtomicBool::new(false));
+    let sigterm = Arc::new(AtomicBool::new(false));
+    // A second SIGINT while the first is being honoured exits at once.
+    signal_hook::flag::register_conditional_shutdown(signal_hook::consts::SIGINT, 130, sigint.clone())?;
+    signal_hook::flag::register(signal_hook::consts::SIGINT, sigint.clone())?;
+    signal_hook::flag::register(signal_hook::consts::SIGTERM, sigterm.clone())?;
+
+    let terminal = std::io::stderr().is_terminal();
+    let bar = if terminal && !args.quiet {
+        let b = ProgressBar::with_draw_target(Some(1000), ProgressDrawTarget::stderr_with_hz(5));
+        b.set_style(
+            ProgressStyle::with_template("{spinner} [{bar:30}] {percent:>3}% {msg}  ETA {eta}")
+                .expect("static template")
+                .progress_chars("=> "),
+        );
+        b
+    } else {
+        ProgressBar::hidden()
+    };
+    let mut progress = Progress {
+        lines: !args.quiet,
+        bar,
+        stage_started: Instant::now(),
+        stage_step0: 0,
+        stage_t0: 0.0,
+        stage: None,
+        sigint: sigint.clone(),
+        sigterm: sigterm.clone(),
+    };
+
     let t0 = Instant::now();
-    let result = crushdem::stages::run(&mut scene.world, &scene.stages, &mut progress);
+    let result = {
+        let mut sinks = Tee(vec![&mut progress, &mut logger]);
+        crushdem::stages::run(&mut scene.world, &scene.stages, &mut sinks)
+    };
     let wall = t0.elapsed().as_secs_f64();
-    summary(&scene, wall);
+    summary(&scene, wall, &run_dir, &names, &logger.stats);
+    write_timing(&run_dir, &scene, wall);
     match result {
-        Ok(_) => Ok(()),
-        Err(e @ EngineError::Interrupted { .. }) => Err(e.into()),
-        Err(e) => Err(anyhow::Error::new(e).context(format!("scene {} failed", scene.file))),
+        Ok(_) => Ok(0),
+        Err(e @ EngineError::Interrupted { .. }) => {
+            eprintln!("{e}; the log is complete up to that step");
+            Ok(if sigterm.load(Ordering::Relaxed) { 143 } else { 130 })
+        }
+        Err(e) => {
+            eprintln!("error: scene {} failed: {e}", scene.file);
+            eprintln!("the log in {} holds everything up to step {}", run_dir.display(), scene.world.step);
+            Ok(1)
+        }
     }
 }
 
-fn summary(scene: &Scene, wall_s: f64) {
+/// Wall-clock facts of the run, kept beside (not in) the log so the log stays bit-identical.
+fn write_timing(dir: &Path, scene: &Scene, wall_s: f64) {
+    let w = &scene.world;
+    let t = serde_json::json!({
+        "wall_s": wall_s,
+        "threads": rayon::current_num_threads(),
+        "steps": w.step,
+        "particles": w.particles.len(),
+        "particle_steps_per_s": w.step as f64 * w.particles.len() as f64 / wall_s.max(1e-9),
+    });
+    if let Err(e) = std::fs::write(dir.join("timing.json"), format!("{t:#}\n")) {
+        eprintln!("warning: cannot write timing.json: {e}");
+    }
+}
+
+fn summary(
+    scene: &Scene,
+    wall_s: f64,
+    run_dir: &Path,
+    logs: &[&str],
+    stats: &crushdem::log::logger::LogStats,
+) {
     let w = &scene.world;
     let e = &w.energy;
     let (have, put_in) = measure::energy_balance(w);
@@ -174,4 +338,13 @@ fn summary(scene: &Scene, wall_s: f64) {
     for (name, f) in measure::wall_forces(w) {
         println!("wall `{name}`      force ({:.4e}, {:.4e}) N/m", f.x, f.y);
     }
+    for n in logs {
+        let p = run_dir.join(n);
+        let size = std::fs::metadata(&p).map(|m| m.len()).unwrap_or(0);
+        println!("log             {}  {:.2} MB", p.display(), size as f64 / 1e6);
+    }
+    println!(
+        "                {} messages: {} particle / {} contact frames, {} breakage events",
+        stats.messages, stats.particle_frames, stats.contact_frames, stats.breakage_events
+    );
 }

@@ -1,0 +1,235 @@
+//! The log: `EventSink` implementations that write a run to MCAP (and HDF5 with the `hdf5`
+//! feature), the schema constants they share, and the run's metadata. The engine above
+//! knows nothing of this module.
+
+pub mod frames;
+#[cfg(feature = "hdf5")]
+pub mod hdf5_log;
+pub mod logger;
+pub mod mcap_log;
+pub mod records;
+pub mod schema;
+
+use std::collections::BTreeMap;
+
+use serde_json::json;
+use sha2::{Digest, Sha256};
+
+use crate::world::World;
+
+pub use logger::{Backend, Channel, Logger};
+pub use mcap_log::McapLog;
+
+/// Topics of the MCAP channels (HDF5 groups and Parquet tables use the last component).
+pub mod topic {
+    pub const PARTICLES: &str = "/frame/particles";
+    pub const CONTACTS: &str = "/frame/contacts";
+    pub const WALLS: &str = "/frame/walls";
+    pub const MACRO: &str = "/series/macro";
+    pub const STAGE: &str = "/run/stage";
+    pub const BREAKAGE: &str = "/events/breakage";
+}
+
+/// Message encoding of the bulk channels: each message is a complete Arrow IPC stream
+/// (schema + one record batch), so `pyarrow.ipc.open_stream(message.data)` reads it alone.
+pub const ARROW_ENCODING: &str = "arrow.ipc.stream";
+/// Schema encoding of the bulk channels: the field table of `schemas/mcap/*.json`.
+pub const ARROW_SCHEMA_ENCODING: &str = "crushdem.fields.json";
+
+/// Names of the MCAP metadata records.
+pub const META_RUN: &str = "crushdem.run";
+pub const META_ENVIRONMENT: &str = "crushdem.environment";
+pub const META_RUN_END: &str = "crushdem.run_end";
+
+/// What `log_time` and `publish_time` of every message mean.
+pub const LOG_TIME_MEANING: &str = "simulated time in nanoseconds, round(sim_time_s * 1e9); publish_time is the same";
+
+/// When a periodic channel writes: every `interval_steps` (counted from step 0 of the run),
+/// at the start of the run, and at the end of each stage if `at_stage_end`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ChannelSettings {
+    pub interval_steps: u64,
+    pub at_stage_end: bool,
+}
+
+/// Which channels a scene asked for. A channel that is `None` is neither computed nor written.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct LogSettings {
+    pub particles: Option<ChannelSettings>,
+    pub contacts: Option<ChannelSettings>,
+    pub walls: Option<ChannelSettings>,
+    pub macro_series: Option<ChannelSettings>,
+    /// Breakage events are written when they happen (there is nothing to compute).
+    pub breakage: bool,
+    /// The open chunk is closed and the file flushed at least this often, so a killed run
+    /// loses at most this many steps of small-channel data (bulk frames flush at once).
+    pub flush_interval_steps: u64,
+}
+
+impl Default for LogSettings {
+    fn default() -> Self {
+        LogSettings {
+            particles: None,
+            contacts: None,
+            walls: None,
+            macro_series: None,
+            breakage: true,
+            flush_interval_steps: 10_000,
+        }
+    }
+}
+
+impl LogSettings {
+    pub fn json(&self) -> serde_json::Value {
+        let ch = |c: &Option<ChannelSettings>| match c {
+            Some(c) => json!({ "interval_steps": c.interval_steps, "at_stage_end": c.at_stage_end }),
+            None => serde_json::Value::Null,
+        };
+        json!({
+            "particles": ch(&self.particles),
+            "contacts": ch(&self.contacts),
+            "walls": ch(&self.walls),
+            "macro": ch(&self.macro_series),
+            "breakage": self.breakage,
+            "flush_interval_steps": self.flush_interval_steps,
+        })
+    }
+}
+
+/// Where the run came from: everything the log's header metadata holds besides the world.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunInfo {
+    pub scene_name: String,
+    pub scene_file: String,
+    /// The effective scene text (after `--set`), stored verbatim.
+    pub scene_toml: String,
+    pub overrides: Vec<String>,
+    pub seed: u64,
+    pub threads: u32,
+}
+
+/// Source revision baked in at build time (see build.rs), or `unknown`.
+pub fn git_revision() -> &'static str {
+    option_env!("CRUSHDEM_GIT_REVISION").unwrap_or("unknown")
+}
+
+/// Cargo features compiled in.
+pub fn features() -> Vec<&'static str> {
+    let mut f = Vec::new();
+    if cfg!(feature = "hdf5") {
+        f.push("hdf5");
+    }
+    f
+}
+
+impl RunInfo {
+    pub fn scene_sha256(&self) -> String {
+        let d = Sha256::digest(self.scene_toml.as_bytes());
+        d.iter().map(|b| format!("{b:02x}")).collect()
+    }
+    /// Same scene text (seed included) ⇒ same id: two such runs are bit-identical.
+    pub fn run_id(&self) -> String {
+        self.scene_sha256()[..16].to_string()
+    }
+
+    /// The `crushdem.run` record: deterministic for a scene and seed.
+    pub fn metadata(&self, w: &World, settings: &LogSettings) -> BTreeMap<String, String> {
+        let materials: Vec<_> = w
+            .materials
+            .iter()
+            .enumerate()
+            .map(|(k, m)| json!({ "index": k, "name": m.name, "density_kg_m3": m.density_kg_m3 }))
+            .collect();
+        let walls: Vec<_> = w
+            .walls
+            .groups
+            .iter()
+            .enumerate()
+            .map(|(g, grp)| {
+                let segs: Vec<_> = w
+                    .walls
+                    .segments
+                    .iter()
+                    .filter(|s| s.group as usize == g)
+                    .map(|s| [s.a.x - grp.displacement_m.x, s.a.y - grp.displacement_m.y, s.b.x - grp.displacement_m.x, s.b.y - grp.displacement_m.y])
+                    .collect();
+                json!({ "group": g, "name": grp.name, "material": grp.material, "segments_m": segs })
+            })
+            .collect();
+        let units = json!({
+            "length": "m", "time": "s", "mass": "kg", "force": "N (per thickness_m of disc)",
+            "torque": "N m", "energy": "J", "stress": "Pa", "angle": "rad", "step": "integer counter",
+        });
+        let mut m = BTreeMap::new();
+        let mut put = |k: &str, v: String| {
+            m.insert(k.to_string(), v);
+        };
+        put("run_id", self.run_id());
+        put("scene_name", self.scene_name.clone());
+        put("scene_file", self.scene_file.clone());
+        put("scene_sha256", self.scene_sha256());
+        put("scene_toml", self.scene_toml.clone());
+        put("scene_overrides", json!(self.overrides).to_string());
+        put("seed", self.seed.to_string());
+        put("crate_version", env!("CARGO_PKG_VERSION").to_string());
+        put("git_revision", git_revision().to_string());
+        put("schema_version", schema::SCHEMA_VERSION.to_string());
+        put("features", features().join(","));
+        put("log_time", LOG_TIME_MEANING.to_string());
+        put("units", units.to_string());
+        put("thickness_m", crate::math::THICKNESS_M.to_string());
+        put("materials", json!(materials).to_string());
+        put("walls", json!(walls).to_string());
+        put("channels", settings.json().to_string());
+        m
+    }
+
+    /// The `crushdem.environment` record: what may differ between two runs with equal logs.
+    pub fn environment(&self) -> BTreeMap<String, String> {
+        BTreeMap::from([("threads".to_string(), self.threads.to_string())])
+    }
+
+    /// Key-value metadata every Parquet table carries.
+    pub fn table_metadata(&self) -> Vec<(String, String)> {
+        vec![
+            ("crushdem.run_id".into(), self.run_id()),
+            ("crushdem.scene_sha256".into(), self.scene_sha256()),
+            ("crushdem.seed".into(), self.seed.to_string()),
+            ("crushdem.crate_version".into(), env!("CARGO_PKG_VERSION").into()),
+            ("crushdem.schema_version".into(), schema::SCHEMA_VERSION.to_string()),
+        ]
+    }
+}
+
+/// How a run ended, as `crushdem.run_end` records it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunEnd {
+    pub status: &'static str,
+    pub final_step: u64,
+    pub final_sim_time_s: f64,
+    pub message: String,
+}
+
+impl RunEnd {
+    pub fn of(w: &World, result: Result<(), &crate::world::EngineError>) -> RunEnd {
+        let (status, message) = match result {
+            Ok(()) => ("completed", "all stages ended".to_string()),
+            Err(e @ crate::world::EngineError::Interrupted { .. }) => ("interrupted", e.to_string()),
+            Err(e) => ("failed", e.to_string()),
+        };
+        RunEnd { status, final_step: w.step, final_sim_time_s: w.time_s, message }
+    }
+    pub fn metadata(&self) -> BTreeMap<String, String> {
+        BTreeMap::from([
+            ("status".to_string(), self.status.to_string()),
+            ("final_step".to_string(), self.final_step.to_string()),
+            ("final_sim_time_s".to_string(), self.final_sim_time_s.to_string()),
+            ("message".to_string(), self.message.clone()),
+        ])
+    }
+}
+
+/// `log_time` of a message at simulated time `t`.
+pub fn log_time_ns(t_s: f64) -> u64 {
+    (t_s * 1e9).round().max(0.0) as u64
+}

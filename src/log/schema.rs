@@ -1,0 +1,347 @@
+//! The log and table contracts as data: every channel, HDF5 group and Parquet table is a list
+//! of fields (name, type, unit, meaning). Arrow schemas, JSON Schemas and the files under
+//! `schemas/` are all generated from these lists, so there is one place to change a column.
+
+use std::collections::HashMap;
+use std::sync::Arc;
+
+use arrow_schema::{DataType, Field, Schema, SchemaRef};
+use serde_json::{json, Map, Value};
+
+/// Bumped on any change of a field list; `schemas/CHANGELOG.md` says what changed.
+pub const SCHEMA_VERSION: u32 = 1;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FieldType {
+    U64,
+    U32,
+    U16,
+    F64,
+    Bool,
+    Utf8,
+}
+
+impl FieldType {
+    pub fn arrow(self) -> DataType {
+        match self {
+            FieldType::U64 => DataType::UInt64,
+            FieldType::U32 => DataType::UInt32,
+            FieldType::U16 => DataType::UInt16,
+            FieldType::F64 => DataType::Float64,
+            FieldType::Bool => DataType::Boolean,
+            FieldType::Utf8 => DataType::Utf8,
+        }
+    }
+    pub fn name(self) -> &'static str {
+        match self {
+            FieldType::U64 => "uint64",
+            FieldType::U32 => "uint32",
+            FieldType::U16 => "uint16",
+            FieldType::F64 => "float64",
+            FieldType::Bool => "bool",
+            FieldType::Utf8 => "utf8",
+        }
+    }
+    fn json_type(self) -> &'static str {
+        match self {
+            FieldType::U64 | FieldType::U32 | FieldType::U16 => "integer",
+            FieldType::F64 => "number",
+            FieldType::Bool => "boolean",
+            FieldType::Utf8 => "string",
+        }
+    }
+}
+
+/// One column. `unit` is "1" for dimensionless numbers and "" for labels and counts of things.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FieldSpec {
+    pub name: &'static str,
+    pub ty: FieldType,
+    pub unit: &'static str,
+    pub nullable: bool,
+    pub doc: &'static str,
+}
+
+const fn f(name: &'static str, ty: FieldType, unit: &'static str, doc: &'static str) -> FieldSpec {
+    FieldSpec { name, ty, unit, nullable: false, doc }
+}
+const fn opt(name: &'static str, ty: FieldType, unit: &'static str, doc: &'static str) -> FieldSpec {
+    FieldSpec { name, ty, unit, nullable: true, doc }
+}
+
+use FieldType::*;
+
+const STEP: FieldSpec = f("step", U64, "", "Integration step counter at which the record was taken.");
+const TIME: FieldSpec = f("sim_time_s", F64, "s", "Simulated time at `step`.");
+
+pub const PARTICLES: &[FieldSpec] = &[
+    STEP,
+    TIME,
+    f("id", U64, "", "Particle id; never reused, also across breakage."),
+    opt("parent_id", U64, "", "Id of the particle this one is a fragment of; null for an original grain."),
+    f("generation", U32, "", "0 for an original grain, parent's generation + 1 for a fragment."),
+    f("material", U16, "", "Index into the run metadata's `materials` list."),
+    f("x_m", F64, "m", "Centre, x."),
+    f("y_m", F64, "m", "Centre, y."),
+    f("vx_m_s", F64, "m/s", "Velocity at `sim_time_s` (leapfrog half-step velocity advanced half a step)."),
+    f("vy_m_s", F64, "m/s", "Velocity at `sim_time_s`, y."),
+    f("omega_rad_s", F64, "rad/s", "Angular velocity at `sim_time_s`, counter-clockwise positive."),
+    f("radius_m", F64, "m", "Disc radius."),
+    f("mass_kg", F64, "kg", "Mass of the disc of thickness `thickness_m` (run metadata)."),
+    f("fx_n", F64, "N", "Resultant contact force, x (gravity excluded)."),
+    f("fy_n", F64, "N", "Resultant contact force, y (gravity excluded)."),
+    f("torque_n_m", F64, "N m", "Resultant contact torque about the centre, counter-clockwise positive."),
+];
+
+pub const CONTACTS: &[FieldSpec] = &[
+    STEP,
+    TIME,
+    f("id_i", U64, "", "Particle id of body i (the smaller id of a disc pair; the disc of a wall contact)."),
+    opt("id_j", U64, "", "Particle id of body j; null for a wall contact."),
+    f("is_wall", Bool, "", "True for a disc–wall contact."),
+    opt("wall_group", U16, "", "Wall group index (see the walls channel) of a wall contact; null otherwise."),
+    f("normal_force_n", F64, "N", "Normal force, positive in compression (repulsive)."),
+    f("tangential_force_n", F64, "N", "Tangential force on body j along t = (-ny, nx)."),
+    f("nx", F64, "1", "Unit normal from body i to body j (or the wall), x."),
+    f("ny", F64, "1", "Unit normal, y. Force on j = normal_force_n·n + tangential_force_n·t."),
+    f("contact_x_m", F64, "m", "Contact point (middle of the overlap), x."),
+    f("contact_y_m", F64, "m", "Contact point, y."),
+    f("overlap_m", F64, "m", "Overlap δ ≥ 0."),
+    f("sliding", Bool, "", "The tangential force is at the Coulomb limit."),
+];
+
+pub const WALLS: &[FieldSpec] = &[
+    STEP,
+    TIME,
+    f("group", U16, "", "Wall group index (order of the scene's wall groups, by name)."),
+    f("name", Utf8, "", "Wall group name in the scene."),
+    f("motion", Utf8, "", "Motion law now in force: fixed, velocity, free or servo."),
+    f("displacement_x_m", F64, "m", "Translation since the start of the run, x (segments translate rigidly)."),
+    f("displacement_y_m", F64, "m", "Translation since the start, y."),
+    f("velocity_x_m_s", F64, "m/s", "Velocity, x."),
+    f("velocity_y_m_s", F64, "m/s", "Velocity, y."),
+    f("force_x_n", F64, "N", "Resultant force of the particles on the group, x."),
+    f("force_y_n", F64, "N", "Resultant force of the particles on the group, y."),
+    f("contact_count", U32, "", "Active disc–wall contacts on the group."),
+];
+
+pub const MACRO: &[FieldSpec] = &[
+    STEP,
+    TIME,
+    f("stage_index", U32, "", "Index of the stage running."),
+    f("stage", Utf8, "", "Name of the stage running."),
+    f("dt_s", F64, "s", "Time step in force."),
+    f("dt_limit_s", F64, "s", "Stable-step estimate the time step was derived from."),
+    f("particle_count", U64, "", "Particles in the world."),
+    f("contact_count", U64, "", "Active disc–disc contacts."),
+    f("wall_contact_count", U64, "", "Active disc–wall contacts."),
+    f("coordination_number", F64, "1", "Mean contacts per particle, 2·disc contacts + wall contacts over particles."),
+    f("kinetic_energy_j", F64, "J", "Translational + rotational kinetic energy (half-step velocities)."),
+    f("stored_energy_j", F64, "J", "Elastic energy in the contact springs."),
+    f("dissipated_normal_j", F64, "J", "Cumulative work of the normal dashpots."),
+    f("dissipated_tangential_j", F64, "J", "Cumulative friction and tangential dashpot work."),
+    f("gravity_work_j", F64, "J", "Cumulative work of gravity."),
+    f("wall_work_j", F64, "J", "Cumulative work of the walls on the particles."),
+    f("energy_balance_error", F64, "1", "(kinetic + stored + dissipated − initial − work in) / work in."),
+    f("unbalanced_force_ratio", F64, "1", "Mean net force over mean contact force."),
+    f("max_overlap_ratio", F64, "1", "Largest overlap over the smaller radius."),
+    f("neighbor_rebuilds", U64, "", "Verlet-list rebuilds so far."),
+];
+
+pub const STAGES: &[FieldSpec] = &[
+    STEP,
+    TIME,
+    f("index", U32, "", "Stage index in the scene."),
+    f("name", Utf8, "", "Stage name."),
+    f("event", Utf8, "", "`started` or `ended`."),
+    opt("reason", Utf8, "", "Why the stage ended: max_steps, max_time or settled; null when started."),
+    opt("stage_steps", U64, "", "Steps the stage took; null when started."),
+    opt("stage_time_s", F64, "s", "Simulated time the stage took; null when started."),
+];
+
+/// Breakage event, top-level fields (the JSON message adds `fragments` and `contacts` lists).
+pub const BREAKAGE: &[FieldSpec] = &[
+    STEP,
+    TIME,
+    f("parent_id", U64, "", "Id of the particle that broke."),
+    f("parent_generation", U32, "", "Its generation."),
+    f("parent_x_m", F64, "m", "Its centre, x."),
+    f("parent_y_m", F64, "m", "Its centre, y."),
+    f("parent_radius_m", F64, "m", "Its radius."),
+    f("parent_vx_m_s", F64, "m/s", "Its velocity, x."),
+    f("parent_vy_m_s", F64, "m/s", "Its velocity, y."),
+    f("parent_omega_rad_s", F64, "rad/s", "Its angular velocity."),
+    f("f_max_n", F64, "N", "Largest normal contact force on it."),
+    f("f_max_nx", F64, "1", "Direction of that contact (unit normal from the parent), x."),
+    f("f_max_ny", F64, "1", "Direction of that contact, y."),
+    f("anisotropy", F64, "1", "Contact-force anisotropy A_f (SPEC §4)."),
+    f("tensile_stress_pa", F64, "Pa", "σ_t = F_max / (π r t)."),
+    f("strength_pa", F64, "Pa", "The parent's strength σ_max(r) it was tested against."),
+];
+
+pub const BREAKAGE_FRAGMENT: &[FieldSpec] = &[
+    f("id", U64, "", "Fragment id."),
+    f("radius_m", F64, "m", "Fragment radius."),
+    f("x_m", F64, "m", "Fragment centre, x."),
+    f("y_m", F64, "m", "Fragment centre, y."),
+];
+
+pub const BREAKAGE_CONTACT: &[FieldSpec] = &[
+    opt("other_id", U64, "", "Particle id of the other body; null for a wall."),
+    opt("wall_group", U16, "", "Wall group of a wall contact; null otherwise."),
+    f("normal_force_n", F64, "N", "Normal force, positive in compression."),
+    f("tangential_force_n", F64, "N", "Tangential force on the other body along t = (-ny, nx)."),
+    f("nx", F64, "1", "Unit normal from the parent to the other body, x."),
+    f("ny", F64, "1", "Unit normal, y."),
+];
+
+const EVENT: FieldSpec = f("event", U64, "", "Breakage event number in log order, from 0.");
+
+/// Flat Parquet table of breakage events: one row per event.
+pub fn breakage_events_table() -> Vec<FieldSpec> {
+    let mut v = vec![EVENT];
+    v.extend_from_slice(BREAKAGE);
+    v.push(f("fragment_count", U32, "", "Fragments the parent was replaced by."));
+    v.push(f("contact_count", U32, "", "Contacts the parent had when it broke."));
+    v
+}
+
+/// One row per fragment, keyed by event and parent.
+pub fn breakage_fragments_table() -> Vec<FieldSpec> {
+    let mut v = vec![EVENT, STEP, TIME, f("parent_id", U64, "", "Id of the particle that broke.")];
+    v.extend_from_slice(BREAKAGE_FRAGMENT);
+    v
+}
+
+/// One row per contact of the parent at the moment of breaking.
+pub fn breakage_contacts_table() -> Vec<FieldSpec> {
+    let mut v = vec![EVENT, STEP, TIME, f("parent_id", U64, "", "Id of the particle that broke.")];
+    v.extend_from_slice(BREAKAGE_CONTACT);
+    v
+}
+
+/// The run table: one row of run metadata (what `crushdem.run` and `crushdem.run_end` hold).
+pub const RUN: &[FieldSpec] = &[
+    f("run_id", Utf8, "", "First 16 hex digits of SHA-256 of the effective scene text (seed included)."),
+    f("scene_name", Utf8, "", "Scene `name`."),
+    f("scene_file", Utf8, "", "Scene path as given to simulate."),
+    f("scene_sha256", Utf8, "", "SHA-256 of the effective scene text."),
+    f("scene_toml", Utf8, "", "The effective scene text (file after --set overrides)."),
+    f("seed", U64, "", "Random seed."),
+    f("crate_version", Utf8, "", "crushdem version that wrote the log."),
+    f("git_revision", Utf8, "", "Source revision, `unknown` when not built from git."),
+    f("schema_version", U32, "", "Log schema version."),
+    f("features", Utf8, "", "Cargo features of the writer, comma separated."),
+    f("threads", U32, "", "Worker threads of the run (results do not depend on it)."),
+    f("status", Utf8, "", "completed, failed or interrupted; truncated or damaged when the log lacks its end record."),
+    f("final_step", U64, "", "Last step in the log."),
+    f("final_sim_time_s", F64, "s", "Simulated time at the last step in the log."),
+    f("message", Utf8, "", "Why the run stopped (error text for a failed run)."),
+];
+
+/// Arrow schema of a field list, with `unit` and `description` as field metadata.
+pub fn arrow_schema(fields: &[FieldSpec]) -> SchemaRef {
+    Arc::new(Schema::new(
+        fields
+            .iter()
+            .map(|s| {
+                let mut md = HashMap::new();
+                if !s.unit.is_empty() {
+                    md.insert("unit".to_string(), s.unit.to_string());
+                }
+                md.insert("description".to_string(), s.doc.to_string());
+                Field::new(s.name, s.ty.arrow(), s.nullable).with_metadata(md)
+            })
+            .collect::<Vec<_>>(),
+    ))
+}
+
+fn json_properties(fields: &[FieldSpec]) -> (Map<String, Value>, Vec<Value>) {
+    let mut props = Map::new();
+    let mut required = Vec::new();
+    for s in fields {
+        let ty = if s.nullable { json!([s.ty.json_type(), "null"]) } else { json!(s.ty.json_type()) };
+        let mut p = json!({ "type": ty, "description": s.doc });
+        if !s.unit.is_empty() {
+            p["x-unit"] = json!(s.unit);
+        }
+        props.insert(s.name.to_string(), p);
+        required.push(json!(s.name));
+    }
+    (props, required)
+}
+
+/// JSON Schema (draft 2020-12) of a flat JSON channel, with `x-unit` on each property.
+pub fn json_schema(title: &str, fields: &[FieldSpec]) -> Value {
+    let (props, required) = json_properties(fields);
+    json!({
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "title": title,
+        "x-schema-version": SCHEMA_VERSION,
+        "type": "object",
+        "properties": props,
+        "required": required,
+        "additionalProperties": false,
+    })
+}
+
+/// JSON Schema of the breakage channel: the flat fields plus the two lists.
+pub fn breakage_json_schema() -> Value {
+    let mut s = json_schema("crushdem.breakage", BREAKAGE);
+    for (name, fields, doc) in [
+        ("fragments", BREAKAGE_FRAGMENT, "The fragments that replaced the parent."),
+        ("contacts", BREAKAGE_CONTACT, "The parent's contacts at the moment of breaking."),
+    ] {
+        let (props, required) = json_properties(fields);
+        s["properties"][name] = json!({
+            "type": "array",
+            "description": doc,
+            "items": { "type": "object", "properties": props, "required": required, "additionalProperties": false },
+        });
+        s["required"].as_array_mut().expect("required is an array").push(json!(name));
+    }
+    s
+}
+
+/// The field list as the `schemas/` files and the Arrow channels' MCAP schema records carry it.
+pub fn field_table_json(title: &str, encoding: &str, fields: &[FieldSpec]) -> Value {
+    json!({
+        "title": title,
+        "schema_version": SCHEMA_VERSION,
+        "encoding": encoding,
+        "fields": fields.iter().map(|s| json!({
+            "name": s.name,
+            "type": s.ty.name(),
+            "unit": s.unit,
+            "nullable": s.nullable,
+            "description": s.doc,
+        })).collect::<Vec<_>>(),
+    })
+}
+
+/// Field list of an Arrow schema read back from a file, in the `field_table_json` shape.
+pub fn fields_of_arrow(schema: &Schema) -> Vec<Value> {
+    schema
+        .fields()
+        .iter()
+        .map(|fl| {
+            let ty = match fl.data_type() {
+                DataType::UInt64 => "uint64",
+                DataType::UInt32 => "uint32",
+                DataType::UInt16 => "uint16",
+                DataType::Float64 => "float64",
+                DataType::Boolean => "bool",
+                DataType::Utf8 => "utf8",
+                _ => "other",
+            };
+            let md = fl.metadata();
+            json!({
+                "name": fl.name(),
+                "type": ty,
+                "unit": md.get("unit").cloned().unwrap_or_default(),
+                "nullable": fl.is_nullable(),
+                "description": md.get("description").cloned().unwrap_or_default(),
+            })
+        })
+        .collect()
+}

@@ -1,0 +1,212 @@
+//! Bounded-memory readers of run logs. Both formats replay into the same `Entry` stream:
+//! metadata records, then frames in the order they were written. A log that ends early
+//! (a killed run) yields every complete chunk and then says where it ended.
+
+#[cfg(feature = "hdf5")]
+pub mod hdf5_read;
+pub mod mcap_read;
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use arrow_array::RecordBatch;
+
+use crate::events::BreakageEvent;
+use crate::log::records::{MacroSample, StageRecord};
+
+pub use mcap_read::McapReader;
+
+/// One decoded message.
+#[derive(Clone, Debug)]
+pub enum Frame {
+    Particles(RecordBatch),
+    Contacts(RecordBatch),
+    Walls(RecordBatch),
+    Macro(MacroSample),
+    Stage(StageRecord),
+    Breakage(Box<BreakageEvent>),
+}
+
+impl Frame {
+    pub fn topic(&self) -> &'static str {
+        use crate::log::topic::*;
+        match self {
+            Frame::Particles(_) => PARTICLES,
+            Frame::Contacts(_) => CONTACTS,
+            Frame::Walls(_) => WALLS,
+            Frame::Macro(_) => MACRO,
+            Frame::Stage(_) => STAGE,
+            Frame::Breakage(_) => BREAKAGE,
+        }
+    }
+}
+
+#[derive(Clone, Debug)]
+pub enum Entry {
+    Metadata { name: String, values: BTreeMap<String, String> },
+    /// `step` and `sim_time_s` of the message (every message carries both).
+    Frame { step: u64, sim_time_s: f64, frame: Frame },
+    /// A channel this version does not know (a newer writer): counted, not decoded.
+    Unknown { topic: String, bytes: usize },
+}
+
+/// How the log ended.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Ending {
+    /// Summary, footer and end magic all present.
+    Complete,
+    /// The file stops mid-record or before its footer (a killed run): all complete chunks were read.
+    Truncated { at_byte: u64 },
+    /// Bytes that cannot be read as a log (a corrupt chunk, a bad record). Everything before was read.
+    Damaged { at_byte: u64, reason: String },
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum ReplayError {
+    #[error("{path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error("{path}: the file is empty, not a run log")]
+    Empty { path: PathBuf },
+    #[error("{path}: not an MCAP file ({reason})")]
+    NotMcap { path: PathBuf, reason: String },
+    #[error("{path}: no run log here (expected run.mcap{hdf5} in the directory)")]
+    NoLog { path: PathBuf, hdf5: &'static str },
+    #[error("{path}: message on `{topic}` at byte {at_byte} cannot be decoded: {reason}")]
+    Decode { path: PathBuf, topic: String, at_byte: u64, reason: String },
+    #[error("{path}: {reason}")]
+    Hdf5 { path: PathBuf, reason: String },
+}
+
+/// Which log a path names: the file itself, or `run.mcap` (then `run.h5`) in a run directory.
+pub fn find_log(path: &Path) -> Result<PathBuf, ReplayError> {
+    if path.is_dir() {
+        for name in ["run.mcap", "run.h5"] {
+            let p = path.join(name);
+            if p.is_file() {
+                return Ok(p);
+            }
+        }
+        let hdf5 = if cfg!(feature = "hdf5") { " or run.h5" } else { "" };
+        return Err(ReplayError::NoLog { path: path.to_path_buf(), hdf5 });
+    }
+    if !path.exists() {
+        return Err(ReplayError::Io {
+            path: path.to_path_buf(),
+            source: std::io::Error::new(std::io::ErrorKind::NotFound, "no such file or directory"),
+        });
+    }
+    Ok(path.to_path_buf())
+}
+
+/// A reader of either format.
+pub trait LogReader: Iterator<Item = Result<Entry, ReplayError>> {
+    /// Valid once the iterator has returned `None`.
+    fn ending(&self) -> Ending;
+    /// Bytes of the file consumed so far.
+    fn bytes_read(&self) -> u64;
+    /// Uncompressed message payload decoded so far (the frame data).
+    fn payload_bytes(&self) -> u64;
+}
+
+/// Opens a log by its content (MCAP magic or HDF5 signature), not its name.
+pub fn open(path: &Path) -> Result<Box<dyn LogReader>, ReplayError> {
+    let path = find_log(path)?;
+    let mut magic = [0u8; 8];
+    let n = {
+        use std::io::Read;
+        let mut f = std::fs::File::open(&path).map_err(|e| ReplayError::Io { path: path.clone(), source: e })?;
+        let mut n = 0;
+        while n < 8 {
+            match f.read(&mut magic[n..]) {
+                Ok(0) => break,
+                Ok(k) => n += k,
+                Err(e) => return Err(ReplayError::Io { path: path.clone(), source: e }),
+            }
+        }
+        n
+    };
+    if n == 0 {
+        return Err(ReplayError::Empty { path });
+    }
+    if magic[..n] == b"\x89HDF\r\n\x1a\n"[..n] && n == 8 {
+        #[cfg(feature = "hdf5")]
+        return Ok(Box::new(hdf5_read::Hdf5Reader::open(&path)?));
+        #[cfg(not(feature = "hdf5"))]
+        return Err(ReplayError::Hdf5 {
+            path,
+            reason: "an HDF5 log; this build lacks the `hdf5` feature (cargo build --features hdf5)".into(),
+        });
+    }
+    Ok(Box::new(McapReader::open(&path)?))
+}
+
+/// Messages of one channel in a log.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ChannelCount {
+    pub messages: u64,
+    pub first_step: u64,
+    pub last_step: u64,
+    pub first_time_s: f64,
+    pub last_time_s: f64,
+}
+
+/// What `analyze inspect` reports.
+#[derive(Clone, Debug)]
+pub struct Inspection {
+    pub path: PathBuf,
+    pub file_bytes: u64,
+    pub metadata: BTreeMap<String, BTreeMap<String, String>>,
+    pub channels: BTreeMap<String, ChannelCount>,
+    pub ending: Ending,
+    /// A message that could not be decoded (the count stops there).
+    pub error: Option<String>,
+}
+
+impl Inspection {
+    /// Complete means: the file's summary and footer are there and the run wrote its end record.
+    pub fn is_complete(&self) -> bool {
+        self.ending == Ending::Complete && self.metadata.contains_key(crate::log::META_RUN_END) && self.error.is_none()
+    }
+    pub fn steps(&self) -> Option<(u64, u64)> {
+        let v = self.channels.values();
+        Some((v.clone().map(|c| c.first_step).min()?, v.map(|c| c.last_step).max()?))
+    }
+    pub fn times_s(&self) -> Option<(f64, f64)> {
+        let v = self.channels.values();
+        Some((v.clone().map(|c| c.first_time_s).reduce(f64::min)?, v.map(|c| c.last_time_s).reduce(f64::max)?))
+    }
+}
+
+/// Reads a whole log once and counts what it holds.
+pub fn inspect(path: &Path) -> Result<Inspection, ReplayError> {
+    let file = find_log(path)?;
+    let file_bytes = std::fs::metadata(&file).map(|m| m.len()).unwrap_or(0);
+    let mut r = open(&file)?;
+    let mut metadata = BTreeMap::new();
+    let mut channels: BTreeMap<String, ChannelCount> = BTreeMap::new();
+    let mut error = None;
+    for e in r.by_ref() {
+        match e {
+            Ok(Entry::Metadata { name, values }) => {
+                metadata.insert(name, values);
+            }
+            Ok(Entry::Frame { step, sim_time_s, frame }) => {
+                let c = channels.entry(frame.topic().to_string()).or_default();
+                if c.messages == 0 {
+                    c.first_step = step;
+                    c.first_time_s = sim_time_s;
+                }
+                c.messages += 1;
+                c.last_step = step;
+                c.last_time_s = sim_time_s;
+            }
+            Ok(Entry::Unknown { topic, .. }) => channels.entry(topic).or_default().messages += 1,
+            Err(e @ ReplayError::Decode { .. }) => {
+                error = Some(e.to_string());
+                break;
+            }
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(Inspection { path: file, file_bytes, metadata, channels, ending: r.ending(), error })
+}
