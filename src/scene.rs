@@ -10,8 +10,8 @@ use serde::Deserialize;
 
 use crate::boundary::{Segment, WallGroup, WallMotion};
 use crate::contact::{ContactLaw, Damping};
-use crate::math::{Rng, Vec2};
 use crate::log::{ChannelSettings, LogSettings};
+use crate::math::{Rng, Vec2};
 use crate::particles::NewParticle;
 use crate::stages::{Stage, StageActions, StopWhen};
 use crate::world::{GuardSettings, Material, TimeStepPolicy, World};
@@ -620,9 +620,11 @@ fn output_settings(c: &Ctx, o: &RawOutput) -> Result<OutputSettings, SceneError>
     let channel = |name: &str, ch: &Option<RawChannel>| -> Result<Option<ChannelSettings>, SceneError> {
         match ch {
             None => Ok(None),
-            Some(r) if r.interval_steps == 0 => {
-                Err(c.invalid(&format!("output.{name}.interval_steps"), 0, "a whole number of steps ≥ 1 (leave the table out to turn the channel off)"))
-            }
+            Some(r) if r.interval_steps == 0 => Err(c.invalid(
+                &format!("output.{name}.interval_steps"),
+                0,
+                "a whole number of steps ≥ 1 (leave the table out to turn the channel off)",
+            )),
             Some(r) => Ok(Some(ChannelSettings { interval_steps: r.interval_steps, at_stage_end: r.at_stage_end })),
         }
     };

@@ -42,8 +42,17 @@ pub fn table_fields(name: &str) -> Option<Vec<FieldSpec>> {
 }
 
 /// Every table name, in the order `analyze` reports them.
-pub const TABLES: &[&str] =
-    &["run", "stages", "macro", "particles", "contacts", "walls", "breakage_events", "breakage_fragments", "breakage_contacts"];
+pub const TABLES: &[&str] = &[
+    "run",
+    "stages",
+    "macro",
+    "particles",
+    "contacts",
+    "walls",
+    "breakage_events",
+    "breakage_fragments",
+    "breakage_contacts",
+];
 
 #[derive(Debug, thiserror::Error)]
 pub enum TableError {
@@ -88,7 +97,13 @@ pub struct TableSet {
 impl TableSet {
     pub fn new(out_dir: &Path) -> Result<Self, TableError> {
         std::fs::create_dir_all(out_dir).map_err(|e| TableError::OutDir { path: out_dir.to_path_buf(), source: e })?;
-        Ok(TableSet { out_dir: out_dir.to_path_buf(), kv: Vec::new(), tables: BTreeMap::new(), rows: BTreeMap::new(), next_event: 0 })
+        Ok(TableSet {
+            out_dir: out_dir.to_path_buf(),
+            kv: Vec::new(),
+            tables: BTreeMap::new(),
+            rows: BTreeMap::new(),
+            next_event: 0,
+        })
     }
 
     /// Key-value metadata for every table created from now on.
@@ -219,8 +234,11 @@ pub fn write_tables(log: &Path, out_dir: &Path) -> Result<TablesReport, TableErr
                 META_RUN => {
                     set.set_run_metadata(&values);
                     // Channels that were on get a table even if they wrote no row.
-                    let ch: Value = values.get("channels").and_then(|c| serde_json::from_str(c).ok()).unwrap_or_default();
-                    for (key, table) in [("particles", "particles"), ("contacts", "contacts"), ("walls", "walls"), ("macro", "macro")] {
+                    let ch: Value =
+                        values.get("channels").and_then(|c| serde_json::from_str(c).ok()).unwrap_or_default();
+                    for (key, table) in
+                        [("particles", "particles"), ("contacts", "contacts"), ("walls", "walls"), ("macro", "macro")]
+                    {
                         if !ch[key].is_null() {
                             set.ensure(table)?;
                         }
@@ -250,7 +268,16 @@ pub fn write_tables(log: &Path, out_dir: &Path) -> Result<TablesReport, TableErr
     let ending = reader.ending();
     let run_row = run_row(&run, &env, run_end.as_ref(), &ending, last_step, last_time_s);
     let tables = set.finish(run_row)?;
-    Ok(TablesReport { tables, ending, run_end, last_step, last_time_s, bytes_read: reader.bytes_read(), payload_bytes: reader.payload_bytes(), error })
+    Ok(TablesReport {
+        tables,
+        ending,
+        run_end,
+        last_step,
+        last_time_s,
+        bytes_read: reader.bytes_read(),
+        payload_bytes: reader.payload_bytes(),
+        error,
+    })
 }
 
 fn run_row(
@@ -265,7 +292,9 @@ fn run_row(
     let n = |m: &BTreeMap<String, String>, k: &str| m.get(k).and_then(|v| v.parse::<u64>().ok()).unwrap_or(0);
     let (status, message) = match (end, ending) {
         (Some(e), _) => (e.get("status").cloned().unwrap_or_default(), e.get("message").cloned().unwrap_or_default()),
-        (None, Ending::Damaged { at_byte, reason }) => ("damaged".into(), format!("log damaged at byte {at_byte}: {reason}")),
+        (None, Ending::Damaged { at_byte, reason }) => {
+            ("damaged".into(), format!("log damaged at byte {at_byte}: {reason}"))
+        }
         (None, Ending::Truncated { at_byte }) => {
             ("truncated".into(), format!("log ends at byte {at_byte} without its end record"))
         }

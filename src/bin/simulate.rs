@@ -288,13 +288,7 @@ fn write_timing(dir: &Path, scene: &Scene, wall_s: f64) {
     }
 }
 
-fn summary(
-    scene: &Scene,
-    wall_s: f64,
-    run_dir: &Path,
-    logs: &[&str],
-    stats: &crushdem::log::logger::LogStats,
-) {
+fn summary(scene: &Scene, wall_s: f64, run_dir: &Path, logs: &[&str], stats: &crushdem::log::logger::LogStats) {
     let w = &scene.world;
     let e = &w.energy;
     let (have, put_in) = measure::energy_balance(w);

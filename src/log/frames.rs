@@ -3,7 +3,9 @@
 
 use std::sync::Arc;
 
-use arrow_array::{ArrayRef, BooleanArray, Float64Array, RecordBatch, StringArray, UInt16Array, UInt32Array, UInt64Array};
+use arrow_array::{
+    ArrayRef, BooleanArray, Float64Array, RecordBatch, StringArray, UInt16Array, UInt32Array, UInt64Array,
+};
 use arrow_schema::ArrowError;
 
 use super::records::MacroSample;
@@ -28,7 +30,9 @@ fn synchronous_velocities(w: &World) -> (Vec<Vec2>, Vec<f64>) {
     let p = &w.particles;
     let half = if w.dt_prev_s == 0.0 || !w.forces_current { 0.0 } else { 0.5 * w.dt_s };
     let v = (0..p.len()).map(|k| p.v[k] + (p.force[k] * p.inv_mass[k] + w.gravity_m_s2) * half).collect();
-    let om = (0..p.len()).map(|k| p.omega[k] + p.torque[k] * p.inv_inertia[k] * if w.rotation { half } else { 0.0 }).collect();
+    let om = (0..p.len())
+        .map(|k| p.omega[k] + p.torque[k] * p.inv_inertia[k] * if w.rotation { half } else { 0.0 })
+        .collect();
     (v, om)
 }
 
@@ -66,8 +70,10 @@ pub fn contacts_batch(w: &World) -> Result<RecordBatch, ArrowError> {
     let mut id_j = Vec::with_capacity(n);
     let mut is_wall = Vec::with_capacity(n);
     let mut group = Vec::with_capacity(n);
-    let (mut fnn, mut ftn, mut nx, mut ny) = (Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n));
-    let (mut cx, mut cy, mut ov, mut sl) = (Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n));
+    let (mut fnn, mut ftn, mut nx, mut ny) =
+        (Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n));
+    let (mut cx, mut cy, mut ov, mut sl) =
+        (Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n));
     let mut push = |i: usize, rec: &crate::contacts::PairRecord| {
         let point = p.x[i] + rec.normal * rec.arm_i_m;
         fnn.push(rec.normal_n);

@@ -17,21 +17,9 @@ use serde_json::Value;
 
 use super::logger::{Backend, Channel};
 use super::records::batch_from_rows;
-use super::schema::{self, FieldSpec};
+use super::schema::{self, hdf5_group as group_name, hdf5_tables as tables_of, FieldSpec, HDF5_FRAME_INDEX as FRAME_INDEX};
 use super::LogSettings;
 use crate::sink::{SinkError, SinkResult};
-
-/// HDF5 group of a channel (the last part of its topic; breakage holds three tables).
-pub fn group_name(c: Channel) -> &'static str {
-    match c {
-        Channel::Particles => "particles",
-        Channel::Contacts => "contacts",
-        Channel::Walls => "walls",
-        Channel::Macro => "macro",
-        Channel::Stage => "stages",
-        Channel::Breakage => "breakage",
-    }
-}
 
 /// Rows of a small channel collected before they are appended (one HDF5 call per column).
 const ROW_BUFFER: usize = 1024;
@@ -121,36 +109,13 @@ fn append_batch(g: &hdf5::Group, batch: &RecordBatch) -> Result<(), SinkError> {
                     .collect::<Result<Vec<_>, _>>()?;
                 append(&ds, &v).map_err(err)?
             }
-            other => return Err(format!("column {} has type {other}, which the HDF5 log cannot hold", field.name()).into()),
+            other => {
+                return Err(format!("column {} has type {other}, which the HDF5 log cannot hold", field.name()).into())
+            }
         }
     }
     Ok(())
 }
-
-/// The tables a channel's group holds: (path inside the file, fields).
-pub fn tables_of(c: Channel) -> Vec<(String, Vec<FieldSpec>)> {
-    let g = group_name(c);
-    match c {
-        Channel::Particles => vec![(g.into(), schema::PARTICLES.to_vec())],
-        Channel::Contacts => vec![(g.into(), schema::CONTACTS.to_vec())],
-        Channel::Walls => vec![(g.into(), schema::WALLS.to_vec())],
-        Channel::Macro => vec![(g.into(), schema::MACRO.to_vec())],
-        Channel::Stage => vec![(g.into(), schema::STAGES.to_vec())],
-        Channel::Breakage => vec![
-            ("breakage/events".into(), schema::breakage_events_table()),
-            ("breakage/fragments".into(), schema::breakage_fragments_table()),
-            ("breakage/contacts".into(), schema::breakage_contacts_table()),
-        ],
-    }
-}
-
-/// Fields of the bulk channels' frame index.
-pub const FRAME_INDEX: &[FieldSpec] = &[
-    FieldSpec { name: "step", ty: schema::FieldType::U64, unit: "", nullable: false, doc: "Step of the frame." },
-    FieldSpec { name: "sim_time_s", ty: schema::FieldType::F64, unit: "s", nullable: false, doc: "Simulated time of the frame." },
-    FieldSpec { name: "row_offset", ty: schema::FieldType::U64, unit: "", nullable: false, doc: "First row of the frame in the group's columns." },
-    FieldSpec { name: "row_count", ty: schema::FieldType::U64, unit: "", nullable: false, doc: "Rows of the frame." },
-];
 
 impl Hdf5Log {
     pub fn create(path: &Path, settings: &LogSettings) -> Result<Self, SinkError> {
@@ -166,7 +131,8 @@ impl Hdf5Log {
                 let bulk = matches!(c, Channel::Particles | Channel::Contacts);
                 create_table(&g, &fields, if bulk { CHUNK_ROWS } else { SMALL_CHUNK_ROWS }).map_err(err)?;
                 if bulk || c == Channel::Walls {
-                    create_table(&g.create_group("frame_index").map_err(err)?, FRAME_INDEX, SMALL_CHUNK_ROWS).map_err(err)?;
+                    create_table(&g.create_group("frame_index").map_err(err)?, FRAME_INDEX, SMALL_CHUNK_ROWS)
+                        .map_err(err)?;
                 }
             }
         }

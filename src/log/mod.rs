@@ -151,7 +151,14 @@ impl RunInfo {
                     .segments
                     .iter()
                     .filter(|s| s.group as usize == g)
-                    .map(|s| [s.a.x - grp.displacement_m.x, s.a.y - grp.displacement_m.y, s.b.x - grp.displacement_m.x, s.b.y - grp.displacement_m.y])
+                    .map(|s| {
+                        [
+                            s.a.x - grp.displacement_m.x,
+                            s.a.y - grp.displacement_m.y,
+                            s.b.x - grp.displacement_m.x,
+                            s.b.y - grp.displacement_m.y,
+                        ]
+                    })
                     .collect();
                 json!({ "group": g, "name": grp.name, "material": grp.material, "segments_m": segs })
             })

@@ -345,3 +345,107 @@ pub fn fields_of_arrow(schema: &Schema) -> Vec<Value> {
         })
         .collect()
 }
+
+// ------------------------------------------------------------------ HDF5 layout
+
+use super::logger::Channel;
+
+/// HDF5 group of a channel (the last part of its topic; breakage holds three tables).
+pub fn hdf5_group(c: Channel) -> &'static str {
+    match c {
+        Channel::Particles => "particles",
+        Channel::Contacts => "contacts",
+        Channel::Walls => "walls",
+        Channel::Macro => "macro",
+        Channel::Stage => "stages",
+        Channel::Breakage => "breakage",
+    }
+}
+
+/// The tables a channel's HDF5 group holds: (path inside the file, fields).
+pub fn hdf5_tables(c: Channel) -> Vec<(String, Vec<FieldSpec>)> {
+    let g = hdf5_group(c);
+    match c {
+        Channel::Particles => vec![(g.into(), PARTICLES.to_vec())],
+        Channel::Contacts => vec![(g.into(), CONTACTS.to_vec())],
+        Channel::Walls => vec![(g.into(), WALLS.to_vec())],
+        Channel::Macro => vec![(g.into(), MACRO.to_vec())],
+        Channel::Stage => vec![(g.into(), STAGES.to_vec())],
+        Channel::Breakage => vec![
+            ("breakage/events".into(), breakage_events_table()),
+            ("breakage/fragments".into(), breakage_fragments_table()),
+            ("breakage/contacts".into(), breakage_contacts_table()),
+        ],
+    }
+}
+
+/// Columns of the `frame_index` group of the bulk channels' HDF5 groups.
+pub const HDF5_FRAME_INDEX: &[FieldSpec] = &[
+    f("step", U64, "", "Step of the frame."),
+    f("sim_time_s", F64, "s", "Simulated time of the frame."),
+    f("row_offset", U64, "", "First row of the frame in the group's columns."),
+    f("row_count", U64, "", "Rows of the frame."),
+];
+
+/// How HDF5, which has no nulls, stores a null of each type.
+pub fn hdf5_null(ty: FieldType) -> &'static str {
+    match ty {
+        FieldType::U64 => "18446744073709551615 (u64 max)",
+        FieldType::U32 => "4294967295 (u32 max)",
+        FieldType::U16 => "65535 (u16 max)",
+        FieldType::F64 => "NaN",
+        FieldType::Bool => "0",
+        FieldType::Utf8 => "empty string",
+    }
+}
+
+fn hdf5_type(ty: FieldType) -> &'static str {
+    match ty {
+        FieldType::U64 => "uint64",
+        FieldType::U32 => "uint32",
+        FieldType::U16 => "uint16",
+        FieldType::F64 => "float64",
+        FieldType::Bool => "uint8 (0 or 1)",
+        FieldType::Utf8 => "variable-length UTF-8 string",
+    }
+}
+
+fn hdf5_table_json(path: &str, fields: &[FieldSpec]) -> Value {
+    json!({
+        "path": format!("/{path}"),
+        "columns": fields.iter().map(|s| json!({
+            "name": s.name,
+            "type": hdf5_type(s.ty),
+            "unit": s.unit,
+            "null": if s.nullable { json!(hdf5_null(s.ty)) } else { Value::Null },
+            "description": s.doc,
+        })).collect::<Vec<_>>(),
+    })
+}
+
+/// Every file of `schemas/` as the code defines it: (path under `schemas/`, contents).
+pub fn contract_files() -> Vec<(String, String)> {
+    let pretty = |v: &Value| serde_json::to_string_pretty(v).expect("json") + "\n";
+    let mut out = Vec::new();
+    let channels = [Channel::Particles, Channel::Contacts, Channel::Walls, Channel::Macro, Channel::Stage, Channel::Breakage];
+    for c in channels {
+        let t = c.topic();
+        let file = format!("mcap/{}.json", t.trim_start_matches('/').replace('/', "."));
+        let v = match super::mcap_log::bulk_fields(c) {
+            Some(fields) => field_table_json(&format!("crushdem{}", t.replace('/', ".")), super::ARROW_ENCODING, fields),
+            None => super::mcap_log::json_channel_schema(c),
+        };
+        out.push((file, pretty(&v)));
+        let mut tables: Vec<Value> = hdf5_tables(c).iter().map(|(p, f)| hdf5_table_json(p, f)).collect();
+        if matches!(c, Channel::Particles | Channel::Contacts | Channel::Walls) {
+            tables.push(hdf5_table_json(&format!("{}/frame_index", hdf5_group(c)), HDF5_FRAME_INDEX));
+        }
+        let v = json!({ "group": format!("/{}", hdf5_group(c)), "schema_version": SCHEMA_VERSION, "tables": tables });
+        out.push((format!("hdf5/{}.json", hdf5_group(c)), pretty(&v)));
+    }
+    for name in crate::tables::TABLES {
+        let fields = crate::tables::table_fields(name).expect("known table");
+        out.push((format!("parquet/{name}.json"), pretty(&field_table_json(name, "parquet", &fields))));
+    }
+    out
+}

@@ -5,12 +5,14 @@ use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use arrow_array::{ArrayRef, BooleanArray, Float64Array, RecordBatch, StringArray, UInt16Array, UInt32Array, UInt64Array};
+use arrow_array::{
+    ArrayRef, BooleanArray, Float64Array, RecordBatch, StringArray, UInt16Array, UInt32Array, UInt64Array,
+};
 use hdf5::types::VarLenUnicode;
 use serde_json::{json, Value};
 
 use super::{Ending, Entry, Frame, LogReader, ReplayError};
-use crate::log::hdf5_log::group_name;
+use crate::log::schema::hdf5_group as group_name;
 use crate::log::logger::Channel;
 use crate::log::schema::{self, arrow_schema, FieldSpec, FieldType};
 
@@ -130,7 +132,11 @@ impl Hdf5Reader {
             }
         }
         let mut bulk = Vec::new();
-        for (c, fields) in [(Channel::Particles, schema::PARTICLES), (Channel::Contacts, schema::CONTACTS), (Channel::Walls, schema::WALLS)] {
+        for (c, fields) in [
+            (Channel::Particles, schema::PARTICLES),
+            (Channel::Contacts, schema::CONTACTS),
+            (Channel::Walls, schema::WALLS),
+        ] {
             let Ok(group) = file.group(group_name(c)) else { continue };
             let idx = group.group("frame_index").map_err(&e)?;
             let read = |n: &str| idx.dataset(n).and_then(|d| d.read_raw::<u64>());
@@ -180,9 +186,9 @@ impl Hdf5Reader {
                     Arc::new(UInt16Array::from_iter(v.iter().map(|&x| (!(f.nullable && x == u16::MAX)).then_some(x))))
                 }
                 FieldType::F64 => Arc::new(Float64Array::from(ds.read_slice_1d::<f64, _>(r.clone())?.to_vec())),
-                FieldType::Bool => {
-                    Arc::new(BooleanArray::from(ds.read_slice_1d::<u8, _>(r.clone())?.iter().map(|&x| x != 0).collect::<Vec<_>>()))
-                }
+                FieldType::Bool => Arc::new(BooleanArray::from(
+                    ds.read_slice_1d::<u8, _>(r.clone())?.iter().map(|&x| x != 0).collect::<Vec<_>>(),
+                )),
                 FieldType::Utf8 => {
                     let v = ds.read_slice_1d::<VarLenUnicode, _>(r.clone())?;
                     Arc::new(StringArray::from_iter_values(v.iter().map(|s| s.as_str().to_string())))
@@ -190,7 +196,8 @@ impl Hdf5Reader {
             };
             cols.push(col);
         }
-        let batch = RecordBatch::try_new(arrow_schema(src.fields), cols).map_err(|e| hdf5::Error::from(e.to_string().as_str()))?;
+        let batch = RecordBatch::try_new(arrow_schema(src.fields), cols)
+            .map_err(|e| hdf5::Error::from(e.to_string().as_str()))?;
         self.payload_bytes += batch.get_array_memory_size() as u64;
         let frame = match src.channel {
             Channel::Particles => Frame::Particles(batch),
@@ -234,7 +241,8 @@ impl Hdf5Reader {
         };
         consider(event_step, 5);
         let Some((_, rank)) = best else { return Ok(None) };
-        let bad = |reason: String| ReplayError::Decode { path: path.clone(), topic: "hdf5 row".into(), at_byte: 0, reason };
+        let bad =
+            |reason: String| ReplayError::Decode { path: path.clone(), topic: "hdf5 row".into(), at_byte: 0, reason };
         let frame = match rank {
             0 => {
                 let row = self.stage_rows.as_mut().and_then(RowTable::pop).unwrap_or_default();

@@ -147,7 +147,6 @@ impl McapReader {
 
 /// Decodes one message by its topic; `None` for a topic this version does not know.
 fn decode(topic: &str, data: &[u8]) -> Result<Option<Frame>, String> {
-
     let batch = || -> Result<_, String> {
         let mut r = arrow_ipc::reader::StreamReader::try_new(Cursor::new(data), None).map_err(|e| e.to_string())?;
         r.next().ok_or("no record batch in the message")?.map_err(|e| e.to_string())

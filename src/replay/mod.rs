@@ -43,11 +43,21 @@ impl Frame {
 
 #[derive(Clone, Debug)]
 pub enum Entry {
-    Metadata { name: String, values: BTreeMap<String, String> },
+    Metadata {
+        name: String,
+        values: BTreeMap<String, String>,
+    },
     /// `step` and `sim_time_s` of the message (every message carries both).
-    Frame { step: u64, sim_time_s: f64, frame: Frame },
+    Frame {
+        step: u64,
+        sim_time_s: f64,
+        frame: Frame,
+    },
     /// A channel this version does not know (a newer writer): counted, not decoded.
-    Unknown { topic: String, bytes: usize },
+    Unknown {
+        topic: String,
+        bytes: usize,
+    },
 }
 
 /// How the log ended.

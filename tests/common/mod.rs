@@ -45,3 +45,63 @@ pub fn stage(name: &str, max_time_s: f64) -> Stage {
 pub fn mass(r: f64) -> f64 {
     RHO * std::f64::consts::PI * r * r
 }
+
+/// A fresh, empty scratch directory for one test (under the system temp dir).
+#[allow(dead_code)]
+pub fn scratch(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("crushdem-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).expect("scratch dir");
+    d
+}
+
+/// The default deposition scene, shortened, as a string.
+#[allow(dead_code)]
+pub const DEPOSITION: &str = include_str!("../../examples/deposition.toml");
+
+/// Runs a scene text with the MCAP logger (and HDF5 with the feature, if `hdf5`) into `dir`.
+#[allow(dead_code)]
+pub fn run_logged(
+    text: &str,
+    overrides: &[&str],
+    dir: &std::path::Path,
+    hdf5: bool,
+) -> (crushdem::scene::Scene, Result<(), crushdem::world::EngineError>) {
+    use crushdem::log::{Backend, Logger, McapLog, RunInfo};
+    let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    let mut scene = crushdem::scene::Scene::from_str(text, "test.toml", None, &overrides).expect("scene loads");
+    let info = RunInfo {
+        scene_name: scene.name.clone(),
+        scene_file: scene.file.clone(),
+        scene_toml: scene.toml.clone(),
+        overrides: overrides.clone(),
+        seed: scene.seed,
+        threads: rayon::current_num_threads() as u32,
+    };
+    #[allow(unused_mut)]
+    let mut backends: Vec<Box<dyn Backend>> =
+        vec![Box::new(McapLog::create(&dir.join("run.mcap"), &scene.output.log).expect("log opens"))];
+    #[cfg(feature = "hdf5")]
+    if hdf5 {
+        backends.push(Box::new(
+            crushdem::log::hdf5_log::Hdf5Log::create(&dir.join("run.h5"), &scene.output.log).expect("h5 opens"),
+        ));
+    }
+    let _ = hdf5;
+    let mut logger = Logger::new(backends, scene.output.log.clone(), info);
+    let r = crushdem::stages::run(&mut scene.world, &scene.stages, &mut logger).map(|_| ());
+    (scene, r)
+}
+
+/// Reads a whole Parquet file into one batch.
+#[allow(dead_code)]
+pub fn read_parquet(path: &std::path::Path) -> arrow_array::RecordBatch {
+    let f = std::fs::File::open(path).expect("parquet exists");
+    let r = parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder::try_new(f).expect("parquet").build().expect("reader");
+    let batches: Vec<_> = r.map(|b| b.expect("batch")).collect();
+    let schema = batches.first().map(|b| b.schema()).unwrap_or_else(|| {
+        let f = std::fs::File::open(path).unwrap();
+        parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder::try_new(f).unwrap().schema().clone()
+    });
+    arrow_select::concat::concat_batches(&schema, &batches).expect("concat")
+}

@@ -1,0 +1,237 @@
+//! Logs written by a real run and read back: MCAP → replay → Parquet, truncation, damage,
+//! determinism across thread counts, the velocity the log reports.
+
+mod common;
+
+use std::collections::BTreeMap;
+
+use arrow_array::cast::AsArray;
+use arrow_array::types::{Float64Type, UInt64Type};
+use arrow_array::Array;
+use common::{read_parquet, run_logged, scratch, DEPOSITION};
+use crushdem::replay::{self, Ending, Entry, Frame, ReplayError};
+use crushdem::tables::write_tables;
+
+const SHORT: &[&str] = &[
+    "stages.0.max_time_s=0.02",
+    "output.particles.interval_steps=1000",
+    "output.contacts.interval_steps=1000",
+    "output.macro.interval_steps=100",
+    "output.walls.interval_steps=100",
+];
+
+/// Frames a channel writes over `steps` steps: at the start, every `interval`, at the end.
+fn expected_frames(steps: u64, interval: u64) -> u64 {
+    1 + steps / interval + u64::from(steps % interval != 0)
+}
+
+fn u64s(b: &arrow_array::RecordBatch, c: &str) -> Vec<u64> {
+    b.column_by_name(c).unwrap().as_primitive::<UInt64Type>().values().to_vec()
+}
+fn f64s(b: &arrow_array::RecordBatch, c: &str) -> Vec<f64> {
+    b.column_by_name(c).unwrap().as_primitive::<Float64Type>().values().to_vec()
+}
+
+#[test]
+fn a_run_replays_into_tables_that_match_the_world() {
+    let dir = scratch("roundtrip");
+    let (scene, r) = run_logged(DEPOSITION, SHORT, &dir, false);
+    r.expect("run completes");
+    let w = &scene.world;
+    let n = w.particles.len() as u64;
+    let rep = write_tables(&dir, &dir.join("analysis")).expect("tables");
+    assert_eq!(rep.ending, Ending::Complete);
+    assert_eq!(rep.run_end.as_ref().unwrap()["status"], "completed");
+    assert_eq!(rep.last_step, Some(w.step));
+
+    let p = read_parquet(&dir.join("analysis/particles.parquet"));
+    let frames = expected_frames(w.step, 1000);
+    assert_eq!(p.num_rows() as u64, frames * n);
+    // The last frame is the final world, bit for bit.
+    let steps = u64s(&p, "step");
+    let last: Vec<usize> = (0..p.num_rows()).filter(|&k| steps[k] == w.step).collect();
+    assert_eq!(last.len() as u64, n);
+    let (ids, xs, rs) = (u64s(&p, "id"), f64s(&p, "x_m"), f64s(&p, "radius_m"));
+    for (q, &k) in last.iter().enumerate() {
+        assert_eq!(ids[k], w.particles.id[q]);
+        assert_eq!(xs[k].to_bits(), w.particles.x[q].x.to_bits());
+        assert_eq!(rs[k].to_bits(), w.particles.radius_m[q].to_bits());
+    }
+    assert_eq!(p.column_by_name("parent_id").unwrap().null_count(), p.num_rows(), "no fragments yet");
+
+    let c = read_parquet(&dir.join("analysis/contacts.parquet"));
+    let csteps = u64s(&c, "step");
+    let active = w.contacts.record.iter().filter(|r| r.active).count() + w.contacts.wrecord.iter().filter(|r| r.active).count();
+    assert_eq!(csteps.iter().filter(|&&s| s == w.step).count(), active);
+    let is_wall = c.column_by_name("is_wall").unwrap().as_boolean();
+    let id_j = c.column_by_name("id_j").unwrap();
+    for k in 0..c.num_rows() {
+        assert_eq!(is_wall.value(k), id_j.is_null(k), "wall contacts and only they have no id_j");
+    }
+
+    let m = read_parquet(&dir.join("analysis/macro.parquet"));
+    assert_eq!(m.num_rows() as u64, expected_frames(w.step, 100));
+    let s = read_parquet(&dir.join("analysis/stages.parquet"));
+    assert_eq!(s.num_rows(), 2);
+    assert_eq!(s.column_by_name("event").unwrap().as_string::<i32>().value(1), "ended");
+    assert_eq!(s.column_by_name("reason").unwrap().as_string::<i32>().value(1), "max_time");
+
+    let run = read_parquet(&dir.join("analysis/run.parquet"));
+    assert_eq!(run.num_rows(), 1);
+    assert_eq!(run.column_by_name("scene_toml").unwrap().as_string::<i32>().value(0), scene.toml);
+    assert_eq!(run.column_by_name("status").unwrap().as_string::<i32>().value(0), "completed");
+
+    // Every table carries the run's identity as key-value metadata.
+    for (name, _, _) in &rep.tables {
+        let f = std::fs::File::open(dir.join(format!("analysis/{name}.parquet"))).unwrap();
+        let md = parquet::file::reader::SerializedFileReader::new(f).unwrap();
+        use parquet::file::reader::FileReader;
+        let kv: BTreeMap<String, String> = md
+            .metadata()
+            .file_metadata()
+            .key_value_metadata()
+            .unwrap()
+            .iter()
+            .map(|k| (k.key.clone(), k.value.clone().unwrap_or_default()))
+            .collect();
+        for key in ["crushdem.run_id", "crushdem.scene_sha256", "crushdem.seed", "crushdem.crate_version", "crushdem.schema_version"] {
+            assert!(kv.get(key).is_some_and(|v| !v.is_empty()), "{name}: {key} missing in {kv:?}");
+        }
+        assert_eq!(kv["crushdem.seed"], "7");
+    }
+}
+
+#[test]
+fn logged_velocities_are_at_the_logged_time() {
+    // Free fall before the first contact: leapfrog's half-step velocity advanced by half a
+    // step must give exactly v = g t (constant acceleration is integrated exactly).
+    let dir = scratch("velocity");
+    let (_, r) = run_logged(DEPOSITION, &["stages.0.max_time_s=0.004", "output.particles.interval_steps=200"], &dir, false);
+    r.unwrap();
+    let mut checked = 0;
+    for e in replay::open(&dir).unwrap() {
+        if let Entry::Frame { sim_time_s, frame: Frame::Particles(b), .. } = e.unwrap() {
+            for (vy, vx) in f64s(&b, "vy_m_s").iter().zip(f64s(&b, "vx_m_s")) {
+                assert!((vy + 9.81 * sim_time_s).abs() <= 1e-12 * (1.0 + 9.81 * sim_time_s), "vy {vy} at t {sim_time_s}");
+                assert_eq!(vx, 0.0);
+            }
+            checked += 1;
+        }
+    }
+    assert!(checked >= 5);
+}
+
+/// (topic, log_time, bytes) of every message, in file order.
+fn messages(path: &std::path::Path) -> Vec<(String, u64, Vec<u8>)> {
+    let bytes = std::fs::read(path).unwrap();
+    mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(|m| {
+            let m = m.unwrap();
+            (m.channel.topic.clone(), m.log_time, m.data.into_owned())
+        })
+        .collect()
+}
+
+#[test]
+fn logs_are_bit_identical_for_any_thread_count() {
+    let mut logs = Vec::new();
+    for threads in [1, 2] {
+        let dir = scratch(&format!("threads{threads}"));
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        let (_, r) = pool.install(|| run_logged(DEPOSITION, SHORT, &dir, false));
+        r.unwrap();
+        logs.push(messages(&dir.join("run.mcap")));
+    }
+    assert!(logs[0].len() > 50);
+    assert!(logs[0] == logs[1], "messages differ between 1 and 2 threads");
+}
+
+#[test]
+fn a_truncated_log_yields_every_complete_chunk() {
+    let dir = scratch("truncate");
+    let (scene, r) = run_logged(DEPOSITION, SHORT, &dir, false);
+    r.unwrap();
+    let n = scene.world.particles.len();
+    let full = std::fs::read(dir.join("run.mcap")).unwrap();
+    let mut last_steps = Vec::new();
+    for frac in [0.1, 0.3, 0.6, 0.9, 0.999] {
+        let cut = (full.len() as f64 * frac) as usize;
+        let sub = dir.join(format!("cut{cut}"));
+        std::fs::create_dir_all(&sub).unwrap();
+        std::fs::write(sub.join("run.mcap"), &full[..cut]).unwrap();
+        let rep = write_tables(&sub, &sub.join("analysis")).unwrap_or_else(|e| panic!("cut at {cut}: {e}"));
+        assert!(matches!(rep.ending, Ending::Truncated { .. }), "cut at {cut}: {:?}", rep.ending);
+        let p = read_parquet(&sub.join("analysis/particles.parquet"));
+        assert_eq!(p.num_rows() % n, 0, "only whole frames");
+        // Cut inside the summary, the run's end record may survive; before it, the run is "truncated".
+        if rep.run_end.is_none() {
+            let run = read_parquet(&sub.join("analysis/run.parquet"));
+            assert_eq!(run.column_by_name("status").unwrap().as_string::<i32>().value(0), "truncated");
+        }
+        let ins = replay::inspect(&sub).unwrap();
+        assert!(!ins.is_complete());
+        last_steps.push(rep.last_step.unwrap_or(0));
+    }
+    assert!(last_steps.windows(2).all(|w| w[0] <= w[1]), "{last_steps:?}");
+    assert!(*last_steps.last().unwrap() > 0);
+}
+
+#[test]
+fn empty_foreign_and_missing_logs_are_clear_errors() {
+    let dir = scratch("foreign");
+    std::fs::write(dir.join("empty.mcap"), b"").unwrap();
+    std::fs::write(dir.join("text.mcap"), b"step,x\n1,2\n").unwrap();
+    assert!(matches!(replay::open(&dir.join("empty.mcap")), Err(ReplayError::Empty { .. })));
+    let e = match replay::inspect(&dir.join("text.mcap")) {
+        Err(e) => e.to_string(),
+        Ok(i) => panic!("read a text file as a log: {i:?}"),
+    };
+    assert!(e.contains("not an MCAP file"), "{e}");
+    let e = replay::open(&dir.join("nothing-here")).err().unwrap().to_string();
+    assert!(e.contains("no such file"), "{e}");
+    let e = replay::open(&dir).err().unwrap().to_string();
+    assert!(e.contains("no run log here"), "{e}");
+}
+
+mod damaged {
+    use super::*;
+    use proptest::prelude::*;
+    use std::sync::OnceLock;
+
+    fn small_log() -> &'static Vec<u8> {
+        static LOG: OnceLock<Vec<u8>> = OnceLock::new();
+        LOG.get_or_init(|| {
+            let dir = scratch("damage-src");
+            let (_, r) = run_logged(DEPOSITION, &["stages.0.max_time_s=0.002", "output.macro.interval_steps=50"], &dir, false);
+            r.unwrap();
+            std::fs::read(dir.join("run.mcap")).unwrap()
+        })
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 128, ..ProptestConfig::default() })]
+        /// Flipped bytes and cuts anywhere: the reader returns frames or an error, never panics.
+        #[test]
+        fn damaged_logs_never_panic(
+            flips in proptest::collection::vec((0.0f64..1.0, any::<u8>()), 0..6),
+            cut in 0.0f64..1.0,
+        ) {
+            let mut bytes = small_log().clone();
+            for (at, v) in flips {
+                let k = ((bytes.len() - 1) as f64 * at) as usize;
+                bytes[k] ^= v | 1;
+            }
+            bytes.truncate(((bytes.len() as f64) * (0.5 + 0.5 * cut)) as usize);
+            let dir = scratch(&format!("damage-{}", std::thread::current().name().unwrap_or("t").replace("::", "-")));
+            let path = dir.join("run.mcap");
+            std::fs::write(&path, &bytes).unwrap();
+            if let Ok(reader) = replay::open(&path) {
+                for e in reader {
+                    if e.is_err() { break; }
+                }
+            }
+            let _ = replay::inspect(&path);
+        }
+    }
+}
