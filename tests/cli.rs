@@ -1,6 +1,14 @@
-//! The `simulate` command line: the default scene runs, failures exit non-zero and say why.
+//! The command lines: `simulate` runs and logs, failures exit non-zero and say why and leave a
+//! finalised log; signals stop a run cleanly; `kill -9` leaves a log `analyze` reads.
 
-use std::process::Command;
+mod common;
+
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use common::scratch;
+use crushdem::replay;
 
 fn simulate(args: &[&str]) -> (bool, String, String) {
     let out = Command::new(env!("CARGO_BIN_EXE_simulate")).args(args).output().expect("simulate runs");
@@ -14,27 +22,49 @@ fn simulate(args: &[&str]) -> (bool, String, String) {
 #[test]
 fn default_scene_runs_and_summarises() {
     // Shortened so the test stays quick; the full default runs in about a second.
-    let (ok, stdout, stderr) = simulate(&["--quiet", "--set", "stages.0.max_time_s=0.05", "--threads", "2"]);
+    let dir = scratch("cli-default");
+    let out = dir.join("run");
+    let o = out.to_str().unwrap();
+    let (ok, stdout, stderr) = simulate(&["--quiet", "-o", o, "--set", "stages.0.max_time_s=0.05", "--threads", "2"]);
     assert!(ok, "{stderr}");
     assert!(stdout.contains("particles       580"), "{stdout}");
     assert!(stdout.contains("balance error"), "{stdout}");
+    assert!(stdout.contains("run.mcap"), "{stdout}");
+    // The same directory again needs --force; then analyze turns it into tables.
+    let (ok, _, stderr) = simulate(&["--quiet", "-o", o, "--set", "stages.0.max_time_s=0.01"]);
+    assert!(!ok && stderr.contains("--force"), "{stderr}");
+    let (ok, _, stderr) = simulate(&["--quiet", "-o", o, "--force", "--set", "stages.0.max_time_s=0.01"]);
+    assert!(ok, "{stderr}");
+    let (ok, stdout, stderr) = analyze(&[o]);
+    assert!(ok, "{stderr}");
+    assert!(stdout.contains("log complete; run completed"), "{stdout}");
+    for t in crushdem::tables::TABLES {
+        assert!(out.join(format!("analysis/{t}.parquet")).is_file(), "{t}");
+    }
+    let (ok, stdout, _) = analyze(&["inspect", o]);
+    assert!(ok, "{stdout}");
+    assert!(stdout.contains("state      complete") && stdout.contains("/frame/particles"), "{stdout}");
 }
 
 #[test]
 fn bad_scene_exits_nonzero_naming_the_key() {
     let bad = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/scenes/bad/negative_density.toml");
-    let (ok, _, stderr) = simulate(&[bad]);
+    let dir = scratch("cli-bad");
+    let (ok, _, stderr) = simulate(&[bad, "-o", dir.to_str().unwrap()]);
     assert!(!ok);
     assert!(stderr.contains("materials.grain.density_kg_m3 = -1900"), "{stderr}");
-    let (ok, _, stderr) = simulate(&["--set", "stages.0.max_time_s=-1"]);
+    let (ok, _, stderr) = simulate(&["-o", dir.to_str().unwrap(), "--set", "stages.0.max_time_s=-1"]);
     assert!(!ok);
     assert!(stderr.contains("stages[0].max_time_s = -1"), "{stderr}");
 }
 
 #[test]
 fn instability_exits_nonzero_naming_step_and_particle() {
+    let dir = scratch("cli-unstable");
     let (ok, stdout, stderr) = simulate(&[
         "--quiet",
+        "-o",
+        dir.to_str().unwrap(),
         "--set",
         "time_step.allow_beyond_limit=true",
         "--set",
@@ -44,6 +74,98 @@ fn instability_exits_nonzero_naming_step_and_particle() {
     ]);
     assert!(!ok);
     assert!(stderr.contains("numerical instability at step") && stderr.contains("particle"), "{stderr}");
-    // The summary still reports where the run stopped.
+    // The summary still reports where the run stopped, and the log is finalised up to there.
     assert!(stdout.contains("steps"), "{stdout}");
+    let ins = replay::inspect(&dir).unwrap();
+    assert!(ins.is_complete(), "{ins:?}");
+    let end = &ins.metadata["crushdem.run_end"];
+    assert_eq!(end["status"], "failed");
+    assert!(end["message"].contains("numerical instability"), "{end:?}");
+    let failed_at: u64 = end["final_step"].parse().unwrap();
+    assert_eq!(ins.channels["/frame/particles"].last_step, failed_at, "the state at the failure is logged");
+}
+
+fn analyze(args: &[&str]) -> (bool, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_analyze")).args(args).output().expect("analyze runs");
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn unusable_output_is_refused_before_the_run() {
+    let dir = scratch("cli-unwritable");
+    let file = dir.join("a-file");
+    std::fs::write(&file, b"x").unwrap();
+    let under = file.join("run");
+    let t0 = Instant::now();
+    let (ok, _, stderr) = simulate(&["--quiet", "-o", under.to_str().unwrap()]);
+    assert!(!ok);
+    assert!(stderr.contains("cannot create the run directory"), "{stderr}");
+    assert!(t0.elapsed() < Duration::from_secs(5), "refused before running");
+    let (ok, _, stderr) = simulate(&["--quiet", "-o", file.to_str().unwrap()]);
+    assert!(!ok && stderr.contains("not a directory"), "{stderr}");
+    #[cfg(not(feature = "hdf5"))]
+    {
+        let (ok, _, stderr) = simulate(&["--quiet", "-o", dir.join("h").to_str().unwrap(), "--format", "hdf5"]);
+        assert!(!ok && stderr.contains("--features hdf5"), "{stderr}");
+    }
+}
+
+/// Starts a long default run and waits until its log holds a few flushed chunks.
+fn start_long_run(dir: &Path) -> std::process::Child {
+    let child = Command::new(env!("CARGO_BIN_EXE_simulate"))
+        .args([
+            "--quiet",
+            "-o",
+            dir.to_str().unwrap(),
+            "--set",
+            "stages.0.max_time_s=100",
+            "--set",
+            "stages.0.stop_when.min_time_s=100",
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("simulate starts");
+    let log = dir.join("run.mcap");
+    let t0 = Instant::now();
+    while std::fs::metadata(&log).map(|m| m.len()).unwrap_or(0) < 200_000 {
+        assert!(t0.elapsed() < Duration::from_secs(60), "the log never grew");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    child
+}
+
+#[test]
+fn sigint_and_sigterm_finalise_the_log() {
+    for (sig, code, name) in [(libc::SIGINT, 130, "int"), (libc::SIGTERM, 143, "term")] {
+        let dir = scratch(&format!("cli-sig{name}"));
+        let mut child = start_long_run(&dir);
+        // SAFETY: plain kill(2) on our own child's pid.
+        assert_eq!(unsafe { libc::kill(child.id() as i32, sig) }, 0);
+        let status = child.wait().unwrap();
+        assert_eq!(status.code(), Some(code), "signal {name}");
+        let ins = replay::inspect(&dir).unwrap();
+        assert!(ins.is_complete(), "{name}: {ins:?}");
+        assert_eq!(ins.metadata["crushdem.run_end"]["status"], "interrupted");
+    }
+}
+
+#[test]
+fn kill_9_leaves_a_log_that_analyze_reads_to_its_last_chunk() {
+    let dir = scratch("cli-kill9");
+    let mut child = start_long_run(&dir);
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let (ok, stdout, stderr) = analyze(&[dir.to_str().unwrap()]);
+    assert!(ok, "{stdout}\n{stderr}");
+    assert!(stderr.contains("truncated at byte") && stderr.contains("the tables end at step"), "{stderr}");
+    let p = common::read_parquet(&dir.join("analysis/particles.parquet"));
+    assert!(p.num_rows() >= 580 && p.num_rows() % 580 == 0, "{}", p.num_rows());
+    let (ok, stdout, _) = analyze(&["inspect", dir.to_str().unwrap()]);
+    assert!(!ok, "an incomplete log is reported as such");
+    assert!(stdout.contains("truncated") && stdout.contains("run end    (missing"), "{stdout}");
 }

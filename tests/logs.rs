@@ -61,7 +61,8 @@ fn a_run_replays_into_tables_that_match_the_world() {
 
     let c = read_parquet(&dir.join("analysis/contacts.parquet"));
     let csteps = u64s(&c, "step");
-    let active = w.contacts.record.iter().filter(|r| r.active).count() + w.contacts.wrecord.iter().filter(|r| r.active).count();
+    let active =
+        w.contacts.record.iter().filter(|r| r.active).count() + w.contacts.wrecord.iter().filter(|r| r.active).count();
     assert_eq!(csteps.iter().filter(|&&s| s == w.step).count(), active);
     let is_wall = c.column_by_name("is_wall").unwrap().as_boolean();
     let id_j = c.column_by_name("id_j").unwrap();
@@ -94,7 +95,13 @@ fn a_run_replays_into_tables_that_match_the_world() {
             .iter()
             .map(|k| (k.key.clone(), k.value.clone().unwrap_or_default()))
             .collect();
-        for key in ["crushdem.run_id", "crushdem.scene_sha256", "crushdem.seed", "crushdem.crate_version", "crushdem.schema_version"] {
+        for key in [
+            "crushdem.run_id",
+            "crushdem.scene_sha256",
+            "crushdem.seed",
+            "crushdem.crate_version",
+            "crushdem.schema_version",
+        ] {
             assert!(kv.get(key).is_some_and(|v| !v.is_empty()), "{name}: {key} missing in {kv:?}");
         }
         assert_eq!(kv["crushdem.seed"], "7");
@@ -106,13 +113,17 @@ fn logged_velocities_are_at_the_logged_time() {
     // Free fall before the first contact: leapfrog's half-step velocity advanced by half a
     // step must give exactly v = g t (constant acceleration is integrated exactly).
     let dir = scratch("velocity");
-    let (_, r) = run_logged(DEPOSITION, &["stages.0.max_time_s=0.004", "output.particles.interval_steps=200"], &dir, false);
+    let (_, r) =
+        run_logged(DEPOSITION, &["stages.0.max_time_s=0.004", "output.particles.interval_steps=200"], &dir, false);
     r.unwrap();
     let mut checked = 0;
     for e in replay::open(&dir).unwrap() {
         if let Entry::Frame { sim_time_s, frame: Frame::Particles(b), .. } = e.unwrap() {
             for (vy, vx) in f64s(&b, "vy_m_s").iter().zip(f64s(&b, "vx_m_s")) {
-                assert!((vy + 9.81 * sim_time_s).abs() <= 1e-12 * (1.0 + 9.81 * sim_time_s), "vy {vy} at t {sim_time_s}");
+                assert!(
+                    (vy + 9.81 * sim_time_s).abs() <= 1e-12 * (1.0 + 9.81 * sim_time_s),
+                    "vy {vy} at t {sim_time_s}"
+                );
                 assert_eq!(vx, 0.0);
             }
             checked += 1;
@@ -203,14 +214,15 @@ mod damaged {
         static LOG: OnceLock<Vec<u8>> = OnceLock::new();
         LOG.get_or_init(|| {
             let dir = scratch("damage-src");
-            let (_, r) = run_logged(DEPOSITION, &["stages.0.max_time_s=0.002", "output.macro.interval_steps=50"], &dir, false);
+            let (_, r) =
+                run_logged(DEPOSITION, &["stages.0.max_time_s=0.002", "output.macro.interval_steps=50"], &dir, false);
             r.unwrap();
             std::fs::read(dir.join("run.mcap")).unwrap()
         })
     }
 
     proptest! {
-        #![proptest_config(ProptestConfig { cases: 128, ..ProptestConfig::default() })]
+        #![proptest_config(ProptestConfig { cases: 128, failure_persistence: None, ..ProptestConfig::default() })]
         /// Flipped bytes and cuts anywhere: the reader returns frames or an error, never panics.
         #[test]
         fn damaged_logs_never_panic(
@@ -234,4 +246,30 @@ mod damaged {
             let _ = replay::inspect(&path);
         }
     }
+}
+
+#[test]
+fn a_corrupt_chunk_stops_the_replay_there_and_says_so() {
+    let dir = scratch("corrupt");
+    let (_, r) = run_logged(DEPOSITION, SHORT, &dir, false);
+    r.unwrap();
+    let mut bytes = std::fs::read(dir.join("run.mcap")).unwrap();
+    let mid = bytes.len() / 2;
+    for b in &mut bytes[mid..mid + 16] {
+        *b ^= 0x5a;
+    }
+    let sub = dir.join("bad");
+    std::fs::create_dir_all(&sub).unwrap();
+    std::fs::write(sub.join("run.mcap"), &bytes).unwrap();
+    let rep = write_tables(&sub, &sub.join("analysis")).unwrap();
+    match &rep.ending {
+        Ending::Damaged { at_byte, reason } => {
+            assert!(*at_byte > 0 && !reason.is_empty());
+        }
+        e => panic!("expected damage, got {e:?}"),
+    }
+    let p = read_parquet(&sub.join("analysis/particles.parquet"));
+    assert!(p.num_rows() > 0, "frames before the damage are kept");
+    let run = read_parquet(&sub.join("analysis/run.parquet"));
+    assert_eq!(run.column_by_name("status").unwrap().as_string::<i32>().value(0), "damaged");
 }

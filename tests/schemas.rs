@@ -33,9 +33,15 @@ fn schema_files_match_the_code() {
             stale.push(rel);
         }
     }
-    assert!(stale.is_empty(), "schemas/ disagrees with the code for {stale:?}; if intended, bless (see this file's doc)");
+    assert!(
+        stale.is_empty(),
+        "schemas/ disagrees with the code for {stale:?}; if intended, bless (see this file's doc)"
+    );
     let changelog = std::fs::read_to_string(schemas_dir().join("CHANGELOG.md")).unwrap();
-    assert!(changelog.contains(&format!("## {}", schema::SCHEMA_VERSION)), "CHANGELOG.md has no entry for the schema version");
+    assert!(
+        changelog.contains(&format!("## {}", schema::SCHEMA_VERSION)),
+        "CHANGELOG.md has no entry for the schema version"
+    );
 }
 
 #[test]
@@ -71,7 +77,8 @@ fn written_logs_and_tables_match_the_schema_files() {
                 let g = f.group(t["path"].as_str().unwrap()).unwrap();
                 let mut want: Vec<String> =
                     t["columns"].as_array().unwrap().iter().map(|c| c["name"].as_str().unwrap().to_string()).collect();
-                let mut have: Vec<String> = g.datasets().unwrap().iter().map(|d| d.name().rsplit('/').next().unwrap().to_string()).collect();
+                let mut have: Vec<String> =
+                    g.datasets().unwrap().iter().map(|d| d.name().rsplit('/').next().unwrap().to_string()).collect();
                 want.sort();
                 have.sort();
                 assert_eq!(have, want, "{}", t["path"]);
@@ -110,7 +117,8 @@ fn breakage_events_serialise_with_the_schema_fields() {
     want.sort();
     assert_eq!(keys, want);
     let fk: Vec<&String> = v["fragments"][0].as_object().unwrap().keys().collect();
-    let mut fw: Vec<&String> = s["properties"]["fragments"]["items"]["properties"].as_object().unwrap().keys().collect();
+    let mut fw: Vec<&String> =
+        s["properties"]["fragments"]["items"]["properties"].as_object().unwrap().keys().collect();
     let mut fk = fk;
     fk.sort();
     fw.sort();

@@ -17,7 +17,9 @@ use serde_json::Value;
 
 use super::logger::{Backend, Channel};
 use super::records::batch_from_rows;
-use super::schema::{self, hdf5_group as group_name, hdf5_tables as tables_of, FieldSpec, HDF5_FRAME_INDEX as FRAME_INDEX};
+use super::schema::{
+    self, hdf5_group as group_name, hdf5_tables as tables_of, FieldSpec, HDF5_FRAME_INDEX as FRAME_INDEX,
+};
 use super::LogSettings;
 use crate::sink::{SinkError, SinkResult};
 

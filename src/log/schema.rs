@@ -427,12 +427,15 @@ fn hdf5_table_json(path: &str, fields: &[FieldSpec]) -> Value {
 pub fn contract_files() -> Vec<(String, String)> {
     let pretty = |v: &Value| serde_json::to_string_pretty(v).expect("json") + "\n";
     let mut out = Vec::new();
-    let channels = [Channel::Particles, Channel::Contacts, Channel::Walls, Channel::Macro, Channel::Stage, Channel::Breakage];
+    let channels =
+        [Channel::Particles, Channel::Contacts, Channel::Walls, Channel::Macro, Channel::Stage, Channel::Breakage];
     for c in channels {
         let t = c.topic();
         let file = format!("mcap/{}.json", t.trim_start_matches('/').replace('/', "."));
         let v = match super::mcap_log::bulk_fields(c) {
-            Some(fields) => field_table_json(&format!("crushdem{}", t.replace('/', ".")), super::ARROW_ENCODING, fields),
+            Some(fields) => {
+                field_table_json(&format!("crushdem{}", t.replace('/', ".")), super::ARROW_ENCODING, fields)
+            }
             None => super::mcap_log::json_channel_schema(c),
         };
         out.push((file, pretty(&v)));

@@ -12,8 +12,8 @@ use hdf5::types::VarLenUnicode;
 use serde_json::{json, Value};
 
 use super::{Ending, Entry, Frame, LogReader, ReplayError};
-use crate::log::schema::hdf5_group as group_name;
 use crate::log::logger::Channel;
+use crate::log::schema::hdf5_group as group_name;
 use crate::log::schema::{self, arrow_schema, FieldSpec, FieldType};
 
 const BLOCK_ROWS: usize = 4096;

@@ -26,7 +26,7 @@ pub struct McapReader {
     channels: HashMap<u16, (String, String)>,
     bytes_read: u64,
     payload_bytes: u64,
-    eof: bool,
+    file_len: u64,
     seen_footer: bool,
     ending: Option<Ending>,
     started: bool,
@@ -53,7 +53,7 @@ impl McapReader {
             channels: HashMap::new(),
             bytes_read: 0,
             payload_bytes: 0,
-            eof: false,
+            file_len: len,
             seen_footer: false,
             ending: None,
             started: false,
@@ -84,7 +84,6 @@ impl McapReader {
                             Err(e) => return Err(ReplayError::Io { path: self.path.clone(), source: e }),
                         }
                     };
-                    self.eof = got == 0;
                     self.bytes_read += got as u64;
                     self.reader.notify_read(got);
                 }
@@ -134,9 +133,12 @@ impl McapReader {
             return Err(ReplayError::NotMcap { path: self.path.clone(), reason: e.to_string() });
         }
         let at_byte = self.bytes_read;
+        // A record cut short by the end of the file is a truncation (a killed writer); anything
+        // else, or anything before the end, is damage.
+        let at_end = at_byte >= self.file_len && !self.seen_footer;
         self.ending = Some(match e {
             McapError::UnexpectedEof => Ending::Truncated { at_byte },
-            e if self.eof && !self.seen_footer && matches!(e, McapError::UnexpectedEoc | McapError::Parse(_)) => {
+            McapError::UnexpectedEoc | McapError::Parse(_) | McapError::DecompressionError(_) if at_end => {
                 Ending::Truncated { at_byte }
             }
             e => Ending::Damaged { at_byte, reason: e.to_string() },

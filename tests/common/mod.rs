@@ -97,7 +97,10 @@ pub fn run_logged(
 #[allow(dead_code)]
 pub fn read_parquet(path: &std::path::Path) -> arrow_array::RecordBatch {
     let f = std::fs::File::open(path).expect("parquet exists");
-    let r = parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder::try_new(f).expect("parquet").build().expect("reader");
+    let r = parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder::try_new(f)
+        .expect("parquet")
+        .build()
+        .expect("reader");
     let batches: Vec<_> = r.map(|b| b.expect("batch")).collect();
     let schema = batches.first().map(|b| b.schema()).unwrap_or_else(|| {
         let f = std::fs::File::open(path).unwrap();
