@@ -4,57 +4,10 @@
 //! `cargo bench --bench step` — add `-- --threads` style filtering with criterion's own
 //! arguments; set RAYON_NUM_THREADS=1 for the one-core figure.
 
-use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use crushdem::boundary::{Segment, WallGroup, WallMotion};
-use crushdem::contact::{ContactLaw, Damping};
-use crushdem::math::{Rng, Vec2};
-use crushdem::particles::NewParticle;
-use crushdem::sink::NullSink;
-use crushdem::stages::{Stage, StageActions, StopWhen};
-use crushdem::world::{Material, World};
+mod common;
 
-/// A jammed box of `n` discs (radii 1.25–1.45 mm on a 2.6 mm lattice, so neighbours
-/// overlap by ~4 % of r; the study's contact law), relaxed for a
-/// few hundred steps so contacts, sliding and spin are all present.
-fn packing(n: usize) -> World {
-    let law = ContactLaw {
-        normal_stiffness_n_m: 3.5e7,
-        tangential_stiffness_n_m: 1.2e7,
-        damping: Damping::Constant { normal_n_s_m: 2.7e3, tangential_n_s_m: 1.6e3 },
-        friction: 0.5,
-        allow_tension: false,
-    };
-    let mut w = World::new(vec![Material { name: "grain".into(), density_kg_m3: 1900.0, law }], 0.0005);
-    w.gravity_m_s2 = Vec2::new(0.0, -9.81);
-    let nx = (n as f64).sqrt().ceil() as usize;
-    let ny = n.div_ceil(nx);
-    let s = 0.0026;
-    let mut rng = Rng::new(42);
-    for k in 0..n {
-        let (i, j) = (k % nx, k / nx);
-        let r = rng.range(1.25e-3, 1.45e-3);
-        w.add_particle(NewParticle {
-            omega: rng.range(-1.0, 1.0),
-            ..NewParticle::at(Vec2::new((i as f64 + 0.5) * s, (j as f64 + 0.5) * s), r)
-        });
-    }
-    let (wx, wy) = (nx as f64 * s, ny as f64 * s);
-    w.walls.groups.push(WallGroup::new("box", WallMotion::Fixed, 0));
-    let c = [Vec2::new(0.0, 0.0), Vec2::new(wx, 0.0), Vec2::new(wx, wy), Vec2::new(0.0, wy)];
-    for e in 0..4 {
-        w.walls.segments.push(Segment { a: c[e], b: c[(e + 1) % 4], group: 0 });
-    }
-    let settle = Stage {
-        name: "settle".into(),
-        max_steps: Some(300),
-        max_time_s: None,
-        stop_when: StopWhen::default(),
-        check_interval_steps: 100,
-        actions: StageActions::default(),
-    };
-    crushdem::stages::run(&mut w, &[settle], &mut NullSink).expect("packing settles");
-    w
-}
+use common::packing;
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 
 fn step(c: &mut Criterion) {
     let mut g = c.benchmark_group("step");

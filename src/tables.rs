@@ -128,6 +128,14 @@ impl TableSet {
             let props = WriterProperties::builder()
                 .set_compression(Compression::ZSTD(ZstdLevel::try_new(1).map_err(|e| werr(&e))?))
                 .set_max_row_group_size(ROW_GROUP_ROWS)
+                // Dictionaries only where values repeat (a frame's step and time, names):
+                // measured floats never do, and trying costs more than the encoding saves.
+                .set_dictionary_enabled(false)
+                .set_column_dictionary_enabled("step".into(), true)
+                .set_column_dictionary_enabled("sim_time_s".into(), true)
+                .set_column_dictionary_enabled("name".into(), true)
+                .set_column_dictionary_enabled("motion".into(), true)
+                .set_column_dictionary_enabled("stage".into(), true)
                 .set_key_value_metadata(Some(self.kv.clone()))
                 .build();
             let writer = ArrowWriter::try_new(file, schema, Some(props)).map_err(|e| werr(&e))?;
@@ -142,8 +150,16 @@ impl TableSet {
         self.table(name, arrow_schema(&fields)).map(|_| ())
     }
 
+    /// Appends a batch under the table's documented schema (the log's own frames carry units
+    /// only; the tables carry descriptions too).
     pub fn write_batch(&mut self, name: &'static str, batch: &RecordBatch) -> Result<(), TableError> {
-        let t = self.table(name, batch.schema())?;
+        let fields = table_fields(name).expect("known table");
+        let schema = arrow_schema(&fields);
+        let path = self.out_dir.join(format!("{name}.parquet"));
+        let batch = RecordBatch::try_new(schema.clone(), batch.columns().to_vec())
+            .map_err(|e| TableError::Write { path, reason: format!("frame does not match the table: {e}") })?;
+        let batch = &batch;
+        let t = self.table(name, schema)?;
         t.writer.write(batch).map_err(|e| TableError::Write { path: t.path.clone(), reason: e.to_string() })?;
         t.rows += batch.num_rows() as u64;
         Ok(())

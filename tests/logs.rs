@@ -161,7 +161,9 @@ fn logs_are_bit_identical_for_any_thread_count() {
 #[test]
 fn a_truncated_log_yields_every_complete_chunk() {
     let dir = scratch("truncate");
-    let (scene, r) = run_logged(DEPOSITION, SHORT, &dir, false);
+    let mut args = SHORT.to_vec();
+    args.push("output.flush_interval_steps=500");
+    let (scene, r) = run_logged(DEPOSITION, &args, &dir, false);
     r.unwrap();
     let n = scene.world.particles.len();
     let full = std::fs::read(dir.join("run.mcap")).unwrap();
@@ -173,8 +175,10 @@ fn a_truncated_log_yields_every_complete_chunk() {
         std::fs::write(sub.join("run.mcap"), &full[..cut]).unwrap();
         let rep = write_tables(&sub, &sub.join("analysis")).unwrap_or_else(|e| panic!("cut at {cut}: {e}"));
         assert!(matches!(rep.ending, Ending::Truncated { .. }), "cut at {cut}: {:?}", rep.ending);
-        let p = read_parquet(&sub.join("analysis/particles.parquet"));
-        assert_eq!(p.num_rows() % n, 0, "only whole frames");
+        // A cut before the first complete chunk leaves no frames (and no table of them).
+        let table = sub.join("analysis/particles.parquet");
+        let rows = if table.exists() { read_parquet(&table).num_rows() } else { 0 };
+        assert_eq!(rows % n, 0, "only whole frames");
         // Cut inside the summary, the run's end record may survive; before it, the run is "truncated".
         if rep.run_end.is_none() {
             let run = read_parquet(&sub.join("analysis/run.parquet"));
@@ -272,4 +276,25 @@ fn a_corrupt_chunk_stops_the_replay_there_and_says_so() {
     assert!(p.num_rows() > 0, "frames before the damage are kept");
     let run = read_parquet(&sub.join("analysis/run.parquet"));
     assert_eq!(run.column_by_name("status").unwrap().as_string::<i32>().value(0), "damaged");
+}
+
+#[cfg(feature = "hdf5")]
+#[test]
+fn hdf5_and_mcap_replay_into_the_same_tables() {
+    let dir = scratch("hdf5");
+    let (_, r) = run_logged(DEPOSITION, SHORT, &dir, true);
+    r.unwrap();
+    let a = write_tables(&dir.join("run.mcap"), &dir.join("from_mcap")).unwrap();
+    let b = write_tables(&dir.join("run.h5"), &dir.join("from_h5")).unwrap();
+    assert_eq!(b.ending, Ending::Complete);
+    assert_eq!(a.tables.len(), b.tables.len());
+    for (name, _, rows) in &a.tables {
+        let x = read_parquet(&dir.join(format!("from_mcap/{name}.parquet")));
+        let y = read_parquet(&dir.join(format!("from_h5/{name}.parquet")));
+        assert_eq!(x.num_rows() as u64, *rows);
+        // Bitwise equality, NaN included (the macro series starts with an undefined force ratio).
+        for (cx, cy) in x.columns().iter().zip(y.columns()) {
+            assert_eq!(cx.to_data(), cy.to_data(), "{name}");
+        }
+    }
 }

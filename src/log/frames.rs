@@ -9,12 +9,20 @@ use arrow_array::{
 use arrow_schema::ArrowError;
 
 use super::records::MacroSample;
-use super::schema::{arrow_schema, CONTACTS, PARTICLES, WALLS};
+use super::schema::{frame_schema, CONTACTS, PARTICLES, WALLS};
 use crate::boundary::WallMotion;
 use crate::math::Vec2;
 use crate::measure;
 use crate::particles::NO_PARENT;
 use crate::world::World;
+use arrow_schema::SchemaRef;
+use std::sync::OnceLock;
+
+/// The frame schemas, built once.
+fn schema_of(which: usize) -> SchemaRef {
+    static S: [OnceLock<SchemaRef>; 3] = [OnceLock::new(), OnceLock::new(), OnceLock::new()];
+    S[which].get_or_init(|| frame_schema([PARTICLES, CONTACTS, WALLS][which])).clone()
+}
 
 fn u64s(v: Vec<u64>) -> ArrayRef {
     Arc::new(UInt64Array::from(v))
@@ -59,7 +67,7 @@ pub fn particles_batch(w: &World) -> Result<RecordBatch, ArrowError> {
         f64s(p.force.iter().map(|x| x.y).collect()),
         f64s(p.torque.clone()),
     ];
-    RecordBatch::try_new(arrow_schema(PARTICLES), cols)
+    RecordBatch::try_new(schema_of(0), cols)
 }
 
 /// `/frame/contacts`: every active contact, disc–disc pairs first (in pair order), then walls.
@@ -119,7 +127,7 @@ pub fn contacts_batch(w: &World) -> Result<RecordBatch, ArrowError> {
         f64s(ov),
         Arc::new(BooleanArray::from(sl)),
     ];
-    RecordBatch::try_new(arrow_schema(CONTACTS), cols)
+    RecordBatch::try_new(schema_of(1), cols)
 }
 
 pub fn motion_name(m: &WallMotion) -> &'static str {
@@ -149,7 +157,7 @@ pub fn walls_batch(w: &World) -> Result<RecordBatch, ArrowError> {
         f64s(g.iter().map(|x| x.force_n.y).collect()),
         Arc::new(UInt32Array::from_iter_values(g.iter().map(|x| x.contact_count))),
     ];
-    RecordBatch::try_new(arrow_schema(WALLS), cols)
+    RecordBatch::try_new(schema_of(2), cols)
 }
 
 /// `/series/macro` at the current step.

@@ -86,7 +86,6 @@ pub struct Logger {
     last_written: [Option<u64>; 4],
     stage: (u32, String),
     last_flush_step: u64,
-    wrote_bulk: bool,
     finished: bool,
     pub stats: LogStats,
 }
@@ -104,7 +103,6 @@ impl Logger {
             last_written: [None; 4],
             stage: (0, String::new()),
             last_flush_step: 0,
-            wrote_bulk: false,
             finished: false,
             stats: LogStats::default(),
         }
@@ -146,12 +144,10 @@ impl Logger {
         match c {
             Channel::Particles => {
                 self.stats.particle_frames += 1;
-                self.wrote_bulk = true;
                 self.batch(c, w.time_s, &particles_batch(w).map_err(err)?)
             }
             Channel::Contacts => {
                 self.stats.contact_frames += 1;
-                self.wrote_bulk = true;
                 self.batch(c, w.time_s, &contacts_batch(w).map_err(err)?)
             }
             Channel::Walls => self.batch(c, w.time_s, &walls_batch(w).map_err(err)?),
@@ -176,7 +172,6 @@ impl Logger {
     fn flush(&mut self, step: u64) -> SinkResult {
         self.each(|b| b.flush())?;
         self.last_flush_step = step;
-        self.wrote_bulk = false;
         Ok(())
     }
 
@@ -219,7 +214,7 @@ impl EventSink for Logger {
                 }
             }
         }
-        if self.wrote_bulk || w.step.saturating_sub(self.last_flush_step) >= self.settings.flush_interval_steps {
+        if w.step.saturating_sub(self.last_flush_step) >= self.settings.flush_interval_steps {
             self.flush(w.step)?;
         }
         Ok(())

@@ -1,11 +1,14 @@
-//! The MCAP backend: one file per run, zstd chunks, summary and indexes. The logger flushes
-//! after every bulk frame and at least every `flush_interval_steps`; a flush closes the
+//! The MCAP backend: one file per run, zstd chunks of about 1 MiB, summary and indexes. The
+//! logger flushes at least every `flush_interval_steps` and at stage ends; a flush closes the
 //! chunk, so a killed run leaves every complete chunk readable.
 
 use std::collections::BTreeMap;
 use std::fs::File;
-use std::io::{BufWriter, Seek, Write};
+use std::io::{BufWriter, Write};
 use std::path::Path;
+use std::sync::mpsc::{self, Receiver, SyncSender};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
 
 use arrow_array::RecordBatch;
 use mcap::records::{MessageHeader, Metadata};
@@ -17,13 +20,39 @@ use super::schema::{self, field_table_json, json_schema, FieldSpec};
 use super::{log_time_ns, LogSettings, ARROW_ENCODING, ARROW_SCHEMA_ENCODING};
 use crate::sink::{SinkError, SinkResult};
 
-pub struct McapLog<W: Write + Seek = BufWriter<File>> {
-    out: Option<Writer<W>>,
+/// The simulation thread only builds the frames; Arrow IPC encoding, compression and file
+/// I/O run on a writer thread fed through a bounded queue, so they overlap the next steps
+/// and memory stays bounded. Messages are written in the order they were sent.
+pub struct McapLog {
+    tx: Option<SyncSender<Cmd>>,
+    thread: Option<JoinHandle<()>>,
+    /// The writer thread's first error, reported by the next call.
+    failed: Arc<Mutex<Option<String>>>,
     /// Channel id by `Channel as usize`; `None` where the scene did not ask for the channel.
     ids: [Option<u16>; 6],
-    seq: u32,
-    buf: Vec<u8>,
+    /// Buffers coming back from the writer thread, reused for the next messages.
+    spare: Receiver<Vec<u8>>,
 }
+
+enum Cmd {
+    Message {
+        channel_id: u16,
+        log_time: u64,
+        data: Vec<u8>,
+    },
+    /// Encoded to Arrow IPC on the writer thread.
+    Batch {
+        channel_id: u16,
+        log_time: u64,
+        batch: RecordBatch,
+    },
+    Metadata(Metadata),
+    Flush,
+    Finish(mpsc::Sender<Result<(), String>>),
+}
+
+/// Messages in flight between the simulation and the writer thread (each at most a frame).
+const QUEUE: usize = 4;
 
 fn err(e: impl std::error::Error + Send + Sync + 'static) -> SinkError {
     Box::new(e)
@@ -49,19 +78,18 @@ pub fn bulk_fields(c: Channel) -> Option<&'static [FieldSpec]> {
     }
 }
 
-impl McapLog<BufWriter<File>> {
-    /// Creates `path` (truncating it) and writes the header.
+impl McapLog {
+    /// Creates `path` (truncating it), writes the header and the channel records, and starts
+    /// the writer thread.
     pub fn create(path: &Path, settings: &LogSettings) -> Result<Self, SinkError> {
         let f = File::create(path).map_err(|e| format!("cannot create log {}: {e}", path.display()))?;
-        McapLog::new(BufWriter::with_capacity(1 << 20, f), settings)
-    }
-}
-
-impl<W: Write + Seek> McapLog<W> {
-    pub fn new(w: W, settings: &LogSettings) -> Result<Self, SinkError> {
-        // Single-threaded compression: the bytes then depend on nothing but the messages.
-        let opts = WriteOptions::new().profile("crushdem").compression(Some(Compression::Zstd)).compression_threads(0);
-        let mut out = opts.create(w).map_err(err)?;
+        // Single-threaded zstd: the bytes then depend on nothing but the messages.
+        let opts = WriteOptions::new()
+            .profile("crushdem")
+            .compression(Some(Compression::Zstd))
+            .compression_level(1)
+            .compression_threads(0);
+        let mut out = opts.create(BufWriter::with_capacity(1 << 20, f)).map_err(err)?;
         let mut ids = [None; 6];
         for c in Channel::enabled(settings) {
             let t = c.topic();
@@ -78,54 +106,147 @@ impl<W: Write + Seek> McapLog<W> {
             };
             ids[c as usize] = Some(id);
         }
-        Ok(McapLog { out: Some(out), ids, seq: 0, buf: Vec::with_capacity(1 << 16) })
+        let (tx, rx) = mpsc::sync_channel::<Cmd>(QUEUE);
+        let (spare_tx, spare) = mpsc::channel();
+        let failed = Arc::new(Mutex::new(None));
+        let fail = failed.clone();
+        let thread = std::thread::Builder::new()
+            .name("mcap-writer".into())
+            .spawn(move || writer_loop(out, rx, spare_tx, fail))
+            .map_err(err)?;
+        Ok(McapLog { tx: Some(tx), thread: Some(thread), failed, ids, spare })
     }
 
-    fn writer(&mut self) -> Result<&mut Writer<W>, SinkError> {
-        self.out.as_mut().ok_or_else(|| "the MCAP log is already finished".into())
+    fn check(&self) -> SinkResult {
+        match self.failed.lock().map_err(|_| "the MCAP writer thread panicked")?.as_ref() {
+            Some(e) => Err(format!("writing the MCAP log failed: {e}").into()),
+            None => Ok(()),
+        }
     }
 
-    fn write_buf(&mut self, c: Channel, sim_time_s: f64) -> SinkResult {
-        let Some(channel_id) = self.ids[c as usize] else {
-            return Err(format!("channel {} was not declared", c.topic()).into());
-        };
-        let t = log_time_ns(sim_time_s);
-        self.seq = self.seq.wrapping_add(1);
-        let header = MessageHeader { channel_id, sequence: self.seq, log_time: t, publish_time: t };
-        let buf = std::mem::take(&mut self.buf);
-        let res = self.writer()?.write_to_known_channel(&header, &buf).map_err(err);
-        self.buf = buf;
-        res
+    fn send(&mut self, cmd: Cmd) -> SinkResult {
+        self.check()?;
+        let tx = self.tx.as_ref().ok_or("the MCAP log is already finished")?;
+        tx.send(cmd).map_err(|_| "the MCAP writer thread stopped")?;
+        Ok(())
+    }
+
+    fn buffer(&self) -> Vec<u8> {
+        let mut b = self.spare.try_recv().unwrap_or_default();
+        b.clear();
+        b
+    }
+
+    fn channel_id(&self, c: Channel) -> Result<u16, SinkError> {
+        self.ids[c as usize].ok_or_else(|| format!("channel {} was not declared", c.topic()).into())
     }
 }
 
-impl<W: Write + Seek> Backend for McapLog<W> {
+fn writer_loop(
+    mut writer: Writer<BufWriter<File>>,
+    rx: Receiver<Cmd>,
+    spare: mpsc::Sender<Vec<u8>>,
+    failed: Arc<Mutex<Option<String>>>,
+) {
+    let mut seq = 0u32;
+    let mut error: Option<String> = None;
+    let mut ipc = Vec::with_capacity(1 << 20);
+    for cmd in rx {
+        if let Cmd::Finish(done) = cmd {
+            let r = match error.take() {
+                Some(e) => Err(e),
+                None => finish(writer),
+            };
+            let _ = done.send(r);
+            return;
+        }
+        if error.is_some() {
+            continue; // Nothing more is written after a failure; `finish` reports it.
+        }
+        let r = match cmd {
+            Cmd::Message { channel_id, log_time, data } => {
+                seq = seq.wrapping_add(1);
+                let header = MessageHeader { channel_id, sequence: seq, log_time, publish_time: log_time };
+                let r = writer.write_to_known_channel(&header, &data).map_err(|e| e.to_string());
+                let _ = spare.send(data);
+                r
+            }
+            Cmd::Batch { channel_id, log_time, batch } => {
+                seq = seq.wrapping_add(1);
+                let header = MessageHeader { channel_id, sequence: seq, log_time, publish_time: log_time };
+                ipc.clear();
+                encode_ipc(&mut ipc, &batch)
+                    .map_err(|e| e.to_string())
+                    .and_then(|_| writer.write_to_known_channel(&header, &ipc).map_err(|e| e.to_string()))
+            }
+            Cmd::Metadata(m) => writer.write_metadata(&m).map_err(|e| e.to_string()),
+            Cmd::Flush => writer.flush().map_err(|e| e.to_string()),
+            Cmd::Finish(_) => unreachable!("handled above"),
+        };
+        if let Err(e) = r {
+            if let Ok(mut f) = failed.lock() {
+                *f = Some(e.clone());
+            }
+            error = Some(e);
+        }
+    }
+    // The sender went away without `finish` (the process is ending): close the file properly.
+    if error.is_none() {
+        let _ = finish(writer);
+    }
+}
+
+/// One complete Arrow IPC stream (schema + the batch), readable on its own.
+fn encode_ipc(buf: &mut Vec<u8>, batch: &RecordBatch) -> Result<(), arrow_schema::ArrowError> {
+    let mut sw = arrow_ipc::writer::StreamWriter::try_new(buf, &batch.schema())?;
+    sw.write(batch)?;
+    sw.finish()
+}
+
+fn finish(mut writer: Writer<BufWriter<File>>) -> Result<(), String> {
+    writer.finish().map_err(|e| e.to_string())?;
+    writer.into_inner().flush().map_err(|e| e.to_string())
+}
+
+impl Backend for McapLog {
     fn metadata(&mut self, name: &str, values: &BTreeMap<String, String>) -> SinkResult {
-        self.writer()?.write_metadata(&Metadata { name: name.into(), metadata: values.clone() }).map_err(err)
+        self.send(Cmd::Metadata(Metadata { name: name.into(), metadata: values.clone() }))
     }
 
     fn batch(&mut self, c: Channel, sim_time_s: f64, batch: &RecordBatch) -> SinkResult {
-        self.buf.clear();
-        let mut sw = arrow_ipc::writer::StreamWriter::try_new(&mut self.buf, &batch.schema()).map_err(err)?;
-        sw.write(batch).map_err(err)?;
-        sw.finish().map_err(err)?;
-        drop(sw);
-        self.write_buf(c, sim_time_s)
+        let channel_id = self.channel_id(c)?;
+        self.send(Cmd::Batch { channel_id, log_time: log_time_ns(sim_time_s), batch: batch.clone() })
     }
 
     fn record(&mut self, c: Channel, sim_time_s: f64, value: &Value) -> SinkResult {
-        self.buf.clear();
-        serde_json::to_writer(&mut self.buf, value).map_err(err)?;
-        self.write_buf(c, sim_time_s)
+        let channel_id = self.channel_id(c)?;
+        let mut data = self.buffer();
+        serde_json::to_writer(&mut data, value).map_err(err)?;
+        self.send(Cmd::Message { channel_id, log_time: log_time_ns(sim_time_s), data })
     }
 
     fn flush(&mut self) -> SinkResult {
-        self.writer()?.flush().map_err(err)
+        self.send(Cmd::Flush)
     }
 
     fn finish(&mut self) -> SinkResult {
-        let mut out = self.out.take().ok_or("the MCAP log is already finished")?;
-        out.finish().map_err(err)?;
-        out.into_inner().flush().map_err(err)
+        let (done_tx, done) = mpsc::channel();
+        let sent = self.send(Cmd::Finish(done_tx));
+        self.tx = None;
+        let result = done.recv().map_err(|_| "the MCAP writer thread stopped".to_string()).and_then(|r| r);
+        if let Some(t) = self.thread.take() {
+            t.join().map_err(|_| "the MCAP writer thread panicked")?;
+        }
+        sent?;
+        result.map_err(|e| format!("finishing the MCAP log failed: {e}").into())
+    }
+}
+
+impl Drop for McapLog {
+    /// A log dropped without `finish` (a panic upstream) still gets its summary if possible.
+    fn drop(&mut self) {
+        if self.tx.is_some() {
+            let _ = Backend::finish(self);
+        }
     }
 }

@@ -61,8 +61,8 @@ pub struct LogSettings {
     pub macro_series: Option<ChannelSettings>,
     /// Breakage events are written when they happen (there is nothing to compute).
     pub breakage: bool,
-    /// The open chunk is closed and the file flushed at least this often, so a killed run
-    /// loses at most this many steps of small-channel data (bulk frames flush at once).
+    /// The open chunk is closed and the file flushed at least this often (and at every stage
+    /// end; chunks also close at 1 MiB), so a killed run loses at most this many steps.
     pub flush_interval_steps: u64,
 }
 

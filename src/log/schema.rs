@@ -256,6 +256,24 @@ pub fn arrow_schema(fields: &[FieldSpec]) -> SchemaRef {
     ))
 }
 
+/// The schema bulk frames carry in the log: units only (the descriptions are in the channel's
+/// schema record and in the tables), so each message's own schema stays small.
+pub fn frame_schema(fields: &[FieldSpec]) -> SchemaRef {
+    Arc::new(Schema::new(
+        fields
+            .iter()
+            .map(|s| {
+                let md = if s.unit.is_empty() {
+                    HashMap::new()
+                } else {
+                    HashMap::from([("unit".to_string(), s.unit.to_string())])
+                };
+                Field::new(s.name, s.ty.arrow(), s.nullable).with_metadata(md)
+            })
+            .collect::<Vec<_>>(),
+    ))
+}
+
 fn json_properties(fields: &[FieldSpec]) -> (Map<String, Value>, Vec<Value>) {
     let mut props = Map::new();
     let mut required = Vec::new();
