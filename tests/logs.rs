@@ -298,3 +298,23 @@ fn hdf5_and_mcap_replay_into_the_same_tables() {
         }
     }
 }
+
+#[test]
+fn a_lying_string_length_is_damage_not_a_huge_allocation() {
+    // Found by the fuzz target: a metadata record whose name claims 4 GiB.
+    let dir = scratch("lying-length");
+    let (_, r) = run_logged(DEPOSITION, &["stages.0.max_time_s=0.001"], &dir, false);
+    r.unwrap();
+    let mut bytes = std::fs::read(dir.join("run.mcap")).unwrap();
+    let name = b"crushdem.run";
+    let at = bytes.windows(name.len()).position(|w| w == name).expect("run metadata record");
+    bytes[at - 4..at].copy_from_slice(&u32::MAX.to_le_bytes());
+    let sub = dir.join("bad");
+    std::fs::create_dir_all(&sub).unwrap();
+    std::fs::write(sub.join("run.mcap"), &bytes).unwrap();
+    let ins = replay::inspect(&sub).unwrap();
+    match ins.ending {
+        Ending::Damaged { reason, .. } => assert!(reason.contains("metadata record is malformed"), "{reason}"),
+        e => panic!("expected damage, got {e:?}"),
+    }
+}

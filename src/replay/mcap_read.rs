@@ -7,7 +7,7 @@ use std::fs::File;
 use std::io::{Cursor, Read};
 use std::path::{Path, PathBuf};
 
-use mcap::records::Record;
+use mcap::records::op;
 use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use mcap::McapError;
 
@@ -22,14 +22,25 @@ pub struct McapReader {
     path: PathBuf,
     file: File,
     reader: LinearReader,
-    /// Channel id → (topic, message encoding).
-    channels: HashMap<u16, (String, String)>,
+    /// Channel id → topic.
+    channels: HashMap<u16, String>,
     bytes_read: u64,
     payload_bytes: u64,
     file_len: u64,
     seen_footer: bool,
     ending: Option<Ending>,
     started: bool,
+    /// The records of the chunk being read (decompressed here, see `unpack_chunk`).
+    pending: Vec<u8>,
+    pending_at: usize,
+    /// Largest record or chunk accepted, from the file size.
+    limit: usize,
+}
+
+enum Step {
+    Continue,
+    Yield(Entry),
+    Stop,
 }
 
 impl McapReader {
@@ -42,7 +53,7 @@ impl McapReader {
         // A record can be far larger than the file only if it lies; legit chunks compress < 64×.
         let limit = (len.saturating_mul(64)).clamp(64 << 20, 4 << 30) as usize;
         let opts = LinearReaderOptions::default()
-            .with_prevalidate_chunk_crcs(true)
+            .with_emit_chunks(true)
             .with_validate_data_section_crc(true)
             .with_validate_summary_section_crc(true)
             .with_record_length_limit(limit);
@@ -57,11 +68,35 @@ impl McapReader {
             seen_footer: false,
             ending: None,
             started: false,
+            pending: Vec::new(),
+            pending_at: 0,
+            limit,
         })
     }
 
     fn next_entry(&mut self) -> Result<Option<Entry>, ReplayError> {
         loop {
+            // Records of the chunk being read come first.
+            while self.pending_at < self.pending.len() {
+                let buf = std::mem::take(&mut self.pending);
+                let rest = &buf[self.pending_at..];
+                let framed = (rest.len() >= 9)
+                    .then(|| (rest[0], u64::from_le_bytes(rest[1..9].try_into().expect("8 bytes"))))
+                    .filter(|&(_, len)| len <= (rest.len() - 9) as u64);
+                let step = match framed {
+                    Some((opcode, len)) => {
+                        self.pending_at += 9 + len as usize;
+                        self.handle_record(opcode, &rest[9..9 + len as usize])
+                    }
+                    None => Ok(self.damaged("a record overruns its chunk")),
+                };
+                self.pending = buf;
+                match step? {
+                    Step::Continue => {}
+                    Step::Yield(e) => return Ok(Some(e)),
+                    Step::Stop => return Ok(None),
+                }
+            }
             if self.ending.is_some() {
                 return Ok(None);
             }
@@ -89,43 +124,82 @@ impl McapReader {
                 }
                 Ok(LinearReadEvent::Record { data, opcode }) => {
                     self.started = true;
-                    let rec = match mcap::parse_record(opcode, data) {
-                        Ok(r) => r,
-                        Err(e) => return self.fail(e),
+                    let step = if opcode == op::CHUNK {
+                        match unpack_chunk(data, self.limit) {
+                            Ok(records) => {
+                                self.pending = records;
+                                self.pending_at = 0;
+                                Step::Continue
+                            }
+                            Err(reason) => self.damaged(&reason),
+                        }
+                    } else {
+                        let owned = data.to_vec();
+                        self.handle_record(opcode, &owned)?
                     };
-                    match rec {
-                        Record::Channel(c) => {
-                            self.channels.insert(c.id, (c.topic.clone(), c.message_encoding.clone()));
-                        }
-                        Record::Metadata(m) => {
-                            return Ok(Some(Entry::Metadata { name: m.name, values: m.metadata }));
-                        }
-                        Record::Footer(_) => self.seen_footer = true,
-                        Record::Message { header, data } => {
-                            let Some((topic, _)) = self.channels.get(&header.channel_id) else {
-                                return self.fail(McapError::UnknownChannel(header.sequence, header.channel_id));
-                            };
-                            let topic = topic.clone();
-                            self.payload_bytes += data.len() as u64;
-                            return match decode(&topic, &data) {
-                                Ok(Some(frame)) => {
-                                    let (step, sim_time_s) = stamp(&frame);
-                                    Ok(Some(Entry::Frame { step, sim_time_s, frame }))
-                                }
-                                Ok(None) => Ok(Some(Entry::Unknown { topic, bytes: data.len() })),
-                                Err(reason) => Err(ReplayError::Decode {
-                                    path: self.path.clone(),
-                                    topic,
-                                    at_byte: self.bytes_read,
-                                    reason,
-                                }),
-                            };
-                        }
-                        _ => {}
+                    match step {
+                        Step::Continue => {}
+                        Step::Yield(e) => return Ok(Some(e)),
+                        Step::Stop => return Ok(None),
                     }
                 }
             }
         }
+    }
+
+    /// Only the records replay needs, parsed with every length checked against the record
+    /// (mcap's own parser trusts string lengths and can try to allocate gigabytes on a
+    /// damaged file).
+    fn handle_record(&mut self, opcode: u8, data: &[u8]) -> Result<Step, ReplayError> {
+        Ok(match opcode {
+            op::CHANNEL => match parse_channel(data) {
+                Some((id, topic)) => {
+                    self.channels.insert(id, topic);
+                    Step::Continue
+                }
+                None => self.damaged("a channel record is malformed"),
+            },
+            op::METADATA => match parse_metadata(data) {
+                Some((name, values)) => Step::Yield(Entry::Metadata { name, values }),
+                None => self.damaged("a metadata record is malformed"),
+            },
+            op::FOOTER => {
+                self.seen_footer = true;
+                Step::Continue
+            }
+            op::MESSAGE => {
+                let Some((channel_id, payload)) = parse_message(data) else {
+                    return Ok(self.damaged("a message record is malformed"));
+                };
+                let Some(topic) = self.channels.get(&channel_id).cloned() else {
+                    return Ok(self.damaged(&format!("a message names channel {channel_id}, which was never declared")));
+                };
+                self.payload_bytes += payload.len() as u64;
+                match decode(&topic, payload) {
+                    Ok(Some(frame)) => {
+                        let (step, sim_time_s) = stamp(&frame);
+                        Step::Yield(Entry::Frame { step, sim_time_s, frame })
+                    }
+                    Ok(None) => Step::Yield(Entry::Unknown { topic, bytes: payload.len() }),
+                    Err(reason) => {
+                        return Err(ReplayError::Decode {
+                            path: self.path.clone(),
+                            topic,
+                            at_byte: self.bytes_read,
+                            reason,
+                        })
+                    }
+                }
+            }
+            _ => Step::Continue,
+        })
+    }
+
+    fn damaged(&mut self, reason: &str) -> Step {
+        self.pending.clear();
+        self.pending_at = 0;
+        self.ending = Some(Ending::Damaged { at_byte: self.bytes_read, reason: reason.to_string() });
+        Step::Stop
     }
 
     fn fail(&mut self, e: McapError) -> Result<Option<Entry>, ReplayError> {
@@ -138,6 +212,9 @@ impl McapReader {
         let at_end = at_byte >= self.file_len && !self.seen_footer;
         self.ending = Some(match e {
             McapError::UnexpectedEof => Ending::Truncated { at_byte },
+            // The writer leaves u64::MAX as the open chunk's length until it closes the chunk:
+            // the chunk a killed run was filling.
+            McapError::RecordTooLarge { len: u64::MAX, .. } => Ending::Truncated { at_byte },
             McapError::UnexpectedEoc | McapError::Parse(_) | McapError::DecompressionError(_) if at_end => {
                 Ending::Truncated { at_byte }
             }
@@ -145,6 +222,92 @@ impl McapReader {
         });
         Ok(None)
     }
+}
+
+/// Little-endian reads that fail instead of trusting a length.
+struct Bytes<'a>(&'a [u8]);
+
+impl<'a> Bytes<'a> {
+    fn take(&mut self, n: usize) -> Option<&'a [u8]> {
+        if n > self.0.len() {
+            return None;
+        }
+        let (a, b) = self.0.split_at(n);
+        self.0 = b;
+        Some(a)
+    }
+    fn u16(&mut self) -> Option<u16> {
+        Some(u16::from_le_bytes(self.take(2)?.try_into().ok()?))
+    }
+    fn u32(&mut self) -> Option<u32> {
+        Some(u32::from_le_bytes(self.take(4)?.try_into().ok()?))
+    }
+    fn string(&mut self) -> Option<String> {
+        let n = self.u32()? as usize;
+        String::from_utf8(self.take(n)?.to_vec()).ok()
+    }
+    fn string_map(&mut self) -> Option<BTreeMap<String, String>> {
+        let n = self.u32()? as usize;
+        let mut inner = Bytes(self.take(n)?);
+        let mut m = BTreeMap::new();
+        while !inner.0.is_empty() {
+            let k = inner.string()?;
+            m.insert(k, inner.string()?);
+        }
+        Some(m)
+    }
+}
+
+/// Chunk record → its decompressed records, after checking sizes and the CRC. Done here
+/// rather than by mcap's reader so that every length in a damaged chunk is checked first.
+fn unpack_chunk(data: &[u8], limit: usize) -> Result<Vec<u8>, String> {
+    let mut c = Bytes(data);
+    let bad = || "a chunk header is malformed".to_string();
+    c.take(16).ok_or_else(bad)?; // message start and end times
+    let size = u64::from_le_bytes(c.take(8).ok_or_else(bad)?.try_into().map_err(|_| bad())?);
+    let crc = c.u32().ok_or_else(bad)?;
+    let compression = c.string().ok_or_else(bad)?;
+    let n = u64::from_le_bytes(c.take(8).ok_or_else(bad)?.try_into().map_err(|_| bad())?);
+    let records = c.take(usize::try_from(n).map_err(|_| bad())?).ok_or_else(bad)?;
+    if size > limit as u64 {
+        return Err(format!("a chunk claims {size} bytes uncompressed, more than this file can hold"));
+    }
+    let out = match compression.as_str() {
+        "zstd" => {
+            zstd::bulk::decompress(records, size as usize).map_err(|e| format!("a chunk does not decompress: {e}"))?
+        }
+        "" => records.to_vec(),
+        other => return Err(format!("a chunk uses compression `{other}`, which crushdem logs never use")),
+    };
+    if out.len() as u64 != size {
+        return Err(format!("a chunk decompressed to {} bytes, its header says {size}", out.len()));
+    }
+    if crc != 0 && crc32fast::hash(&out) != crc {
+        return Err("a chunk fails its CRC check".into());
+    }
+    Ok(out)
+}
+
+/// Channel record: id, schema id, topic, message encoding, metadata.
+fn parse_channel(data: &[u8]) -> Option<(u16, String)> {
+    let mut c = Bytes(data);
+    let id = c.u16()?;
+    c.u16()?;
+    Some((id, c.string()?))
+}
+
+/// Metadata record: name, string map.
+fn parse_metadata(data: &[u8]) -> Option<(String, BTreeMap<String, String>)> {
+    let mut c = Bytes(data);
+    Some((c.string()?, c.string_map()?))
+}
+
+/// Message record: channel id, sequence, log time, publish time, payload.
+fn parse_message(data: &[u8]) -> Option<(u16, &[u8])> {
+    let mut c = Bytes(data);
+    let ch = c.u16()?;
+    c.take(4 + 8 + 8)?;
+    Some((ch, c.0))
 }
 
 /// Decodes one message by its topic; `None` for a topic this version does not know.
