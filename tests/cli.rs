@@ -107,6 +107,14 @@ fn unusable_output_is_refused_before_the_run() {
     assert!(t0.elapsed() < Duration::from_secs(5), "refused before running");
     let (ok, _, stderr) = simulate(&["--quiet", "-o", file.to_str().unwrap()]);
     assert!(!ok && stderr.contains("not a directory"), "{stderr}");
+    // A full device: the log is linked to /dev/full, where every write fails with ENOSPC.
+    let full = dir.join("full");
+    std::fs::create_dir_all(&full).unwrap();
+    std::os::unix::fs::symlink("/dev/full", full.join("run.mcap")).unwrap();
+    let t0 = Instant::now();
+    let (ok, _, stderr) = simulate(&["--quiet", "-o", full.to_str().unwrap(), "--force"]);
+    assert!(!ok && stderr.contains("No space left on device") && stderr.contains("run.mcap"), "{stderr}");
+    assert!(t0.elapsed() < Duration::from_secs(5), "refused before running");
     #[cfg(not(feature = "hdf5"))]
     {
         let (ok, _, stderr) = simulate(&["--quiet", "-o", dir.join("h").to_str().unwrap(), "--format", "hdf5"]);

@@ -200,14 +200,7 @@ fn real_main() -> Result<i32> {
     }
     prepare_run_dir(&run_dir, &names, args.force)?;
 
-    let info = RunInfo {
-        scene_name: scene.name.clone(),
-        scene_file: scene.file.clone(),
-        scene_toml: scene.toml.clone(),
-        overrides: overrides.clone(),
-        seed: scene.seed,
-        threads: rayon::current_num_threads() as u32,
-    };
+    let info = RunInfo::of_scene(&scene, &overrides);
     let log_settings = scene.output.log.clone();
     let sink_err = |e: crushdem::sink::SinkError| anyhow::anyhow!("{e}");
     let mut backends: Vec<Box<dyn Backend>> = Vec::new();

@@ -54,8 +54,20 @@ enum Cmd {
 /// Messages in flight between the simulation and the writer thread (each at most a frame).
 const QUEUE: usize = 4;
 
+/// An error with its causes ("I/O error from writing: No space left on device").
+fn chain(e: &dyn std::error::Error) -> String {
+    let mut s = e.to_string();
+    let mut cur = e.source();
+    while let Some(c) = cur {
+        s.push_str(": ");
+        s.push_str(&c.to_string());
+        cur = c.source();
+    }
+    s
+}
+
 fn err(e: impl std::error::Error + Send + Sync + 'static) -> SinkError {
-    Box::new(e)
+    chain(&e).into()
 }
 
 /// The JSON Schema of a small channel.
@@ -89,20 +101,23 @@ impl McapLog {
             .compression(Some(Compression::Zstd))
             .compression_level(1)
             .compression_threads(0);
-        let mut out = opts.create(BufWriter::with_capacity(1 << 20, f)).map_err(err)?;
+        let werr = |e: mcap::McapError| -> SinkError {
+            format!("cannot write the log {}: {}", path.display(), chain(&e)).into()
+        };
+        let mut out = opts.create(BufWriter::with_capacity(1 << 20, f)).map_err(werr)?;
         let mut ids = [None; 6];
         for c in Channel::enabled(settings) {
             let t = c.topic();
             let id = if let Some(fields) = bulk_fields(c) {
                 let name = format!("crushdem{}", t.replace('/', "."));
                 let desc = field_table_json(&name, ARROW_ENCODING, fields).to_string();
-                let sid = out.add_schema(&name, ARROW_SCHEMA_ENCODING, desc.as_bytes()).map_err(err)?;
-                out.add_channel(sid, t, ARROW_ENCODING, &BTreeMap::new()).map_err(err)?
+                let sid = out.add_schema(&name, ARROW_SCHEMA_ENCODING, desc.as_bytes()).map_err(werr)?;
+                out.add_channel(sid, t, ARROW_ENCODING, &BTreeMap::new()).map_err(werr)?
             } else {
                 let s = json_channel_schema(c);
                 let name = s["title"].as_str().unwrap_or(t).to_string();
-                let sid = out.add_schema(&name, "jsonschema", s.to_string().as_bytes()).map_err(err)?;
-                out.add_channel(sid, t, "json", &BTreeMap::new()).map_err(err)?
+                let sid = out.add_schema(&name, "jsonschema", s.to_string().as_bytes()).map_err(werr)?;
+                out.add_channel(sid, t, "json", &BTreeMap::new()).map_err(werr)?
             };
             ids[c as usize] = Some(id);
         }
@@ -167,7 +182,7 @@ fn writer_loop(
             Cmd::Message { channel_id, log_time, data } => {
                 seq = seq.wrapping_add(1);
                 let header = MessageHeader { channel_id, sequence: seq, log_time, publish_time: log_time };
-                let r = writer.write_to_known_channel(&header, &data).map_err(|e| e.to_string());
+                let r = writer.write_to_known_channel(&header, &data).map_err(|e| chain(&e));
                 let _ = spare.send(data);
                 r
             }
@@ -176,11 +191,11 @@ fn writer_loop(
                 let header = MessageHeader { channel_id, sequence: seq, log_time, publish_time: log_time };
                 ipc.clear();
                 encode_ipc(&mut ipc, &batch)
-                    .map_err(|e| e.to_string())
-                    .and_then(|_| writer.write_to_known_channel(&header, &ipc).map_err(|e| e.to_string()))
+                    .map_err(|e| chain(&e))
+                    .and_then(|_| writer.write_to_known_channel(&header, &ipc).map_err(|e| chain(&e)))
             }
-            Cmd::Metadata(m) => writer.write_metadata(&m).map_err(|e| e.to_string()),
-            Cmd::Flush => writer.flush().map_err(|e| e.to_string()),
+            Cmd::Metadata(m) => writer.write_metadata(&m).map_err(|e| chain(&e)),
+            Cmd::Flush => writer.flush().map_err(|e| chain(&e)),
             Cmd::Finish(_) => unreachable!("handled above"),
         };
         if let Err(e) = r {
@@ -204,8 +219,8 @@ fn encode_ipc(buf: &mut Vec<u8>, batch: &RecordBatch) -> Result<(), arrow_schema
 }
 
 fn finish(mut writer: Writer<BufWriter<File>>) -> Result<(), String> {
-    writer.finish().map_err(|e| e.to_string())?;
-    writer.into_inner().flush().map_err(|e| e.to_string())
+    writer.finish().map_err(|e| chain(&e))?;
+    writer.into_inner().flush().map_err(|e| chain(&e))
 }
 
 impl Backend for McapLog {

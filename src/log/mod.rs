@@ -123,6 +123,18 @@ pub fn features() -> Vec<&'static str> {
 }
 
 impl RunInfo {
+    /// The run of `scene` (loaded with `overrides`) on the current rayon pool.
+    pub fn of_scene(scene: &crate::scene::Scene, overrides: &[String]) -> RunInfo {
+        RunInfo {
+            scene_name: scene.name.clone(),
+            scene_file: scene.file.clone(),
+            scene_toml: scene.toml.clone(),
+            overrides: overrides.to_vec(),
+            seed: scene.seed,
+            threads: rayon::current_num_threads() as u32,
+        }
+    }
+
     pub fn scene_sha256(&self) -> String {
         let d = Sha256::digest(self.scene_toml.as_bytes());
         d.iter().map(|b| format!("{b:02x}")).collect()

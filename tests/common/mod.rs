@@ -70,14 +70,7 @@ pub fn run_logged(
     use crushdem::log::{Backend, Logger, McapLog, RunInfo};
     let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
     let mut scene = crushdem::scene::Scene::from_str(text, "test.toml", None, &overrides).expect("scene loads");
-    let info = RunInfo {
-        scene_name: scene.name.clone(),
-        scene_file: scene.file.clone(),
-        scene_toml: scene.toml.clone(),
-        overrides: overrides.clone(),
-        seed: scene.seed,
-        threads: rayon::current_num_threads() as u32,
-    };
+    let info = RunInfo::of_scene(&scene, &overrides);
     #[allow(unused_mut)]
     let mut backends: Vec<Box<dyn Backend>> =
         vec![Box::new(McapLog::create(&dir.join("run.mcap"), &scene.output.log).expect("log opens"))];
