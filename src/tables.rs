@@ -229,6 +229,13 @@ impl TableSet {
             if let Some(t) = self.tables.remove(name) {
                 t.writer.close().map_err(|e| TableError::Write { path: t.path.clone(), reason: e.to_string() })?;
                 out.push((name.to_string(), t.path, t.rows));
+            } else {
+                // A table an earlier replay left here must not pass for this log's.
+                let stale = self.out_dir.join(format!("{name}.parquet"));
+                if stale.is_file() {
+                    std::fs::remove_file(&stale)
+                        .map_err(|e| TableError::Write { path: stale.clone(), reason: e.to_string() })?;
+                }
             }
         }
         Ok(out)

@@ -318,3 +318,20 @@ fn a_lying_string_length_is_damage_not_a_huge_allocation() {
         e => panic!("expected damage, got {e:?}"),
     }
 }
+
+#[test]
+fn a_replay_into_an_old_output_leaves_no_stale_table() {
+    let dir = scratch("stale");
+    let (_, r) = run_logged(DEPOSITION, SHORT, &dir, false);
+    r.unwrap();
+    write_tables(&dir, &dir.join("analysis")).unwrap();
+    assert!(dir.join("analysis/contacts.parquet").is_file());
+    // The same scene without the contact channel, replayed into the same folder.
+    let text = DEPOSITION.replace("contacts = { interval_steps = 5000 }", "");
+    assert_ne!(text, DEPOSITION);
+    let (_, r) = run_logged(&text, &["stages.0.max_time_s=0.002"], &dir, false);
+    r.unwrap();
+    let rep = write_tables(&dir, &dir.join("analysis")).unwrap();
+    assert!(rep.tables.iter().all(|t| t.0 != "contacts"));
+    assert!(!dir.join("analysis/contacts.parquet").exists());
+}

@@ -107,7 +107,7 @@ impl EventSink for Progress {
             let name = self.stage.as_ref().map_or("", |s| s.name.as_str());
             let rate = (w.step - self.stage_step0) as f64 / self.stage_started.elapsed().as_secs_f64().max(1e-9);
             self.bar.set_position((self.fraction(w) * 1000.0) as u64);
-            self.bar.set_message(format!("{name}  step {}  t = {:.4e} s  {:.0} steps/s", w.step, w.time_s, rate));
+            self.bar.set_message(format!("{name} step {} t={:.3e}s {:.0} steps/s", w.step, w.time_s, rate));
         }
         Ok(())
     }
@@ -225,7 +225,7 @@ fn real_main() -> Result<i32> {
     let bar = if terminal && !args.quiet {
         let b = ProgressBar::with_draw_target(Some(1000), ProgressDrawTarget::stderr_with_hz(5));
         b.set_style(
-            ProgressStyle::with_template("{spinner} [{bar:30}] {percent:>3}% {msg}  ETA {eta}")
+            ProgressStyle::with_template("{spinner} [{bar:16}] {percent:>3}% {wide_msg} ETA {eta}")
                 .expect("static template")
                 .progress_chars("=> "),
         );

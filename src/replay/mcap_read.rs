@@ -378,6 +378,3 @@ impl LogReader for McapReader {
         self.payload_bytes
     }
 }
-
-/// Metadata records of a log as one map per record name (for `inspect` and the tables).
-pub type MetadataMap = BTreeMap<String, BTreeMap<String, String>>;
