@@ -1,6 +1,7 @@
-//! Streaming MCAP reader: pulls the file through mcap's sans-io linear reader, so memory is
-//! one chunk plus one message, and a file without its summary (a killed run) reads to its
-//! last complete chunk. Chunk CRCs are checked before any message of the chunk is used.
+//! Streaming MCAP reader. mcap's sans-io linear reader frames the top-level records; chunks
+//! are unpacked here, every length checked against the bytes there are and the CRC checked
+//! before any record of the chunk is used. Memory is one chunk plus one message, and a file
+//! without its summary (a killed run) reads to its last complete chunk.
 
 use std::collections::{BTreeMap, HashMap};
 use std::fs::File;
