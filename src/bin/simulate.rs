@@ -163,6 +163,12 @@ fn prepare_run_dir(dir: &Path, names: &[&str], force: bool) -> Result<()> {
     Ok(())
 }
 
+#[cfg(not(unix))]
+fn free_bytes(_dir: &Path) -> Option<u64> {
+    None
+}
+
+#[cfg(unix)]
 fn free_bytes(dir: &Path) -> Option<u64> {
     use std::os::unix::ffi::OsStrExt;
     let c = std::ffi::CString::new(dir.as_os_str().as_bytes()).ok()?;
