@@ -10,13 +10,22 @@ use std::time::{Duration, Instant};
 use common::scratch;
 use crushdem::replay;
 
-fn simulate(args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_simulate")).args(args).output().expect("simulate runs");
+/// Runs a binary to its end: (success, stdout, stderr).
+fn run(bin: &str, args: &[&str]) -> (bool, String, String) {
+    let out = Command::new(bin).args(args).output().expect("the binary runs");
     (
         out.status.success(),
         String::from_utf8_lossy(&out.stdout).into_owned(),
         String::from_utf8_lossy(&out.stderr).into_owned(),
     )
+}
+
+fn simulate(args: &[&str]) -> (bool, String, String) {
+    run(env!("CARGO_BIN_EXE_simulate"), args)
+}
+
+fn analyze(args: &[&str]) -> (bool, String, String) {
+    run(env!("CARGO_BIN_EXE_analyze"), args)
 }
 
 #[test]
@@ -83,15 +92,6 @@ fn instability_exits_nonzero_naming_step_and_particle() {
     assert!(end["message"].contains("numerical instability"), "{end:?}");
     let failed_at: u64 = end["final_step"].parse().unwrap();
     assert_eq!(ins.channels["/frame/particles"].last_step, failed_at, "the state at the failure is logged");
-}
-
-fn analyze(args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_analyze")).args(args).output().expect("analyze runs");
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
 }
 
 #[test]

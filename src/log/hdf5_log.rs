@@ -9,8 +9,9 @@ use std::path::Path;
 use std::str::FromStr;
 
 use arrow_array::cast::AsArray;
+use arrow_array::types::ArrowPrimitiveType;
 use arrow_array::types::{Float64Type, UInt16Type, UInt32Type, UInt64Type};
-use arrow_array::{Array, RecordBatch};
+use arrow_array::{Array, ArrayRef, RecordBatch};
 use arrow_schema::DataType;
 use hdf5::types::VarLenUnicode;
 use serde_json::Value;
@@ -71,6 +72,12 @@ fn append<T: hdf5::H5Type>(ds: &hdf5::Dataset, values: &[T]) -> hdf5::Result<()>
     ds.write_slice(values, n0..n0 + values.len())
 }
 
+/// A primitive column's values with nulls replaced by the HDF5 layout's sentinel.
+fn with_nulls_as<T: ArrowPrimitiveType>(col: &ArrayRef, null: T::Native) -> Vec<T::Native> {
+    let a = col.as_primitive::<T>();
+    (0..a.len()).map(|k| if a.is_null(k) { null } else { a.value(k) }).collect()
+}
+
 /// Appends every column of `batch` to the same-named datasets of `g`.
 fn append_batch(g: &hdf5::Group, batch: &RecordBatch) -> Result<(), SinkError> {
     if batch.num_rows() == 0 {
@@ -79,26 +86,10 @@ fn append_batch(g: &hdf5::Group, batch: &RecordBatch) -> Result<(), SinkError> {
     for (field, col) in batch.schema().fields().iter().zip(batch.columns()) {
         let ds = g.dataset(field.name()).map_err(err)?;
         match field.data_type() {
-            DataType::UInt64 => {
-                let a = col.as_primitive::<UInt64Type>();
-                let v: Vec<u64> = (0..a.len()).map(|k| if a.is_null(k) { u64::MAX } else { a.value(k) }).collect();
-                append(&ds, &v).map_err(err)?
-            }
-            DataType::UInt32 => {
-                let a = col.as_primitive::<UInt32Type>();
-                let v: Vec<u32> = (0..a.len()).map(|k| if a.is_null(k) { u32::MAX } else { a.value(k) }).collect();
-                append(&ds, &v).map_err(err)?
-            }
-            DataType::UInt16 => {
-                let a = col.as_primitive::<UInt16Type>();
-                let v: Vec<u16> = (0..a.len()).map(|k| if a.is_null(k) { u16::MAX } else { a.value(k) }).collect();
-                append(&ds, &v).map_err(err)?
-            }
-            DataType::Float64 => {
-                let a = col.as_primitive::<Float64Type>();
-                let v: Vec<f64> = (0..a.len()).map(|k| if a.is_null(k) { f64::NAN } else { a.value(k) }).collect();
-                append(&ds, &v).map_err(err)?
-            }
+            DataType::UInt64 => append(&ds, &with_nulls_as::<UInt64Type>(col, u64::MAX)).map_err(err)?,
+            DataType::UInt32 => append(&ds, &with_nulls_as::<UInt32Type>(col, u32::MAX)).map_err(err)?,
+            DataType::UInt16 => append(&ds, &with_nulls_as::<UInt16Type>(col, u16::MAX)).map_err(err)?,
+            DataType::Float64 => append(&ds, &with_nulls_as::<Float64Type>(col, f64::NAN)).map_err(err)?,
             DataType::Boolean => {
                 let a = col.as_boolean();
                 let v: Vec<u8> = (0..a.len()).map(|k| u8::from(!a.is_null(k) && a.value(k))).collect();
