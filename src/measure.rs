@@ -140,8 +140,13 @@ pub fn wall_forces(w: &World) -> Vec<(String, Vec2)> {
 
 /// The energy balance: (kinetic + stored + dissipated, initial energy + external work) (J).
 pub fn energy_balance(w: &World) -> (f64, f64) {
+    energy_balance_of(w, kinetic_energy_j(w), stored_energy(w))
+}
+
+/// The same with kinetic and stored energy already at hand (J).
+pub fn energy_balance_of(w: &World, kinetic_j: f64, stored_j: f64) -> (f64, f64) {
     let e = &w.energy;
-    let have = kinetic_energy_j(w) + stored_energy(w) + e.dissipated_normal_j + e.dissipated_tangential_j;
+    let have = kinetic_j + stored_j + e.dissipated_normal_j + e.dissipated_tangential_j;
     let put_in = e.initial_kinetic_j + e.initial_stored_j + e.gravity_work_j + e.wall_work_j;
     (have, put_in)
 }

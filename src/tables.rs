@@ -14,7 +14,7 @@ use parquet::file::metadata::KeyValue;
 use parquet::file::properties::WriterProperties;
 use serde_json::{json, Value};
 
-use crate::log::records::batch_from_rows;
+use crate::log::records::{batch_from_rows, breakage_rows};
 use crate::log::schema::{self, arrow_schema, FieldSpec};
 use crate::log::{META_ENVIRONMENT, META_RUN, META_RUN_END};
 use crate::replay::{self, Ending, Entry, Frame, ReplayError};
@@ -191,26 +191,15 @@ impl TableSet {
             Frame::Macro(m) => self.push_row("macro", to_value(serde_json::to_value(m))),
             Frame::Stage(s) => self.push_row("stages", to_value(serde_json::to_value(s))),
             Frame::Breakage(e) => {
-                let k = self.next_event;
+                let rows = breakage_rows(self.next_event, &to_value(serde_json::to_value(e.as_ref())));
                 self.next_event += 1;
-                let mut row = to_value(serde_json::to_value(e.as_ref()));
-                row["event"] = json!(k);
-                row["fragment_count"] = json!(e.fragments.len());
-                row["contact_count"] = json!(e.contacts.len());
-                let stamp = |mut v: Value| {
-                    v["event"] = json!(k);
-                    v["step"] = json!(e.step);
-                    v["sim_time_s"] = json!(e.sim_time_s);
-                    v["parent_id"] = json!(e.parent_id);
-                    v
-                };
-                for fr in &e.fragments {
-                    self.push_row("breakage_fragments", stamp(to_value(serde_json::to_value(fr))))?;
+                for r in rows.fragments {
+                    self.push_row("breakage_fragments", r)?;
                 }
-                for c in &e.contacts {
-                    self.push_row("breakage_contacts", stamp(to_value(serde_json::to_value(c))))?;
+                for r in rows.contacts {
+                    self.push_row("breakage_contacts", r)?;
                 }
-                self.push_row("breakage_events", row)
+                self.push_row("breakage_events", rows.event)
             }
         }
     }

@@ -335,3 +335,99 @@ fn a_replay_into_an_old_output_leaves_no_stale_table() {
     assert!(rep.tables.iter().all(|t| t.0 != "contacts"));
     assert!(!dir.join("analysis/contacts.parquet").exists());
 }
+
+/// A breakage event sent through the logger comes back from every format as it went in, and
+/// flattens into the three breakage tables.
+#[test]
+fn breakage_events_round_trip_into_their_tables() {
+    use crushdem::events::{BreakageEvent, ContactAtBreak, Fragment};
+    use crushdem::log::{Backend, Logger, McapLog, RunInfo};
+    use crushdem::sink::EventSink;
+    let dir = scratch("breakage");
+    let scene = crushdem::scene::Scene::from_str(DEPOSITION, "test.toml", None, &[]).unwrap();
+    let mut w = scene.world.clone();
+    crushdem::stepper::ensure_forces(&mut w).unwrap();
+    #[allow(unused_mut)]
+    let mut backends: Vec<Box<dyn Backend>> =
+        vec![Box::new(McapLog::create(&dir.join("run.mcap"), &scene.output.log).unwrap())];
+    #[cfg(feature = "hdf5")]
+    backends.push(Box::new(crushdem::log::hdf5_log::Hdf5Log::create(&dir.join("run.h5"), &scene.output.log).unwrap()));
+    let mut log = Logger::new(backends, scene.output.log.clone(), RunInfo::of_scene(&scene, &[]));
+    let event = |k: u64| BreakageEvent {
+        step: 10 + k,
+        sim_time_s: 1e-3 * k as f64,
+        parent_id: 5 + k,
+        parent_generation: 0,
+        parent_x_m: 0.1,
+        parent_y_m: 0.2,
+        parent_radius_m: 0.004,
+        parent_vx_m_s: f64::NAN, // non-finite survives as NaN
+        parent_vy_m_s: 0.0,
+        parent_omega_rad_s: 1.5,
+        f_max_n: 15.7e3,
+        f_max_nx: 0.6,
+        f_max_ny: 0.8,
+        anisotropy: 0.4,
+        tensile_stress_pa: 1.25e6,
+        strength_pa: 1.2e6,
+        fragments: vec![
+            Fragment { id: 900 + 2 * k, radius_m: 0.002, x_m: 0.1, y_m: 0.2 },
+            Fragment { id: 901 + 2 * k, radius_m: 0.001, x_m: 0.103, y_m: 0.2 },
+        ],
+        contacts: vec![ContactAtBreak {
+            other_id: None,
+            wall_group: Some(0),
+            normal_force_n: 15.7e3,
+            tangential_force_n: -3.0,
+            nx: 0.6,
+            ny: 0.8,
+        }],
+    };
+    log.run_started(&w).unwrap();
+    for k in 0..2 {
+        log.breakage(&w, &event(k)).unwrap();
+    }
+    log.run_ended(&w, Ok(())).unwrap();
+    drop(log);
+
+    let mut logs = vec![dir.join("run.mcap")];
+    if cfg!(feature = "hdf5") {
+        logs.push(dir.join("run.h5"));
+    }
+    for path in logs {
+        let got: Vec<BreakageEvent> = replay::open(&path)
+            .unwrap()
+            .filter_map(|e| match e.unwrap() {
+                Entry::Frame { frame: Frame::Breakage(b), .. } => Some(*b),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(got.len(), 2, "{}", path.display());
+        for (k, g) in got.iter().enumerate() {
+            let (mut g, mut want) = (g.clone(), event(k as u64));
+            assert!(g.parent_vx_m_s.is_nan());
+            (g.parent_vx_m_s, want.parent_vx_m_s) = (0.0, 0.0);
+            assert_eq!(g, want, "{}", path.display());
+        }
+        let out = dir.join(format!("tables-{}", path.extension().unwrap().to_str().unwrap()));
+        write_tables(&path, &out).unwrap();
+        let ev = read_parquet(&out.join("breakage_events.parquet"));
+        let fr = read_parquet(&out.join("breakage_fragments.parquet"));
+        let ct = read_parquet(&out.join("breakage_contacts.parquet"));
+        assert_eq!((ev.num_rows(), fr.num_rows(), ct.num_rows()), (2, 4, 2));
+        assert_eq!(u64s(&ev, "event"), vec![0, 1]);
+        assert_eq!(u64s(&fr, "event"), vec![0, 0, 1, 1]);
+        assert_eq!(u64s(&fr, "parent_id"), vec![5, 5, 6, 6]);
+        assert_eq!(u64s(&fr, "id"), vec![900, 901, 902, 903]);
+        assert_eq!(u64s(&ct, "step"), vec![10, 11]);
+        assert_eq!(ct.column_by_name("other_id").unwrap().null_count(), 2);
+        assert_eq!(
+            ev.column_by_name("fragment_count")
+                .unwrap()
+                .as_primitive::<arrow_array::types::UInt32Type>()
+                .values()
+                .to_vec(),
+            vec![2, 2]
+        );
+    }
+}

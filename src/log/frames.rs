@@ -163,7 +163,8 @@ pub fn walls_batch(w: &World) -> Result<RecordBatch, ArrowError> {
 /// `/series/macro` at the current step.
 pub fn macro_sample(w: &World, stage_index: u32, stage: &str) -> MacroSample {
     let e = &w.energy;
-    let (have, put_in) = measure::energy_balance(w);
+    let stored_j = measure::stored_energy(w);
+    let (have, put_in) = measure::energy_balance_of(w, e.kinetic_j, stored_j);
     MacroSample {
         step: w.step,
         sim_time_s: w.time_s,
@@ -176,7 +177,7 @@ pub fn macro_sample(w: &World, stage_index: u32, stage: &str) -> MacroSample {
         wall_contact_count: w.contacts.wrecord.iter().filter(|r| r.active).count() as u64,
         coordination_number: measure::coordination_number(w),
         kinetic_energy_j: e.kinetic_j,
-        stored_energy_j: measure::stored_energy(w),
+        stored_energy_j: stored_j,
         dissipated_normal_j: e.dissipated_normal_j,
         dissipated_tangential_j: e.dissipated_tangential_j,
         gravity_work_j: e.gravity_work_j,

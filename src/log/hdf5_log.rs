@@ -17,7 +17,7 @@ use hdf5::types::VarLenUnicode;
 use serde_json::Value;
 
 use super::logger::{Backend, Channel};
-use super::records::batch_from_rows;
+use super::records::{batch_from_rows, breakage_rows};
 use super::schema::{
     self, hdf5_group as group_name, hdf5_tables as tables_of, FieldSpec, HDF5_FRAME_INDEX as FRAME_INDEX,
 };
@@ -189,28 +189,15 @@ impl Backend for Hdf5Log {
             Channel::Macro => self.push_row("macro", value.clone()),
             Channel::Stage => self.push_row("stages", value.clone()),
             Channel::Breakage => {
-                let k = self.next_event;
+                let rows = breakage_rows(self.next_event, value);
                 self.next_event += 1;
-                let stamp = |mut v: Value| {
-                    v["event"] = k.into();
-                    v["step"] = value["step"].clone();
-                    v["sim_time_s"] = value["sim_time_s"].clone();
-                    v["parent_id"] = value["parent_id"].clone();
-                    v
-                };
-                let list = |key: &str| value[key].as_array().cloned().unwrap_or_default();
-                let (fragments, contacts) = (list("fragments"), list("contacts"));
-                let mut row = value.clone();
-                row["event"] = k.into();
-                row["fragment_count"] = fragments.len().into();
-                row["contact_count"] = contacts.len().into();
-                for f in fragments {
-                    self.push_row("breakage/fragments", stamp(f))?;
+                for r in rows.fragments {
+                    self.push_row("breakage/fragments", r)?;
                 }
-                for ct in contacts {
-                    self.push_row("breakage/contacts", stamp(ct))?;
+                for r in rows.contacts {
+                    self.push_row("breakage/contacts", r)?;
                 }
-                self.push_row("breakage/events", row)
+                self.push_row("breakage/events", rows.event)
             }
             _ => Err(format!("{} is not a record channel", c.topic()).into()),
         }

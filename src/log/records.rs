@@ -68,6 +68,40 @@ pub struct StageRecord {
     pub stage_time_s: Option<f64>,
 }
 
+/// A breakage event as the rows of the three flat breakage tables (Parquet and HDF5 alike).
+pub struct BreakageRows {
+    pub event: Value,
+    pub fragments: Vec<Value>,
+    pub contacts: Vec<Value>,
+}
+
+/// Flattens the JSON of a breakage event numbered `k`: the event row gains `event` and the
+/// two counts; each fragment and contact row gains `event`, `step`, `sim_time_s`, `parent_id`.
+pub fn breakage_rows(k: u64, event: &Value) -> BreakageRows {
+    let stamp = |mut v: Value| {
+        for key in ["step", "sim_time_s", "parent_id"] {
+            v[key] = event[key].clone();
+        }
+        v["event"] = k.into();
+        v
+    };
+    let list = |key: &str| event[key].as_array().cloned().unwrap_or_default();
+    let (fragments, contacts) = (list("fragments"), list("contacts"));
+    let mut row = event.clone();
+    if let Some(o) = row.as_object_mut() {
+        o.remove("fragments");
+        o.remove("contacts");
+    }
+    row["event"] = k.into();
+    row["fragment_count"] = fragments.len().into();
+    row["contact_count"] = contacts.len().into();
+    BreakageRows {
+        event: row,
+        fragments: fragments.into_iter().map(stamp).collect(),
+        contacts: contacts.into_iter().map(stamp).collect(),
+    }
+}
+
 /// Why a column could not be built from JSON rows: the row, the field and what was there.
 #[derive(Debug, thiserror::Error)]
 pub enum RowError {
