@@ -27,6 +27,7 @@ fn info() -> RunInfo {
         overrides: vec![],
         seed: 0,
         threads: 0,
+        specimen_source: None,
     }
 }
 

@@ -27,6 +27,18 @@ pub enum WallMotion {
         gain: f64,
         max_speed_m_s: f64,
     },
+    /// Travel `distance_m` along `direction` (unit) at up to `max_speed_m_s`, arriving exactly,
+    /// never backing off; with `max_force_n`, a servo slows the wall so the particles' force on
+    /// it stays below that cap (compaction to a height without crushing a jammed packing).
+    /// `target_m` is the displacement along `direction` where it stops, set when the motion starts.
+    Travel {
+        direction: Vec2,
+        distance_m: f64,
+        target_m: f64,
+        max_speed_m_s: f64,
+        max_force_n: Option<f64>,
+        gain: f64,
+    },
 }
 
 #[derive(Clone, Debug)]
@@ -60,19 +72,37 @@ pub struct Walls {
 
 impl WallGroup {
     pub fn new(name: &str, motion: WallMotion, material: u16) -> Self {
-        let velocity_m_s = match motion {
-            WallMotion::Velocity { velocity_m_s } => velocity_m_s,
-            _ => Vec2::ZERO,
-        };
-        WallGroup {
+        let mut g = WallGroup {
             name: name.to_string(),
-            motion,
+            motion: WallMotion::Fixed,
             material,
-            velocity_m_s,
+            velocity_m_s: Vec2::ZERO,
             displacement_m: Vec2::ZERO,
             force_n: Vec2::ZERO,
             contact_stiffness_n_m: 0.0,
             contact_count: 0,
+        };
+        g.set_motion(motion);
+        g
+    }
+
+    /// Puts a motion law in force from the current state (a travel counts from here).
+    pub fn set_motion(&mut self, mut motion: WallMotion) {
+        match &mut motion {
+            WallMotion::Velocity { velocity_m_s } => self.velocity_m_s = *velocity_m_s,
+            WallMotion::Travel { direction, distance_m, target_m, .. } => {
+                *target_m = self.displacement_m.dot(*direction) + *distance_m;
+            }
+            _ => {}
+        }
+        self.motion = motion;
+    }
+
+    /// Distance left to travel (m); 0 for every other motion.
+    pub fn travel_remaining_m(&self) -> f64 {
+        match self.motion {
+            WallMotion::Travel { direction, target_m, .. } => (target_m - self.displacement_m.dot(direction)).max(0.0),
+            _ => 0.0,
         }
     }
 
@@ -95,6 +125,16 @@ impl WallGroup {
                     max_speed_m_s
                 };
                 direction * speed.clamp(-max_speed_m_s, max_speed_m_s)
+            }
+            WallMotion::Travel { direction, max_speed_m_s, max_force_n, gain, .. } => {
+                let mut speed = max_speed_m_s.min(self.travel_remaining_m() / dt_s);
+                if let Some(cap) = max_force_n {
+                    if self.contact_stiffness_n_m > 0.0 {
+                        let measured = -self.force_n.dot(direction);
+                        speed = speed.min(gain / (self.contact_stiffness_n_m * dt_s) * (cap - measured));
+                    }
+                }
+                direction * speed.max(0.0)
             }
         }
     }
@@ -160,6 +200,29 @@ mod tests {
         // Too much force: back off.
         g.force_n = Vec2::new(0.0, 5000.0);
         assert!(g.next_velocity(1e-3).y > 0.0);
+    }
+
+    #[test]
+    fn travel_arrives_exactly_and_respects_the_force_cap() {
+        let motion = WallMotion::Travel {
+            direction: Vec2::new(0.0, -1.0),
+            distance_m: 0.01,
+            target_m: f64::NAN,
+            max_speed_m_s: 1.0,
+            max_force_n: Some(1000.0),
+            gain: 0.5,
+        };
+        let mut g = WallGroup::new("top", motion, 0);
+        g.displacement_m = Vec2::new(0.0, -0.0095);
+        // Free space: the last 0.5 mm in one step of 1 ms, not at the 1 m/s cap.
+        assert!((g.next_velocity(1e-3).y + 0.5).abs() < 1e-12);
+        // Pushed back harder than the cap: stop, never back off.
+        g.force_n = Vec2::new(0.0, 2000.0);
+        g.contact_stiffness_n_m = 1e6;
+        assert_eq!(g.next_velocity(1e-3), Vec2::ZERO);
+        // A travel set later counts from where the wall is.
+        g.set_motion(motion);
+        assert!((g.travel_remaining_m() - 0.01).abs() < 1e-15);
     }
 
     #[test]

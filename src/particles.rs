@@ -18,11 +18,13 @@ pub struct NewParticle {
     pub material: u16,
     pub parent: u64,
     pub generation: u32,
+    /// Keep this id (a particle loaded from a saved specimen); `None` takes the next free one.
+    pub id: Option<u64>,
 }
 
 impl NewParticle {
     pub fn at(x: Vec2, radius_m: f64) -> Self {
-        NewParticle { x, v: Vec2::ZERO, omega: 0.0, radius_m, material: 0, parent: NO_PARENT, generation: 0 }
+        NewParticle { x, v: Vec2::ZERO, omega: 0.0, radius_m, material: 0, parent: NO_PARENT, generation: 0, id: None }
     }
 }
 
@@ -66,10 +68,11 @@ impl Particles {
         self.next_id
     }
 
-    /// Appends a disc and returns its new id.
+    /// Appends a disc and returns its id. A kept id must be new (the caller checks); later
+    /// ids continue above the largest ever seen, so none is reused.
     pub fn push(&mut self, p: NewParticle, density_kg_m3: f64) -> u64 {
-        let id = self.next_id;
-        self.next_id += 1;
+        let id = p.id.unwrap_or(self.next_id);
+        self.next_id = self.next_id.max(id + 1);
         let m = disc_mass(density_kg_m3, p.radius_m);
         let inertia = 0.5 * m * p.radius_m * p.radius_m;
         self.id.push(id);

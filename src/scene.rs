@@ -13,6 +13,8 @@ use crate::contact::{ContactLaw, Damping};
 use crate::log::{ChannelSettings, LogSettings};
 use crate::math::{Rng, Vec2};
 use crate::particles::NewParticle;
+use crate::psd::{Grading, SamplerKind};
+use crate::specimen::{Draw, SpecimenSpec};
 use crate::stages::{Stage, StageActions, StopWhen};
 use crate::world::{GuardSettings, Material, TimeStepPolicy, World};
 
@@ -56,9 +58,101 @@ struct RawScene {
     particles: RawParticles,
     #[serde(default)]
     walls: BTreeMap<String, RawWallGroup>,
+    #[serde(default)]
     stages: Vec<RawStage>,
     #[serde(default)]
     output: RawOutput,
+    #[serde(default)]
+    specimen: Option<RawSpecimen>,
+}
+
+#[derive(Deserialize, Debug)]
+#[serde(deny_unknown_fields)]
+struct RawSpecimen {
+    material: Option<String>,
+    box_m: [f64; 4],
+    void_ratio: f64,
+    grading: RawGrading,
+    #[serde(default = "default_sampler")]
+    sampler: String,
+    #[serde(default)]
+    compaction: RawCompaction,
+    #[serde(default)]
+    equilibrium: RawEquilibrium,
+    #[serde(default = "default_specimen_overlap")]
+    max_overlap_ratio: f64,
+    #[serde(default = "default_void_tolerance")]
+    void_ratio_tolerance: f64,
+    #[serde(default = "default_attempts")]
+    placement_attempts: u32,
+}
+
+fn default_sampler() -> String {
+    "inverse_cdf".into()
+}
+fn default_specimen_overlap() -> f64 {
+    0.02
+}
+fn default_void_tolerance() -> f64 {
+    0.002
+}
+fn default_attempts() -> u32 {
+    20_000
+}
+
+#[derive(Deserialize, Debug)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+enum RawGrading {
+    PowerLaw { d_min_m: f64, d_max_m: f64, exponent: f64 },
+    Table { diameters_m: Vec<f64>, passing: Vec<f64> },
+}
+
+#[derive(Deserialize, Debug)]
+#[serde(deny_unknown_fields)]
+struct RawCompaction {
+    #[serde(default = "default_method")]
+    method: String,
+    #[serde(default = "default_compaction_friction")]
+    friction: f64,
+    initial_radius_factor: Option<f64>,
+    duration_s: Option<f64>,
+    initial_height_factor: Option<f64>,
+    speed_m_s: Option<f64>,
+    max_stress_pa: Option<f64>,
+    gain: Option<f64>,
+    max_time_s: Option<f64>,
+}
+
+impl Default for RawCompaction {
+    fn default() -> Self {
+        RawCompaction {
+            method: default_method(),
+            friction: default_compaction_friction(),
+            initial_radius_factor: None,
+            duration_s: None,
+            initial_height_factor: None,
+            speed_m_s: None,
+            max_stress_pa: None,
+            gain: None,
+            max_time_s: None,
+        }
+    }
+}
+
+fn default_method() -> String {
+    "radius_growth".into()
+}
+fn default_compaction_friction() -> f64 {
+    0.1
+}
+
+#[derive(Deserialize, Debug, Default)]
+#[serde(deny_unknown_fields)]
+struct RawEquilibrium {
+    unbalanced_force_ratio_below: Option<f64>,
+    settle_unbalanced_force_ratio_below: Option<f64>,
+    max_time_s: Option<f64>,
+    check_interval_steps: Option<u64>,
 }
 
 #[derive(Deserialize, Debug)]
@@ -111,6 +205,8 @@ struct RawParticles {
     file: Option<String>,
     #[serde(default)]
     lattice: Vec<RawLattice>,
+    /// A specimen file saved by an earlier run (`specimen.parquet`).
+    specimen: Option<String>,
 }
 
 #[derive(Deserialize, Debug, Clone)]
@@ -166,6 +262,15 @@ enum RawMotion {
         #[serde(default)]
         damping_n_s_m: f64,
     },
+    Travel {
+        direction: [f64; 2],
+        distance_m: f64,
+        max_speed_m_s: f64,
+        max_stress_pa: Option<f64>,
+        length_m: Option<f64>,
+        #[serde(default = "default_gain")]
+        gain: f64,
+    },
     Servo {
         direction: [f64; 2],
         target_stress_pa: Option<f64>,
@@ -195,6 +300,18 @@ struct RawStage {
     friction: Option<f64>,
     #[serde(default)]
     wall_motion: BTreeMap<String, RawMotion>,
+    radius_growth: Option<RawGrowth>,
+    #[serde(default)]
+    zero_velocities: bool,
+    #[serde(default)]
+    kinetic_damping: bool,
+}
+
+#[derive(Deserialize, Debug)]
+#[serde(deny_unknown_fields)]
+struct RawGrowth {
+    factor: f64,
+    duration_s: f64,
 }
 
 fn default_check_interval() -> u64 {
@@ -206,6 +323,10 @@ fn default_check_interval() -> u64 {
 struct RawStopWhen {
     kinetic_energy_below_j: Option<f64>,
     unbalanced_force_ratio_below: Option<f64>,
+    #[serde(default)]
+    walls_arrived: bool,
+    #[serde(default)]
+    load_free_settles: bool,
     #[serde(default)]
     min_time_s: f64,
 }
@@ -221,6 +342,7 @@ struct RawOutput {
     #[serde(rename = "macro")]
     macro_series: Option<RawChannel>,
     breakage: Option<bool>,
+    specimen: Option<bool>,
 }
 
 #[derive(Deserialize, Debug)]
@@ -243,6 +365,28 @@ pub struct OutputSettings {
     pub progress_interval_steps: u64,
     /// What the log writes, and how often.
     pub log: LogSettings,
+    /// Save the prepared specimen (`specimen.parquet`) when the scene prepares one.
+    pub save_specimen: bool,
+}
+
+/// A specimen this scene prepares: its spec, the draw, and where its box and stages are.
+#[derive(Clone, Debug)]
+pub struct SpecimenPlan {
+    pub spec: SpecimenSpec,
+    pub draw: Draw,
+    /// Index of the box's first wall group (bottom, left, right, top follow).
+    pub first_box_group: usize,
+    /// The preparation stages are `stages[..stage_count]`.
+    pub stage_count: usize,
+}
+
+/// A specimen file this scene starts from.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SpecimenSource {
+    pub path: String,
+    pub sha256: String,
+    /// The provenance record stored in the file (JSON).
+    pub provenance: String,
 }
 
 /// A validated scene, ready to build.
@@ -256,6 +400,8 @@ pub struct Scene {
     pub world: World,
     pub stages: Vec<Stage>,
     pub output: OutputSettings,
+    pub specimen: Option<SpecimenPlan>,
+    pub source_specimen: Option<SpecimenSource>,
 }
 
 struct Ctx<'a> {
@@ -449,6 +595,32 @@ fn build(raw: RawScene, file: &str, base_dir: Option<&Path>, toml_text: String) 
             new_particles.push(p);
         }
     }
+    let mut source_specimen = None;
+    if let Some(f) = &raw.particles.specimen {
+        let path = match base_dir {
+            Some(d) if Path::new(f).is_relative() => d.join(f),
+            _ => PathBuf::from(f),
+        };
+        let loaded = crate::specimen_file::read(&path).map_err(|e| {
+            c.invalid("particles.specimen", format!("\"{}\"", path.display()), &format!("a specimen file: {e}"))
+        })?;
+        for (p, material) in &loaded.particles {
+            let m = match &raw.particles.material {
+                Some(_) => default_material,
+                None => c.material("particles.specimen (material of the specimen)", material, &names)?,
+            };
+            new_particles.push(NewParticle { material: m, ..*p });
+        }
+        source_specimen = Some(SpecimenSource {
+            path: path.display().to_string(),
+            sha256: loaded.sha256,
+            provenance: loaded.provenance.to_string(),
+        });
+    }
+    let mut ids = std::collections::HashSet::new();
+    if let Some(p) = new_particles.iter().find(|p| p.id.is_some_and(|id| !ids.insert(id))) {
+        return Err(c.invalid("particles.specimen", p.id.unwrap_or(0), "particle ids that appear once"));
+    }
     for (i, l) in raw.particles.lattice.iter().enumerate() {
         let k = |f: &str| format!("particles.lattice[{i}].{f}");
         let origin = c.vec(&k("origin_m"), l.origin_m)?;
@@ -504,11 +676,61 @@ fn build(raw: RawScene, file: &str, base_dir: Option<&Path>, toml_text: String) 
         walls.groups.push(WallGroup::new(name, motion, material));
     }
 
+    // A specimen drawn from a grading: particles, its box and its preparation stages.
+    let mut stages = Vec::new();
+    let specimen = match &raw.specimen {
+        None => None,
+        Some(s) => {
+            if !new_particles.is_empty() {
+                return Err(c.invalid(
+                    "specimen",
+                    "(with particles.list / file / lattice / specimen)",
+                    "one source of particles: a [specimen] draws its own",
+                ));
+            }
+            if let Some(name) = raw.walls.keys().find(|n| crate::specimen::BOX_GROUPS.contains(&n.as_str())) {
+                return Err(c.invalid(
+                    &format!("walls.{name}"),
+                    format!("\"{name}\""),
+                    "a name other than the specimen box's groups box_bottom, box_left, box_right, box_top",
+                ));
+            }
+            let spec = specimen_spec(&c, s, &raw.materials, &names, default_material)?;
+            let layout = crate::specimen::layout(&spec, raw.seed).map_err(|e| {
+                let key = match spec.compaction {
+                    crate::specimen::Compaction::RadiusGrowth { .. } => "specimen.compaction.initial_radius_factor",
+                    crate::specimen::Compaction::WallServo { .. } => "specimen.compaction.initial_height_factor",
+                };
+                c.invalid(
+                    key,
+                    match spec.compaction {
+                        crate::specimen::Compaction::RadiusGrowth { initial_radius_factor, .. } => {
+                            initial_radius_factor
+                        }
+                        crate::specimen::Compaction::WallServo { initial_height_factor, .. } => initial_height_factor,
+                    },
+                    &format!(
+                        "a looser placement: disc {} of {} (D = {:.3e} m) found no free place in {} attempts at solid \
+                         fraction {:.3} (or raise specimen.placement_attempts)",
+                        e.index + 1,
+                        e.count,
+                        2.0 * e.radius_m,
+                        e.attempts,
+                        e.solid_fraction
+                    ),
+                )
+            })?;
+            let first_box_group = crate::specimen::add_box(&mut walls, &layout, spec.material);
+            stages = crate::specimen::stages(&spec, &layout, first_box_group + 3);
+            new_particles.extend(layout.particles.iter().copied());
+            Some(SpecimenPlan { stage_count: stages.len(), spec, draw: layout.draw, first_box_group })
+        }
+    };
+
     // Stages.
-    if raw.stages.is_empty() {
+    if raw.stages.is_empty() && specimen.is_none() {
         return Err(c.invalid("stages", "[]", "at least one [[stages]] table"));
     }
-    let mut stages = Vec::new();
     for (i, s) in raw.stages.iter().enumerate() {
         let k = |f: &str| format!("stages[{i}].{f}");
         if s.max_steps.is_none() && s.max_time_s.is_none() {
@@ -545,6 +767,8 @@ fn build(raw: RawScene, file: &str, base_dir: Option<&Path>, toml_text: String) 
                     .unbalanced_force_ratio_below
                     .map(|v| c.positive(&k("stop_when.unbalanced_force_ratio_below"), v))
                     .transpose()?,
+                walls_arrived: sw.walls_arrived,
+                load_free_settles: sw.load_free_settles,
                 min_time_s: c.non_negative(&k("stop_when.min_time_s"), sw.min_time_s)?,
             },
             check_interval_steps: s.check_interval_steps.max(1),
@@ -552,6 +776,15 @@ fn build(raw: RawScene, file: &str, base_dir: Option<&Path>, toml_text: String) 
                 gravity_m_s2: s.gravity_m_s2.map(|g| c.vec(&k("gravity_m_s2"), g)).transpose()?,
                 friction: s.friction.map(|f| c.non_negative(&k("friction"), f)).transpose()?,
                 wall_motions,
+                zero_velocities: s.zero_velocities,
+                kinetic_damping: s.kinetic_damping,
+                radius_growth: match &s.radius_growth {
+                    None => None,
+                    Some(g) => Some((
+                        c.positive(&k("radius_growth.factor"), g.factor)?,
+                        c.positive(&k("radius_growth.duration_s"), g.duration_s)?,
+                    )),
+                },
             },
         });
     }
@@ -612,11 +845,16 @@ fn build(raw: RawScene, file: &str, base_dir: Option<&Path>, toml_text: String) 
         seed: raw.seed,
         world,
         stages,
-        output: output_settings(&c, &raw.output)?,
+        output: output_settings(&c, &raw.output, specimen.is_some())?,
+        specimen,
+        source_specimen,
     })
 }
 
-fn output_settings(c: &Ctx, o: &RawOutput) -> Result<OutputSettings, SceneError> {
+fn output_settings(c: &Ctx, o: &RawOutput, prepares_specimen: bool) -> Result<OutputSettings, SceneError> {
+    if o.specimen == Some(true) && !prepares_specimen {
+        return Err(c.invalid("output.specimen", true, "a scene with a [specimen] table to prepare"));
+    }
     let channel = |name: &str, ch: &Option<RawChannel>| -> Result<Option<ChannelSettings>, SceneError> {
         match ch {
             None => Ok(None),
@@ -643,6 +881,174 @@ fn output_settings(c: &Ctx, o: &RawOutput) -> Result<OutputSettings, SceneError>
             breakage: o.breakage.unwrap_or(true),
             flush_interval_steps: positive("output.flush_interval_steps", o.flush_interval_steps, 10_000)?,
         },
+        save_specimen: o.specimen.unwrap_or(prepares_specimen),
+    })
+}
+
+/// `[specimen]` → a validated `SpecimenSpec`; errors name `specimen.<key>`.
+fn specimen_spec(
+    c: &Ctx,
+    s: &RawSpecimen,
+    materials: &BTreeMap<String, RawMaterial>,
+    names: &[String],
+    default_material: u16,
+) -> Result<SpecimenSpec, SceneError> {
+    use crate::specimen::{Compaction, Equilibrium};
+    let material = match &s.material {
+        Some(n) => c.material("specimen.material", n, names)?,
+        None => default_material,
+    };
+    let b = s.box_m;
+    let shown = format!("[{}, {}, {}, {}]", b[0], b[1], b[2], b[3]);
+    if !(b.iter().all(|v| v.is_finite()) && b[2] > b[0] && b[3] > b[1]) {
+        return Err(c.invalid(
+            "specimen.box_m",
+            shown,
+            "[x_min, y_min, x_max, y_max] with x_max > x_min, y_max > y_min",
+        ));
+    }
+    let grading = match &s.grading {
+        RawGrading::PowerLaw { d_min_m, d_max_m, exponent } => {
+            Grading::PowerLaw { d_min_m: *d_min_m, d_max_m: *d_max_m, exponent: *exponent }
+        }
+        RawGrading::Table { diameters_m, passing } => {
+            Grading::Table { diameters_m: diameters_m.clone(), passing: passing.clone() }
+        }
+    }
+    .validated()
+    .map_err(|e| c.invalid(&format!("specimen.grading.{}", e.field), e.value, &e.expected))?;
+    let side = (b[2] - b[0]).min(b[3] - b[1]);
+    if side < 2.0 * grading.d_max_m() {
+        return Err(c.invalid(
+            "specimen.box_m",
+            shown,
+            &format!(
+                "a box at least 2 × D₂ = {} m on each side (the grading's largest grain, {} m, must not span it)",
+                2.0 * grading.d_max_m(),
+                grading.d_max_m()
+            ),
+        ));
+    }
+    if !(s.void_ratio.is_finite() && s.void_ratio > 0.0) {
+        return Err(c.invalid("specimen.void_ratio", s.void_ratio, "a void ratio > 0 (e = voids / solids)"));
+    }
+    let sampler = match s.sampler.as_str() {
+        "inverse_cdf" => SamplerKind::InverseCdf,
+        "acceptance_rejection" => SamplerKind::AcceptanceRejection,
+        other => {
+            return Err(c.invalid(
+                "specimen.sampler",
+                format!("\"{other}\""),
+                "\"inverse_cdf\" or \"acceptance_rejection\"",
+            ))
+        }
+    };
+    if sampler == SamplerKind::AcceptanceRejection {
+        let rate = crate::psd::Sampler::new(sampler, grading.number_distribution()).expected_acceptance();
+        if rate < 1e-6 {
+            return Err(c.invalid(
+                "specimen.sampler",
+                "\"acceptance_rejection\"",
+                &format!("\"inverse_cdf\" for this grading: acceptance–rejection would accept {rate:.1e} of its draws"),
+            ));
+        }
+    }
+    let k = &s.compaction;
+    let friction = c.non_negative("specimen.compaction.friction", k.friction)?;
+    let unused = |key: &str, v: Option<f64>, method: &str| match v {
+        Some(v) => Err(c.invalid(
+            &format!("specimen.compaction.{key}"),
+            v,
+            &format!("no such setting for method = \"{method}\""),
+        )),
+        None => Ok(()),
+    };
+    let compaction = match k.method.as_str() {
+        "radius_growth" => {
+            for (key, v) in [
+                ("initial_height_factor", k.initial_height_factor),
+                ("speed_m_s", k.speed_m_s),
+                ("max_stress_pa", k.max_stress_pa),
+                ("gain", k.gain),
+                ("max_time_s", k.max_time_s),
+            ] {
+                unused(key, v, "radius_growth")?;
+            }
+            let f = k.initial_radius_factor.unwrap_or(0.7);
+            if !(f > 0.0 && f < 1.0) {
+                return Err(c.invalid("specimen.compaction.initial_radius_factor", f, "a number in (0, 1)"));
+            }
+            Compaction::RadiusGrowth {
+                initial_radius_factor: f,
+                duration_s: c.positive("specimen.compaction.duration_s", k.duration_s.unwrap_or(0.02))?,
+            }
+        }
+        "wall_servo" => {
+            for (key, v) in [("initial_radius_factor", k.initial_radius_factor), ("duration_s", k.duration_s)] {
+                unused(key, v, "wall_servo")?;
+            }
+            let h = k.initial_height_factor.unwrap_or(1.8);
+            if !(h.is_finite() && h > 1.0) {
+                return Err(c.invalid("specimen.compaction.initial_height_factor", h, "a number > 1"));
+            }
+            let speed = c.positive("specimen.compaction.speed_m_s", k.speed_m_s.unwrap_or(0.5))?;
+            let gain = k.gain.unwrap_or(0.5);
+            if !(gain > 0.0 && gain <= 1.0) {
+                return Err(c.invalid("specimen.compaction.gain", gain, "a number in (0, 1]"));
+            }
+            let travel_s = (h - 1.0) * (b[3] - b[1]) / speed;
+            Compaction::WallServo {
+                initial_height_factor: h,
+                speed_m_s: speed,
+                max_stress_pa: c.positive("specimen.compaction.max_stress_pa", k.max_stress_pa.unwrap_or(1e6))?,
+                gain,
+                max_time_s: c.positive("specimen.compaction.max_time_s", k.max_time_s.unwrap_or(3.0 * travel_s))?,
+            }
+        }
+        other => {
+            return Err(c.invalid(
+                "specimen.compaction.method",
+                format!("\"{other}\""),
+                "\"radius_growth\" or \"wall_servo\"",
+            ))
+        }
+    };
+    let e = &s.equilibrium;
+    let working = materials.values().nth(material as usize).map_or(0.0, |m| m.friction);
+    let attempts = if s.placement_attempts == 0 {
+        return Err(c.invalid("specimen.placement_attempts", 0, "a whole number ≥ 1"));
+    } else {
+        s.placement_attempts
+    };
+    Ok(SpecimenSpec {
+        material,
+        box_min_m: Vec2::new(b[0], b[1]),
+        box_max_m: Vec2::new(b[2], b[3]),
+        void_ratio: s.void_ratio,
+        grading,
+        sampler,
+        compaction,
+        compaction_friction: friction,
+        working_friction: working,
+        equilibrium: Equilibrium {
+            unbalanced_force_ratio_below: c.positive(
+                "specimen.equilibrium.unbalanced_force_ratio_below",
+                e.unbalanced_force_ratio_below.unwrap_or(1e-3),
+            )?,
+            settle_unbalanced_force_ratio_below: c.positive(
+                "specimen.equilibrium.settle_unbalanced_force_ratio_below",
+                e.settle_unbalanced_force_ratio_below.unwrap_or(0.02),
+            )?,
+            max_time_s: c.positive("specimen.equilibrium.max_time_s", e.max_time_s.unwrap_or(0.05))?,
+            check_interval_steps: match e.check_interval_steps {
+                Some(0) => return Err(c.invalid("specimen.equilibrium.check_interval_steps", 0, "a whole number ≥ 1")),
+                Some(n) => n,
+                None => 200,
+            },
+        },
+        max_overlap_ratio: c.positive("specimen.max_overlap_ratio", s.max_overlap_ratio)?,
+        void_ratio_tolerance: c.positive("specimen.void_ratio_tolerance", s.void_ratio_tolerance)?,
+        placement_attempts: attempts,
     })
 }
 
@@ -701,6 +1107,27 @@ fn motion(c: &Ctx, key: &str, m: &RawMotion, group_length_m: f64) -> Result<Wall
             mass_kg: c.positive(&format!("{key}.mass_kg"), mass_kg)?,
             damping_n_s_m: c.non_negative(&format!("{key}.damping_n_s_m"), damping_n_s_m)?,
         },
+        RawMotion::Travel { direction, distance_m, max_speed_m_s, max_stress_pa, length_m, gain } => {
+            if !(gain > 0.0 && gain <= 1.0) {
+                return Err(c.invalid(&format!("{key}.gain"), gain, "a number in (0, 1]"));
+            }
+            let length = match length_m {
+                Some(l) => c.positive(&format!("{key}.length_m"), l)?,
+                None => group_length_m,
+            };
+            WallMotion::Travel {
+                direction: c.unit(&format!("{key}.direction"), direction)?,
+                distance_m: c.non_negative(&format!("{key}.distance_m"), distance_m)?,
+                target_m: f64::NAN,
+                max_speed_m_s: c.positive(&format!("{key}.max_speed_m_s"), max_speed_m_s)?,
+                max_force_n: max_stress_pa
+                    .map(|s| {
+                        c.positive(&format!("{key}.max_stress_pa"), s).map(|s| s * length * crate::math::THICKNESS_M)
+                    })
+                    .transpose()?,
+                gain,
+            }
+        }
         RawMotion::Servo { direction, target_stress_pa, target_force_n, length_m, gain, max_speed_m_s } => {
             let target_force_n = match (target_stress_pa, target_force_n) {
                 (Some(s), None) => {

@@ -8,20 +8,28 @@ use crate::math::Vec2;
 use crate::measure::{stored_energy, unbalanced_force_ratio};
 use crate::sink::EventSink;
 use crate::stepper::{ensure_forces, step};
-use crate::world::{EngineError, World};
+use crate::world::{EngineError, RadiusGrowth, World};
+
+/// Overlap / radius below which a packing counts as carrying no load (`StopWhen::load_free_settles`).
+pub const LOAD_FREE_OVERLAP_RATIO: f64 = 1e-9;
 
 /// All given criteria must hold at once for the stage to end early.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct StopWhen {
     pub kinetic_energy_below_j: Option<f64>,
     pub unbalanced_force_ratio_below: Option<f64>,
+    /// Every travelling wall has arrived.
+    pub walls_arrived: bool,
+    /// The unbalanced-force criterion also holds when no contact carries load (every overlap
+    /// below `LOAD_FREE_OVERLAP_RATIO` of a radius): the ratio of two vanishing means is noise.
+    pub load_free_settles: bool,
     /// Criteria are not checked before this much stage time has passed.
     pub min_time_s: f64,
 }
 
 impl StopWhen {
     pub fn is_empty(&self) -> bool {
-        self.kinetic_energy_below_j.is_none() && self.unbalanced_force_ratio_below.is_none()
+        self.kinetic_energy_below_j.is_none() && self.unbalanced_force_ratio_below.is_none() && !self.walls_arrived
     }
 }
 
@@ -31,6 +39,15 @@ pub struct StageActions {
     pub friction: Option<f64>,
     /// (wall group index, new motion)
     pub wall_motions: Vec<(usize, WallMotion)>,
+    /// Grow every radius by this factor over this time (s), at fixed density.
+    pub radius_growth: Option<(f64, f64)>,
+    /// Set every velocity and spin to zero when the stage starts (PFC's reset after a
+    /// compaction: the kinetic energy the compaction left is not the specimen's).
+    pub zero_velocities: bool,
+    /// Kinetic damping (dynamic relaxation, Cundall 1987): every velocity is zeroed whenever
+    /// the kinetic energy passes a peak. Not physics: a fast way to a static state when
+    /// preparing a specimen.
+    pub kinetic_damping: bool,
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -78,12 +95,13 @@ impl Stage {
             w.set_friction(mu);
         }
         for &(g, motion) in &a.wall_motions {
-            let group = &mut w.walls.groups[g];
-            group.motion = motion;
-            if let WallMotion::Velocity { velocity_m_s } = motion {
-                group.velocity_m_s = velocity_m_s;
-            }
+            w.walls.groups[g].set_motion(motion);
         }
+        if a.zero_velocities {
+            w.zero_velocities();
+        }
+        w.kinetic_damping = a.kinetic_damping;
+        w.growth = a.radius_growth.map(|(factor, duration_s)| RadiusGrowth::start(&w.particles, factor, duration_s));
         w.refresh_time_step()?;
         ensure_forces(w)
     }
@@ -94,7 +112,10 @@ impl Stage {
             return false;
         }
         s.kinetic_energy_below_j.is_none_or(|e| w.energy.kinetic_j < e)
-            && s.unbalanced_force_ratio_below.is_none_or(|r| unbalanced_force_ratio(w) < r)
+            && (!s.walls_arrived || w.walls.groups.iter().all(|g| g.travel_remaining_m() == 0.0))
+            && s.unbalanced_force_ratio_below.is_none_or(|r| {
+                (s.load_free_settles && w.max_overlap_ratio < LOAD_FREE_OVERLAP_RATIO) || unbalanced_force_ratio(w) < r
+            })
     }
 }
 
@@ -141,6 +162,8 @@ pub fn run_stage(
             return Err(EngineError::Interrupted { step: w.step, time_s: w.time_s });
         }
     };
+    w.growth = None;
+    w.kinetic_damping = false;
     let outcome = StageOutcome { reason, steps: w.step - step0, time_s: w.time_s - t0 };
     sink.stage_ended(w, index, stage, &outcome).map_err(|e| sink_err(w, e))?;
     Ok(outcome)

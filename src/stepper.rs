@@ -67,12 +67,21 @@ pub fn step(world: &mut World) -> Result<(), EngineError> {
     world.dt_prev_s = dt;
     world.step += 1;
     world.time_s += dt;
+    let growth_work = match world.growth.as_mut() {
+        Some(g) => g.advance(&mut world.particles, &world.materials, &world.contacts, dt),
+        None => 0.0,
+    };
 
     let e = &mut world.energy;
     e.gravity_work_j += s.gravity_work_j;
     e.wall_work_j += wall_work;
-    e.input_bound_j += s.gravity_work_j.abs() + wall_work.abs();
+    e.growth_work_j += growth_work;
+    let ke_before = e.kinetic_j;
+    e.input_bound_j += s.gravity_work_j.abs() + wall_work.abs() + growth_work.abs();
     e.kinetic_j = s.kinetic_j;
+    if world.kinetic_damping && s.kinetic_j < ke_before {
+        world.zero_velocities();
+    }
 
     if let Some(k) = s.non_finite {
         let id = world.particles.id[k];

@@ -56,6 +56,10 @@ pub struct EnergyLedger {
     pub wall_work_j: f64,
     pub dissipated_normal_j: f64,
     pub dissipated_tangential_j: f64,
+    /// Work of radius growth against the contact forces (specimen compaction).
+    pub growth_work_j: f64,
+    /// Kinetic energy taken out by zeroing velocities (a stage's reset, kinetic damping).
+    pub removed_kinetic_j: f64,
     /// Upper bound of the energy that entered the system: initial energy plus the absolute
     /// value of every step's external work. Kinetic energy above it is numerical.
     pub input_bound_j: f64,
@@ -119,6 +123,57 @@ pub struct World {
     /// The last force evaluation's overlap maximum, for the guard and reports.
     pub max_overlap_ratio: f64,
     pub max_overlap_particle: u64,
+    /// Radii growing during a compaction stage.
+    pub growth: Option<RadiusGrowth>,
+    /// Zero all velocities at every kinetic-energy peak (see `StageActions::kinetic_damping`).
+    pub kinetic_damping: bool,
+}
+
+/// Radius growth at fixed density: `r = r₀ · factor^min(1, t/T)`, evaluated from the start
+/// radii at every step so the end radii carry no accumulated rounding.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RadiusGrowth {
+    pub factor: f64,
+    pub duration_s: f64,
+    pub elapsed_s: f64,
+    /// Radii at the start, by particle index (nothing is added or removed while growing).
+    pub start_radius_m: Vec<f64>,
+}
+
+impl RadiusGrowth {
+    pub fn start(p: &Particles, factor: f64, duration_s: f64) -> Self {
+        RadiusGrowth { factor, duration_s, elapsed_s: 0.0, start_radius_m: p.radius_m.clone() }
+    }
+
+    /// Advances the growth by `dt_s`; returns the work done against the elastic part of the
+    /// current normal forces, first order: Σ (F_n − F_damping) (Δr_i + Δr_j). (The dashpots see
+    /// only the particles' velocities, not the growth rate, so their work stays in their own account.)
+    pub fn advance(&mut self, w_particles: &mut Particles, materials: &[Material], c: &ContactStore, dt_s: f64) -> f64 {
+        if self.elapsed_s >= self.duration_s || self.start_radius_m.len() != w_particles.len() {
+            return 0.0;
+        }
+        self.elapsed_s = (self.elapsed_s + dt_s).min(self.duration_s);
+        let s = self.factor.powf(self.elapsed_s / self.duration_s);
+        let mut dr = vec![0.0; w_particles.len()];
+        for (k, d) in dr.iter_mut().enumerate() {
+            let r = self.start_radius_m[k] * s;
+            *d = r - w_particles.radius_m[k];
+            let rho = materials[w_particles.material[k] as usize].density_kg_m3;
+            w_particles.set_radius(k, r, rho);
+        }
+        let mut work = 0.0;
+        for (k, rec) in c.record.iter().enumerate() {
+            if rec.active {
+                work += (rec.normal_n - rec.damping_n) * (dr[c.i[k] as usize] + dr[c.j[k] as usize]);
+            }
+        }
+        for (k, rec) in c.wrecord.iter().enumerate() {
+            if rec.active {
+                work += (rec.normal_n - rec.damping_n) * dr[c.wi[k] as usize];
+            }
+        }
+        work
+    }
 }
 
 impl World {
@@ -143,6 +198,8 @@ impl World {
             forces_current: false,
             max_overlap_ratio: 0.0,
             max_overlap_particle: 0,
+            growth: None,
+            kinetic_damping: false,
         };
         w.refresh_laws();
         w
@@ -215,6 +272,14 @@ impl World {
             self.dt_s = wanted;
         }
         Ok(())
+    }
+
+    /// Stops every particle; the kinetic energy goes to the ledger's `removed_kinetic_j`.
+    pub fn zero_velocities(&mut self) {
+        self.energy.removed_kinetic_j += crate::measure::kinetic_energy_j(self);
+        self.particles.v.iter_mut().for_each(|v| *v = Vec2::ZERO);
+        self.particles.omega.iter_mut().for_each(|o| *o = 0.0);
+        self.energy.kinetic_j = 0.0;
     }
 
     /// Sets the friction of every material (a stage's preparation friction).

@@ -21,10 +21,10 @@ fn good_scenes_load_and_run() {
     let good = files("tests/scenes/good");
     assert!(good.len() >= 3);
     for path in good.iter().chain(files("examples").iter()) {
-        let mut scene = Scene::from_file(path, &["stages.0.max_steps=20".into()])
-            .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let mut scene = Scene::from_file(path, &[]).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         // Only the first stage, briefly: the fixtures test loading, not physics.
         scene.stages.truncate(1);
+        scene.stages[0].max_steps = Some(20);
         crushdem::stages::run(&mut scene.world, &scene.stages, &mut NullSink)
             .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     }

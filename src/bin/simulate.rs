@@ -15,6 +15,8 @@ use crushdem::log::{Backend, Logger, McapLog, RunInfo};
 use crushdem::measure;
 use crushdem::scene::Scene;
 use crushdem::sink::{EventSink, SinkResult, Tee};
+use crushdem::specimen::{SpecimenCapture, SpecimenReport};
+use crushdem::specimen_file::{self, SPECIMEN_FILE};
 use crushdem::stages::{Stage, StageOutcome};
 use crushdem::world::{EngineError, World};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -207,6 +209,7 @@ fn real_main() -> Result<i32> {
     prepare_run_dir(&run_dir, &names, args.force)?;
 
     let info = RunInfo::of_scene(&scene, &overrides);
+    let (info_run_id, info_scene_sha) = (info.run_id(), info.scene_sha256());
     let log_settings = scene.output.log.clone();
     let sink_err = |e: crushdem::sink::SinkError| anyhow::anyhow!("{e}");
     let mut backends: Vec<Box<dyn Backend>> = Vec::new();
@@ -250,14 +253,59 @@ fn real_main() -> Result<i32> {
         sigterm: sigterm.clone(),
     };
 
+    let mut capture = scene.specimen.as_ref().map(|p| SpecimenCapture {
+        spec: p.spec.clone(),
+        draw: p.draw.clone(),
+        first_box_group: p.first_box_group,
+        last_stage: p.stage_count - 1,
+        captured: None,
+    });
     let t0 = Instant::now();
     let result = {
         let mut sinks = Tee(vec![&mut progress, &mut logger]);
+        if let Some(c) = capture.as_mut() {
+            sinks.0.push(c);
+        }
         crushdem::stages::run(&mut scene.world, &scene.stages, &mut sinks)
     };
     let wall = t0.elapsed().as_secs_f64();
     summary(&scene, wall, &run_dir, &names, &logger.stats);
     write_timing(&run_dir, &scene, wall);
+    if let (Ok(_), Some(SpecimenCapture { captured: Some((report, world)), spec, .. })) = (&result, &capture) {
+        print_specimen(report);
+        if let Err(e) = report.check(spec) {
+            eprintln!("error: scene {}: {e}", scene.file);
+            eprintln!("the specimen was not saved; the log in {} holds the whole preparation", run_dir.display());
+            return Ok(1);
+        }
+        if !report.equilibrated {
+            eprintln!(
+                "warning: the specimen did not reach specimen.equilibrium.unbalanced_force_ratio_below = {} within \
+                 max_time_s = {} s (it has {:.3e}); it is saved as it is",
+                spec.equilibrium.unbalanced_force_ratio_below,
+                spec.equilibrium.max_time_s,
+                report.unbalanced_force_ratio
+            );
+        }
+        if scene.output.save_specimen {
+            let path = run_dir.join(SPECIMEN_FILE);
+            let provenance = serde_json::json!({
+                "run_id": info_run_id,
+                "scene_name": scene.name,
+                "scene_file": scene.file,
+                "scene_sha256": info_scene_sha,
+                "seed": scene.seed,
+                "crate_version": env!("CARGO_PKG_VERSION"),
+                "git_revision": crushdem::log::git_revision(),
+                "step": world.step,
+                "sim_time_s": world.time_s,
+                "spec": spec.describe(),
+                "report": report,
+            });
+            specimen_file::write(&path, world, &provenance).map_err(|e| anyhow::anyhow!(e))?;
+            println!("specimen        {}", path.display());
+        }
+    }
     match result {
         Ok(_) => Ok(0),
         Err(e @ EngineError::Interrupted { .. }) => {
@@ -270,6 +318,32 @@ fn real_main() -> Result<i32> {
             Ok(1)
         }
     }
+}
+
+fn print_specimen(r: &SpecimenReport) {
+    println!(
+        "specimen        {} discs, D {:.3e}–{:.3e} m, {} sampler ({} draws, acceptance {:.4} vs {:.4} expected)",
+        r.particle_count, r.d_min_m, r.d_max_m, r.sampler, r.draws, r.acceptance_rate, r.expected_acceptance_rate
+    );
+    println!(
+        "                e₀ {:.5} (target {})   box {:.4} × {:.4} m   {} compaction",
+        r.void_ratio, r.target_void_ratio, r.box_width_m, r.box_height_m, r.compaction
+    );
+    println!(
+        "                overlap max {:.3e} mean {:.3e} of a radius   coordination {:.3} (mechanical {:.3}, rattlers {:.1} %)",
+        r.max_overlap_ratio,
+        r.mean_overlap_ratio,
+        r.coordination_number,
+        r.mechanical_coordination_number,
+        100.0 * r.rattler_fraction
+    );
+    println!(
+        "                σ_xx {:.4e} Pa  σ_yy {:.4e} Pa   UFR {:.3e}   mass PSD vs grading: max |ΔΦ| {:.4}",
+        r.stress_xx_pa, r.stress_yy_pa, r.unbalanced_force_ratio, r.mass_psd_deviation
+    );
+    let sieve: Vec<String> =
+        r.sieve.iter().map(|s| format!("{:.1}mm {:.3}/{:.3}", 1e3 * s.size_m, s.passing, s.target_passing)).collect();
+    println!("                passing (specimen/target): {}", sieve.join("  "));
 }
 
 /// Wall-clock facts of the run, kept beside (not in) the log so the log stays bit-identical.

@@ -136,6 +136,7 @@ pub fn motion_name(m: &WallMotion) -> &'static str {
         WallMotion::Velocity { .. } => "velocity",
         WallMotion::Free { .. } => "free",
         WallMotion::Servo { .. } => "servo",
+        WallMotion::Travel { .. } => "travel",
     }
 }
 

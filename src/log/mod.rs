@@ -106,6 +106,8 @@ pub struct RunInfo {
     pub overrides: Vec<String>,
     pub seed: u64,
     pub threads: u32,
+    /// The specimen file the scene starts from, if any.
+    pub specimen_source: Option<crate::scene::SpecimenSource>,
 }
 
 /// Source revision baked in at build time (see build.rs), or `unknown`.
@@ -132,6 +134,7 @@ impl RunInfo {
             overrides: overrides.to_vec(),
             seed: scene.seed,
             threads: rayon::current_num_threads() as u32,
+            specimen_source: scene.source_specimen.clone(),
         }
     }
 
@@ -200,6 +203,10 @@ impl RunInfo {
         put("materials", json!(materials).to_string());
         put("walls", json!(walls).to_string());
         put("channels", settings.json().to_string());
+        if let Some(s) = &self.specimen_source {
+            let provenance: serde_json::Value = serde_json::from_str(&s.provenance).unwrap_or_default();
+            put("specimen_source", json!({ "path": s.path, "sha256": s.sha256, "provenance": provenance }).to_string());
+        }
         m
     }
 

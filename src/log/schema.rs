@@ -115,7 +115,7 @@ pub const WALLS: &[FieldSpec] = &[
     TIME,
     f("group", U16, "", "Wall group index (order of the scene's wall groups, by name)."),
     f("name", Utf8, "", "Wall group name in the scene."),
-    f("motion", Utf8, "", "Motion law now in force: fixed, velocity, free or servo."),
+    f("motion", Utf8, "", "Motion law now in force: fixed, velocity, free, servo or travel."),
     f("displacement_x_m", F64, "m", "Translation since the start of the run, x (segments translate rigidly)."),
     f("displacement_y_m", F64, "m", "Translation since the start, y."),
     f("velocity_x_m_s", F64, "m/s", "Velocity, x."),
