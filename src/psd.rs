@@ -333,7 +333,8 @@ pub fn mass_psd(diameters_m: &[f64]) -> Vec<(f64, f64)> {
 /// Mass fraction of the set passing each sieve size (diameter ≤ size).
 pub fn sieve(diameters_m: &[f64], sizes_m: &[f64]) -> Vec<f64> {
     let total: f64 = diameters_m.iter().map(|x| x * x).sum();
-    sizes_m.iter().map(|&s| diameters_m.iter().filter(|&&x| x <= s).map(|x| x * x).sum::<f64>() / total).collect()
+    // fold from +0.0: an empty f64 `sum` is −0.0, which prints as "-0.000".
+    sizes_m.iter().map(|&s| diameters_m.iter().filter(|&&x| x <= s).fold(0.0, |a, x| a + x * x) / total).collect()
 }
 
 /// `n` sizes spaced evenly in log D from `d_min` to `d_max`, both included.

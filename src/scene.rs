@@ -90,8 +90,10 @@ struct RawSpecimen {
 fn default_sampler() -> String {
     "inverse_cdf".into()
 }
+/// 5 % of a radius: what consolidating the study's specimen to 200 kPa does to its smallest
+/// discs (F ≈ σ D ≈ 2 kN, δ = F / k_n ≈ 57 µm of r = 1.25 mm); more means a stressed specimen.
 fn default_specimen_overlap() -> f64 {
-    0.02
+    0.05
 }
 fn default_void_tolerance() -> f64 {
     0.002

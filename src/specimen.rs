@@ -89,23 +89,35 @@ pub struct Draw {
     pub expected_acceptance: f64,
     pub target_solid_area_m2: f64,
     pub solid_area_m2: f64,
+    /// The last disc, sized to close the gap to the target (not a draw), if there is one.
+    pub closing_diameter_m: Option<f64>,
 }
 
-/// Draws diameters until the solid area reaches the target; the last disc is kept only if it
-/// brings the total closer to the target (so |Σ − target| ≤ half the last disc's area).
+/// Draws diameters until the next one would overshoot the target solid area; then one
+/// closing disc of exactly the missing area is added if that fits the grading (it is never
+/// larger than the disc that overshot, so it stays within [D₁, D₂]; below D₁ the gap is left,
+/// less than one smallest disc). Every other diameter is a draw from p.
 pub fn draw(spec: &SpecimenSpec, seed: u64) -> Draw {
     let mut sampler = Sampler::new(spec.sampler, spec.grading.number_distribution());
     let mut rng = Rng::stream(seed, DRAW_STREAM);
     let target = spec.target_solid_area_m2();
+    let area_of = |x: f64| std::f64::consts::PI * x * x / 4.0;
     let (mut d, mut area) = (Vec::new(), 0.0);
-    while area < target {
+    let mut closing_diameter_m = None;
+    loop {
         let x = sampler.draw(&mut rng);
-        let a = std::f64::consts::PI * x * x / 4.0;
-        if area + a - target > target - area {
-            break;
+        if area + area_of(x) <= target {
+            d.push(x);
+            area += area_of(x);
+            continue;
         }
-        d.push(x);
-        area += a;
+        let gap = (4.0 * (target - area) / std::f64::consts::PI).sqrt();
+        if gap >= spec.grading.d_min_m() {
+            d.push(gap);
+            area += area_of(gap);
+            closing_diameter_m = Some(gap);
+        }
+        break;
     }
     Draw {
         diameters_m: d,
@@ -114,6 +126,7 @@ pub fn draw(spec: &SpecimenSpec, seed: u64) -> Draw {
         expected_acceptance: sampler.expected_acceptance(),
         target_solid_area_m2: target,
         solid_area_m2: area,
+        closing_diameter_m,
     }
 }
 

@@ -152,7 +152,11 @@ impl RadiusGrowth {
         if self.elapsed_s >= self.duration_s || self.start_radius_m.len() != w_particles.len() {
             return 0.0;
         }
-        self.elapsed_s = (self.elapsed_s + dt_s).min(self.duration_s);
+        // Within half a step of the end counts as the end (a stage of that duration stops there).
+        self.elapsed_s += dt_s;
+        if self.elapsed_s > self.duration_s - 0.5 * dt_s {
+            self.elapsed_s = self.duration_s;
+        }
         let s = self.factor.powf(self.elapsed_s / self.duration_s);
         let mut dr = vec![0.0; w_particles.len()];
         for (k, d) in dr.iter_mut().enumerate() {

@@ -314,6 +314,16 @@ fn real_main() -> Result<i32> {
         }
         Err(e) => {
             eprintln!("error: scene {} failed: {e}", scene.file);
+            if let (Some(c), EngineError::Instability { .. }) = (&capture, &e) {
+                if c.captured.is_none() {
+                    eprintln!(
+                        "hint: this happened while preparing the specimen: specimen.void_ratio = {} may be denser \
+                         than this grading packs at specimen.compaction.friction = {} (ask for a looser e₀, a lower \
+                         friction, or a slower compaction)",
+                        c.spec.void_ratio, c.spec.compaction_friction
+                    );
+                }
+            }
             eprintln!("the log in {} holds everything up to step {}", run_dir.display(), scene.world.step);
             Ok(1)
         }
