@@ -65,7 +65,29 @@ pub struct LoadedSpecimen {
 }
 
 /// Reads a specimen file; every problem is a message naming what is wrong.
+///
+/// The Parquet decoder can panic on corrupted pages (parquet 57 indexes out of bounds in its
+/// RLE decoder on flipped bits); a damaged file is user input, so that panic is caught here and
+/// reported as damage, with the panic hook silenced meanwhile so it prints no backtrace.
 pub fn read(path: &Path) -> Result<LoadedSpecimen, String> {
+    let hook = std::panic::take_hook();
+    std::panic::set_hook(Box::new(|_| {}));
+    let result = std::panic::catch_unwind(|| read_unguarded(path));
+    std::panic::set_hook(hook);
+    match result {
+        Ok(r) => r,
+        Err(panic) => {
+            let why = panic
+                .downcast_ref::<String>()
+                .cloned()
+                .or_else(|| panic.downcast_ref::<&str>().map(|s| s.to_string()))
+                .unwrap_or_default();
+            Err(format!("damaged: the Parquet decoder failed ({why})"))
+        }
+    }
+}
+
+fn read_unguarded(path: &Path) -> Result<LoadedSpecimen, String> {
     let bytes = std::fs::read(path).map_err(|e| format!("cannot read it ({e})"))?;
     let sha256: String = Sha256::digest(&bytes).iter().map(|b| format!("{b:02x}")).collect();
     drop(bytes);

@@ -138,18 +138,26 @@ pub struct RadiusGrowth {
     pub elapsed_s: f64,
     /// Radii at the start, by particle index (nothing is added or removed while growing).
     pub start_radius_m: Vec<f64>,
+    /// This step's radius increments (kept to avoid an allocation per step).
+    dr_m: Vec<f64>,
 }
 
 impl RadiusGrowth {
     pub fn start(p: &Particles, factor: f64, duration_s: f64) -> Self {
-        RadiusGrowth { factor, duration_s, elapsed_s: 0.0, start_radius_m: p.radius_m.clone() }
+        RadiusGrowth {
+            factor,
+            duration_s,
+            elapsed_s: 0.0,
+            start_radius_m: p.radius_m.clone(),
+            dr_m: vec![0.0; p.len()],
+        }
     }
 
     /// Advances the growth by `dt_s`; returns the work done against the elastic part of the
     /// current normal forces, first order: Σ (F_n − F_damping) (Δr_i + Δr_j). (The dashpots see
     /// only the particles' velocities, not the growth rate, so their work stays in their own account.)
-    pub fn advance(&mut self, w_particles: &mut Particles, materials: &[Material], c: &ContactStore, dt_s: f64) -> f64 {
-        if self.elapsed_s >= self.duration_s || self.start_radius_m.len() != w_particles.len() {
+    pub fn advance(&mut self, particles: &mut Particles, materials: &[Material], c: &ContactStore, dt_s: f64) -> f64 {
+        if self.elapsed_s >= self.duration_s || self.start_radius_m.len() != particles.len() {
             return 0.0;
         }
         // Within half a step of the end counts as the end (a stage of that duration stops there).
@@ -158,12 +166,12 @@ impl RadiusGrowth {
             self.elapsed_s = self.duration_s;
         }
         let s = self.factor.powf(self.elapsed_s / self.duration_s);
-        let mut dr = vec![0.0; w_particles.len()];
+        let dr = &mut self.dr_m;
         for (k, d) in dr.iter_mut().enumerate() {
             let r = self.start_radius_m[k] * s;
-            *d = r - w_particles.radius_m[k];
-            let rho = materials[w_particles.material[k] as usize].density_kg_m3;
-            w_particles.set_radius(k, r, rho);
+            *d = r - particles.radius_m[k];
+            let rho = materials[particles.material[k] as usize].density_kg_m3;
+            particles.set_radius(k, r, rho);
         }
         let mut work = 0.0;
         for (k, rec) in c.record.iter().enumerate() {

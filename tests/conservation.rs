@@ -156,3 +156,33 @@ fn wall_candidates_match_brute_force() {
     assert!(!want.is_empty());
     assert_eq!(got, want);
 }
+
+#[test]
+fn radius_growth_books_its_work_and_the_mass_follows_the_radius() {
+    // A frictionless, undamped disc between two fixed walls it just touches grows by 1 %. By
+    // symmetry it cannot move, so each wall overlap is exactly δ = r − r₀ and the stored energy
+    // is 2 · ½ k δ². The ledger books the growth work first order (force before the step times
+    // the step's growth), which undercounts ½ k Σ Δδ² per contact: a relative error of 1/N for
+    // N equal steps. The balance must close to that, and the mass must be ρ π r².
+    let r0 = 1e-3;
+    let mut w = world(law(1e6, 0.0, Damping::Ratio { normal: 0.0, tangential: 0.0 }, 0.0, false));
+    disc(&mut w, Vec2::new(r0, 0.0), r0, Vec2::ZERO, 0.0);
+    fixed_wall(&mut w, "left", &[(Vec2::new(0.0, -0.01), Vec2::new(0.0, 0.01))]);
+    fixed_wall(&mut w, "right", &[(Vec2::new(2.0 * r0, -0.01), Vec2::new(2.0 * r0, 0.01))]);
+    let mut st = stage("grow", 2e-2);
+    st.actions.radius_growth = Some((1.01, 2e-2));
+    run(&mut w, &[st], &mut NullSink).unwrap();
+    let n = w.step as f64;
+    assert!(n > 100.0, "{n} steps");
+    let r = w.particles.radius_m[0];
+    assert!((r / (1.01 * r0) - 1.0).abs() < 1e-14, "the growth ends exactly at the factor");
+    assert!((w.particles.mass_kg[0] / mass(r) - 1.0).abs() < 1e-14);
+    assert_eq!(w.particles.x[0], Vec2::new(r0, 0.0), "symmetric: the disc does not move");
+    let delta = r - r0;
+    let stored = 1e6 * delta * delta;
+    assert!((crushdem::measure::stored_energy(&w) / stored - 1.0).abs() < 1e-9);
+    let booked = w.energy.growth_work_j;
+    assert!(booked < stored && (stored - booked) / stored < 2.0 / n, "booked {booked}, stored {stored}, {n} steps");
+    let (have, put_in) = energy_balance(&w);
+    assert!(((have - put_in) / put_in).abs() < 2.0 / n);
+}

@@ -329,6 +329,36 @@ fn a_damaged_or_foreign_specimen_file_is_a_clear_error() {
 }
 
 #[test]
+fn a_cut_or_corrupted_specimen_file_is_an_error_not_a_panic() {
+    let dir = scratch("specimen-damaged");
+    let f = fixture("specimen_small.toml");
+    let (ok, _, stderr) =
+        run(env!("CARGO_BIN_EXE_simulate"), &[f.to_str().unwrap(), "-o", dir.to_str().unwrap(), "--quiet", "--force"]);
+    assert!(ok, "{stderr}");
+    let good = std::fs::read(dir.join(crushdem::specimen_file::SPECIMEN_FILE)).unwrap();
+    let path = dir.join("damaged.parquet");
+    let mut rng = Rng::new(77);
+    for k in 0..200 {
+        let mut bytes = good.clone();
+        if k % 2 == 0 {
+            bytes.truncate((rng.uniform() * good.len() as f64) as usize);
+        } else {
+            for _ in 0..4 {
+                let at = (rng.uniform() * good.len() as f64) as usize;
+                bytes[at] ^= 1 << (rng.next_u64() % 8);
+            }
+        }
+        std::fs::write(&path, &bytes).unwrap();
+        // A cut file has no footer: always an error. A flipped bit is an error or (in a value) a
+        // specimen that passes validation. Never a panic.
+        let r = crushdem::specimen_file::read(&path);
+        if k % 2 == 0 {
+            assert!(r.is_err(), "a file cut to {} of {} bytes was read", bytes.len(), good.len());
+        }
+    }
+}
+
+#[test]
 fn an_unreachable_void_ratio_names_the_key() {
     let dir = scratch("specimen-unreachable");
     let f = fixture("specimen_small.toml");
