@@ -13,7 +13,6 @@ use crate::contact::{ContactLaw, Damping};
 use crate::log::{ChannelSettings, LogSettings};
 use crate::math::{Rng, Vec2};
 use crate::particles::NewParticle;
-use crate::psd::{Grading, SamplerKind};
 use crate::specimen::{Draw, SpecimenSpec};
 use crate::stages::{Stage, StageActions, StopWhen};
 use crate::world::{GuardSettings, Material, TimeStepPolicy, World};
@@ -34,6 +33,9 @@ pub enum SceneError {
     #[error("--set {assignment}: {message}")]
     Override { assignment: String, message: String },
 }
+
+mod specimen;
+use specimen::{specimen_spec, RawSpecimen};
 
 // ---------------------------------------------------------------- raw (serde) layer
 
@@ -68,98 +70,7 @@ struct RawScene {
 
 #[derive(Deserialize, Debug)]
 #[serde(deny_unknown_fields)]
-struct RawSpecimen {
-    material: Option<String>,
-    box_m: [f64; 4],
-    void_ratio: f64,
-    grading: RawGrading,
-    #[serde(default = "default_sampler")]
-    sampler: String,
-    #[serde(default)]
-    compaction: RawCompaction,
-    #[serde(default)]
-    equilibrium: RawEquilibrium,
-    #[serde(default = "default_specimen_overlap")]
-    max_overlap_ratio: f64,
-    #[serde(default = "default_void_tolerance")]
-    void_ratio_tolerance: f64,
-    #[serde(default = "default_attempts")]
-    placement_attempts: u32,
-}
-
-fn default_sampler() -> String {
-    "inverse_cdf".into()
-}
-/// 5 % of a radius: what consolidating the study's specimen to 200 kPa does to its smallest
-/// discs (F ≈ σ D ≈ 2 kN, δ = F / k_n ≈ 57 µm of r = 1.25 mm); more means a stressed specimen.
-fn default_specimen_overlap() -> f64 {
-    0.05
-}
-fn default_void_tolerance() -> f64 {
-    0.002
-}
-fn default_attempts() -> u32 {
-    20_000
-}
-
-#[derive(Deserialize, Debug)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
-enum RawGrading {
-    PowerLaw { d_min_m: f64, d_max_m: f64, exponent: f64 },
-    Table { diameters_m: Vec<f64>, passing: Vec<f64> },
-}
-
-#[derive(Deserialize, Debug)]
-#[serde(deny_unknown_fields)]
-struct RawCompaction {
-    #[serde(default = "default_method")]
-    method: String,
-    #[serde(default = "default_compaction_friction")]
-    friction: f64,
-    initial_radius_factor: Option<f64>,
-    duration_s: Option<f64>,
-    initial_height_factor: Option<f64>,
-    speed_m_s: Option<f64>,
-    max_stress_pa: Option<f64>,
-    gain: Option<f64>,
-    max_time_s: Option<f64>,
-}
-
-impl Default for RawCompaction {
-    fn default() -> Self {
-        RawCompaction {
-            method: default_method(),
-            friction: default_compaction_friction(),
-            initial_radius_factor: None,
-            duration_s: None,
-            initial_height_factor: None,
-            speed_m_s: None,
-            max_stress_pa: None,
-            gain: None,
-            max_time_s: None,
-        }
-    }
-}
-
-fn default_method() -> String {
-    "radius_growth".into()
-}
-fn default_compaction_friction() -> f64 {
-    0.1
-}
-
-#[derive(Deserialize, Debug, Default)]
-#[serde(deny_unknown_fields)]
-struct RawEquilibrium {
-    unbalanced_force_ratio_below: Option<f64>,
-    settle_unbalanced_force_ratio_below: Option<f64>,
-    max_time_s: Option<f64>,
-    check_interval_steps: Option<u64>,
-}
-
-#[derive(Deserialize, Debug)]
-#[serde(deny_unknown_fields)]
-struct RawMaterial {
+pub(super) struct RawMaterial {
     density_kg_m3: f64,
     normal_stiffness_n_m: f64,
     tangential_stiffness_n_m: f64,
@@ -406,7 +317,7 @@ pub struct Scene {
     pub source_specimen: Option<SpecimenSource>,
 }
 
-struct Ctx<'a> {
+pub(super) struct Ctx<'a> {
     file: &'a str,
 }
 
@@ -884,173 +795,6 @@ fn output_settings(c: &Ctx, o: &RawOutput, prepares_specimen: bool) -> Result<Ou
             flush_interval_steps: positive("output.flush_interval_steps", o.flush_interval_steps, 10_000)?,
         },
         save_specimen: o.specimen.unwrap_or(prepares_specimen),
-    })
-}
-
-/// `[specimen]` → a validated `SpecimenSpec`; errors name `specimen.<key>`.
-fn specimen_spec(
-    c: &Ctx,
-    s: &RawSpecimen,
-    materials: &BTreeMap<String, RawMaterial>,
-    names: &[String],
-    default_material: u16,
-) -> Result<SpecimenSpec, SceneError> {
-    use crate::specimen::{Compaction, Equilibrium};
-    let material = match &s.material {
-        Some(n) => c.material("specimen.material", n, names)?,
-        None => default_material,
-    };
-    let b = s.box_m;
-    let shown = format!("[{}, {}, {}, {}]", b[0], b[1], b[2], b[3]);
-    if !(b.iter().all(|v| v.is_finite()) && b[2] > b[0] && b[3] > b[1]) {
-        return Err(c.invalid(
-            "specimen.box_m",
-            shown,
-            "[x_min, y_min, x_max, y_max] with x_max > x_min, y_max > y_min",
-        ));
-    }
-    let grading = match &s.grading {
-        RawGrading::PowerLaw { d_min_m, d_max_m, exponent } => {
-            Grading::PowerLaw { d_min_m: *d_min_m, d_max_m: *d_max_m, exponent: *exponent }
-        }
-        RawGrading::Table { diameters_m, passing } => {
-            Grading::Table { diameters_m: diameters_m.clone(), passing: passing.clone() }
-        }
-    }
-    .validated()
-    .map_err(|e| c.invalid(&format!("specimen.grading.{}", e.field), e.value, &e.expected))?;
-    let side = (b[2] - b[0]).min(b[3] - b[1]);
-    if side < 2.0 * grading.d_max_m() {
-        return Err(c.invalid(
-            "specimen.box_m",
-            shown,
-            &format!(
-                "a box at least 2 × D₂ = {} m on each side (the grading's largest grain, {} m, must not span it)",
-                2.0 * grading.d_max_m(),
-                grading.d_max_m()
-            ),
-        ));
-    }
-    if !(s.void_ratio.is_finite() && s.void_ratio > 0.0) {
-        return Err(c.invalid("specimen.void_ratio", s.void_ratio, "a void ratio > 0 (e = voids / solids)"));
-    }
-    let sampler = match s.sampler.as_str() {
-        "inverse_cdf" => SamplerKind::InverseCdf,
-        "acceptance_rejection" => SamplerKind::AcceptanceRejection,
-        other => {
-            return Err(c.invalid(
-                "specimen.sampler",
-                format!("\"{other}\""),
-                "\"inverse_cdf\" or \"acceptance_rejection\"",
-            ))
-        }
-    };
-    if sampler == SamplerKind::AcceptanceRejection {
-        let rate = crate::psd::Sampler::new(sampler, grading.number_distribution()).expected_acceptance();
-        if rate < 1e-6 {
-            return Err(c.invalid(
-                "specimen.sampler",
-                "\"acceptance_rejection\"",
-                &format!("\"inverse_cdf\" for this grading: acceptance–rejection would accept {rate:.1e} of its draws"),
-            ));
-        }
-    }
-    let k = &s.compaction;
-    let friction = c.non_negative("specimen.compaction.friction", k.friction)?;
-    let unused = |key: &str, v: Option<f64>, method: &str| match v {
-        Some(v) => Err(c.invalid(
-            &format!("specimen.compaction.{key}"),
-            v,
-            &format!("no such setting for method = \"{method}\""),
-        )),
-        None => Ok(()),
-    };
-    let compaction = match k.method.as_str() {
-        "radius_growth" => {
-            for (key, v) in [
-                ("initial_height_factor", k.initial_height_factor),
-                ("speed_m_s", k.speed_m_s),
-                ("max_stress_pa", k.max_stress_pa),
-                ("gain", k.gain),
-                ("max_time_s", k.max_time_s),
-            ] {
-                unused(key, v, "radius_growth")?;
-            }
-            let f = k.initial_radius_factor.unwrap_or(0.7);
-            if !(f > 0.0 && f < 1.0) {
-                return Err(c.invalid("specimen.compaction.initial_radius_factor", f, "a number in (0, 1)"));
-            }
-            Compaction::RadiusGrowth {
-                initial_radius_factor: f,
-                duration_s: c.positive("specimen.compaction.duration_s", k.duration_s.unwrap_or(0.02))?,
-            }
-        }
-        "wall_servo" => {
-            for (key, v) in [("initial_radius_factor", k.initial_radius_factor), ("duration_s", k.duration_s)] {
-                unused(key, v, "wall_servo")?;
-            }
-            let h = k.initial_height_factor.unwrap_or(1.8);
-            if !(h.is_finite() && h > 1.0) {
-                return Err(c.invalid("specimen.compaction.initial_height_factor", h, "a number > 1"));
-            }
-            let speed = c.positive("specimen.compaction.speed_m_s", k.speed_m_s.unwrap_or(0.5))?;
-            let gain = k.gain.unwrap_or(0.5);
-            if !(gain > 0.0 && gain <= 1.0) {
-                return Err(c.invalid("specimen.compaction.gain", gain, "a number in (0, 1]"));
-            }
-            let travel_s = (h - 1.0) * (b[3] - b[1]) / speed;
-            Compaction::WallServo {
-                initial_height_factor: h,
-                speed_m_s: speed,
-                max_stress_pa: c.positive("specimen.compaction.max_stress_pa", k.max_stress_pa.unwrap_or(1e6))?,
-                gain,
-                max_time_s: c.positive("specimen.compaction.max_time_s", k.max_time_s.unwrap_or(3.0 * travel_s))?,
-            }
-        }
-        other => {
-            return Err(c.invalid(
-                "specimen.compaction.method",
-                format!("\"{other}\""),
-                "\"radius_growth\" or \"wall_servo\"",
-            ))
-        }
-    };
-    let e = &s.equilibrium;
-    let working = materials.values().nth(material as usize).map_or(0.0, |m| m.friction);
-    let attempts = if s.placement_attempts == 0 {
-        return Err(c.invalid("specimen.placement_attempts", 0, "a whole number ≥ 1"));
-    } else {
-        s.placement_attempts
-    };
-    Ok(SpecimenSpec {
-        material,
-        box_min_m: Vec2::new(b[0], b[1]),
-        box_max_m: Vec2::new(b[2], b[3]),
-        void_ratio: s.void_ratio,
-        grading,
-        sampler,
-        compaction,
-        compaction_friction: friction,
-        working_friction: working,
-        equilibrium: Equilibrium {
-            unbalanced_force_ratio_below: c.positive(
-                "specimen.equilibrium.unbalanced_force_ratio_below",
-                e.unbalanced_force_ratio_below.unwrap_or(1e-3),
-            )?,
-            settle_unbalanced_force_ratio_below: c.positive(
-                "specimen.equilibrium.settle_unbalanced_force_ratio_below",
-                e.settle_unbalanced_force_ratio_below.unwrap_or(0.02),
-            )?,
-            max_time_s: c.positive("specimen.equilibrium.max_time_s", e.max_time_s.unwrap_or(0.05))?,
-            check_interval_steps: match e.check_interval_steps {
-                Some(0) => return Err(c.invalid("specimen.equilibrium.check_interval_steps", 0, "a whole number ≥ 1")),
-                Some(n) => n,
-                None => 200,
-            },
-        },
-        max_overlap_ratio: c.positive("specimen.max_overlap_ratio", s.max_overlap_ratio)?,
-        void_ratio_tolerance: c.positive("specimen.void_ratio_tolerance", s.void_ratio_tolerance)?,
-        placement_attempts: attempts,
     })
 }
 
