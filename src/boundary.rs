@@ -98,10 +98,18 @@ impl WallGroup {
         self.motion = motion;
     }
 
-    /// Distance left to travel (m); 0 for every other motion.
+    /// Distance left to travel (m); 0 for every other motion, and once within rounding
+    /// (1e-12 of the distance) of the target, so arrival is exact and final.
     pub fn travel_remaining_m(&self) -> f64 {
         match self.motion {
-            WallMotion::Travel { direction, target_m, .. } => (target_m - self.displacement_m.dot(direction)).max(0.0),
+            WallMotion::Travel { direction, target_m, distance_m, .. } => {
+                let left = target_m - self.displacement_m.dot(direction);
+                if left <= 1e-12 * distance_m {
+                    0.0
+                } else {
+                    left
+                }
+            }
             _ => 0.0,
         }
     }
