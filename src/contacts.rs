@@ -96,6 +96,20 @@ impl LawTable {
     }
 }
 
+/// One active contact seen from one of its particles.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ContactView {
+    /// Unit normal from this particle's centre towards the other body (and the contact point).
+    pub normal: Vec2,
+    pub normal_n: f64,
+    /// Tangential force on the other body along `normal.perp()`.
+    pub tangential_n: f64,
+    /// Index of the other particle, or `None` for a wall.
+    pub other: Option<u32>,
+    /// Segment index of a wall contact.
+    pub wall_segment: Option<u32>,
+}
+
 #[derive(Clone, Debug, Default)]
 pub struct ContactStore {
     /// Disc–disc candidates, oriented so that `id[i] < id[j]`, sorted by (i, j).
@@ -128,6 +142,43 @@ impl ContactStore {
     }
     pub fn wall_pair_count(&self) -> usize {
         self.wi.len()
+    }
+
+    /// The active contacts of particle `p`, in pair order (through the CSR index of the last
+    /// rebuild; empty before the first).
+    pub fn contacts_of(&self, p: usize) -> impl Iterator<Item = ContactView> + '_ {
+        let npairs = self.i.len();
+        let range = match (self.start.get(p), self.start.get(p + 1)) {
+            (Some(&a), Some(&b)) => a as usize..b as usize,
+            _ => 0..0,
+        };
+        self.entries[range].iter().filter_map(move |&e| {
+            let e = e as usize;
+            if e < 2 * npairs {
+                let k = e / 2;
+                let rec = &self.record[k];
+                // The tangential force on the other body along its t is the stored one for
+                // either side: n and t both flip with the side.
+                let (normal, other) = if e % 2 == 0 { (rec.normal, self.j[k]) } else { (-rec.normal, self.i[k]) };
+                rec.active.then_some(ContactView {
+                    normal,
+                    normal_n: rec.normal_n,
+                    tangential_n: rec.tangential_n,
+                    other: Some(other),
+                    wall_segment: None,
+                })
+            } else {
+                let k = e - 2 * npairs;
+                let rec = &self.wrecord[k];
+                rec.active.then_some(ContactView {
+                    normal: rec.normal,
+                    normal_n: rec.normal_n,
+                    tangential_n: rec.tangential_n,
+                    other: None,
+                    wall_segment: Some(self.wseg[k]),
+                })
+            }
+        })
     }
 
     /// Rebuilds the Verlet list with margin `skin_m`, carrying tangential history across

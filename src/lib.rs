@@ -8,6 +8,7 @@
 //! (Parquet), which the `simulate` and `analyze` binaries wire together.
 
 pub mod boundary;
+pub mod breakage;
 pub mod contact;
 pub mod contacts;
 pub mod events;

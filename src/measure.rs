@@ -147,6 +147,11 @@ pub fn energy_balance(w: &World) -> (f64, f64) {
 pub fn energy_balance_of(w: &World, kinetic_j: f64, stored_j: f64) -> (f64, f64) {
     let e = &w.energy;
     let have = kinetic_j + stored_j + e.dissipated_normal_j + e.dissipated_tangential_j + e.removed_kinetic_j;
-    let put_in = e.initial_kinetic_j + e.initial_stored_j + e.gravity_work_j + e.wall_work_j + e.growth_work_j;
+    let put_in = e.initial_kinetic_j
+        + e.initial_stored_j
+        + e.gravity_work_j
+        + e.wall_work_j
+        + e.growth_work_j
+        + e.breakage_energy_j;
     (have, put_in)
 }

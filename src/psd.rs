@@ -356,6 +356,35 @@ pub fn mass_psd_deviation(diameters_m: &[f64], grading: &Grading) -> f64 {
     worst
 }
 
+/// Hardin's (1985) lower size of the breakage potential: 0.074 mm (the No. 200 sieve).
+pub const HARDIN_CUTOFF_M: f64 = 0.074e-3;
+
+/// Hardin's breakage potential of a set of discs, exact from the particle list (SPEC §6):
+/// `B_p = Σ m_i max(0, log₁₀(D_i / 0.074 mm)) / Σ m_i`, with m ∝ D² for discs of one density.
+pub fn hardin_potential(diameters_m: &[f64]) -> f64 {
+    let (mut num, mut den) = (0.0, 0.0);
+    for &d in diameters_m {
+        let m = d * d;
+        num += m * (d / HARDIN_CUTOFF_M).log10().max(0.0);
+        den += m;
+    }
+    if den > 0.0 {
+        num / den
+    } else {
+        0.0
+    }
+}
+
+/// Hardin's relative breakage B_r = (B_p(initial) − B_p(current)) / B_p(initial).
+pub fn hardin_relative_breakage(initial_m: &[f64], current_m: &[f64]) -> f64 {
+    let b0 = hardin_potential(initial_m);
+    if b0 > 0.0 {
+        (b0 - hardin_potential(current_m)) / b0
+    } else {
+        0.0
+    }
+}
+
 /// Kolmogorov–Smirnov statistic sup |F_n − F| of `samples` (any order) against `cdf`.
 pub fn ks_statistic(samples: &[f64], cdf: impl Fn(f64) -> f64) -> f64 {
     let mut s = samples.to_vec();
@@ -457,6 +486,19 @@ mod tests {
         assert_eq!(psd.last().unwrap().1, 1.0);
         assert!((psd[0].1 - 1.0 / 25.0).abs() < 1e-15);
         assert_eq!(sieve(&d, &[0.0015, 0.002, 0.01]), vec![1.0 / 25.0, 9.0 / 25.0, 1.0]);
+    }
+
+    #[test]
+    fn hardin_worked_example() {
+        // SPEC §6: all mass at 7.4 mm gives B_p = 2; half of it moved to 0.74 mm gives B_r = 0.25.
+        let all = vec![7.4e-3; 10];
+        assert!((hardin_potential(&all) - 2.0).abs() < 1e-12);
+        // Equal mass at 0.74 mm: 100 discs of a tenth the diameter per disc of 7.4 mm.
+        let mut half = vec![7.4e-3; 5];
+        half.extend(std::iter::repeat_n(0.74e-3, 500));
+        assert!((hardin_relative_breakage(&all, &half) - 0.25).abs() < 1e-12);
+        // Below the cutoff nothing counts.
+        assert_eq!(hardin_potential(&[0.05e-3]), 0.0);
     }
 
     #[test]

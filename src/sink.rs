@@ -27,6 +27,10 @@ pub trait EventSink {
     fn breakage(&mut self, _world: &World, _event: &BreakageEvent) -> SinkResult {
         Ok(())
     }
+    /// Something the user should know that does not stop the run (a relaxation cut by its cap).
+    fn warning(&mut self, _world: &World, _message: &str) -> SinkResult {
+        Ok(())
+    }
     /// Always called, also when the run failed, so a logger can finalise its file.
     fn run_ended(&mut self, _world: &World, _result: Result<(), &EngineError>) -> SinkResult {
         Ok(())
@@ -59,6 +63,9 @@ impl EventSink for Tee<'_> {
     }
     fn breakage(&mut self, w: &World, e: &BreakageEvent) -> SinkResult {
         self.0.iter_mut().try_for_each(|s| s.breakage(w, e))
+    }
+    fn warning(&mut self, w: &World, m: &str) -> SinkResult {
+        self.0.iter_mut().try_for_each(|s| s.warning(w, m))
     }
     fn run_ended(&mut self, w: &World, r: Result<(), &EngineError>) -> SinkResult {
         // Every sink gets to finalise, even if one fails; the first error is returned.

@@ -274,6 +274,7 @@ pub fn stages(spec: &SpecimenSpec, layout: &Layout, top_group: usize) -> Vec<Sta
             wall_motions: walls,
             zero_velocities: true,
             kinetic_damping: true,
+            breakage: Some(false),
             ..Default::default()
         },
     };
@@ -287,6 +288,7 @@ pub fn stages(spec: &SpecimenSpec, layout: &Layout, top_group: usize) -> Vec<Sta
             actions: StageActions {
                 friction: Some(spec.compaction_friction),
                 radius_growth: Some((1.0 / initial_radius_factor, duration_s)),
+                breakage: Some(false),
                 ..Default::default()
             },
         },
@@ -311,6 +313,7 @@ pub fn stages(spec: &SpecimenSpec, layout: &Layout, top_group: usize) -> Vec<Sta
                 actions: StageActions {
                     friction: Some(spec.compaction_friction),
                     wall_motions: vec![(top_group, travel)],
+                    breakage: Some(false),
                     ..Default::default()
                 },
             }

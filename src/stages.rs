@@ -48,6 +48,8 @@ pub struct StageActions {
     /// the kinetic energy passes a peak. Not physics: a fast way to a static state when
     /// preparing a specimen.
     pub kinetic_damping: bool,
+    /// `Some(false)`: no disc breaks in this stage even when the scene has a crushing model.
+    pub breakage: Option<bool>,
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -101,6 +103,8 @@ impl Stage {
             w.zero_velocities();
         }
         w.kinetic_damping = a.kinetic_damping;
+        // Nothing breaks while radii grow: the growth follows particle indices.
+        w.breakage_on = w.breakage.is_some() && a.breakage != Some(false) && a.radius_growth.is_none();
         w.growth = a.radius_growth.map(|(factor, duration_s)| RadiusGrowth::start(&w.particles, factor, duration_s));
         w.refresh_time_step()?;
         ensure_forces(w)
@@ -117,6 +121,97 @@ impl Stage {
                 (s.load_free_settles && w.max_overlap_ratio < LOAD_FREE_OVERLAP_RATIO) || unbalanced_force_ratio(w) < r
             })
     }
+}
+
+/// Breaks every disc that meets the criterion now (if the stage allows it and a check is due)
+/// and reports each breakage; true when any broke.
+fn crush(w: &mut World, sink: &mut dyn EventSink) -> Result<bool, EngineError> {
+    let Some(settings) = w.breakage.clone().filter(|_| w.breakage_on) else { return Ok(false) };
+    if w.step % settings.check_interval_steps.max(1) != 0 {
+        return Ok(false);
+    }
+    // Cheap when nothing breaks: the energies are only taken around an actual replacement.
+    let before = |w: &World| crate::measure::kinetic_energy_j(w) + stored_energy(w);
+    let found = crate::breakage::find(w, &settings);
+    if found.is_empty() {
+        return Ok(false);
+    }
+    w.synchronize_velocities();
+    let energy0 = before(w);
+    let events = crate::breakage::replace(w, &found);
+    // The fragments' forces, so the state the sink sees is consistent again. The guard's overlap
+    // check waits for the relaxation, which allows the insertion's overlaps.
+    w.refresh_time_step()?;
+    let guard = std::mem::replace(&mut w.guard.max_overlap_ratio, f64::INFINITY);
+    let forces = ensure_forces(w);
+    w.guard.max_overlap_ratio = guard;
+    forces?;
+    let put_in = before(w) - energy0;
+    w.energy.breakage_energy_j += put_in;
+    w.energy.input_bound_j += put_in.abs();
+    w.energy.kinetic_j = crate::measure::kinetic_energy_j(w);
+    for e in &events {
+        sink.breakage(w, e).map_err(|e| EngineError::Sink { step: w.step, message: e.to_string() })?;
+    }
+    Ok(true)
+}
+
+/// The study's supplementary cycles after a breakage (SPEC §4): prescribed wall motions paused,
+/// servos and free walls still acting, no breakage, Δt from the new smallest masses, until the
+/// unbalanced-force ratio is below the threshold or the step cap ends it (with a warning).
+fn relax(w: &mut World, sink: &mut dyn EventSink) -> Result<(), EngineError> {
+    let Some(s) = w.breakage.clone() else { return Ok(()) };
+    let saved: Vec<(WallMotion, Vec2)> = w.walls.groups.iter().map(|g| (g.motion, g.velocity_m_s)).collect();
+    for g in &mut w.walls.groups {
+        if matches!(g.motion, WallMotion::Velocity { .. } | WallMotion::Travel { .. }) {
+            g.motion = WallMotion::Fixed;
+        }
+    }
+    let was_on = std::mem::replace(&mut w.breakage_on, false);
+    // The enlarged fragments start overlapped (SPEC §4: up to ≈ 0.1 of a parent radius, more for a
+    // small fragment next to a loaded contact). That is geometry, not instability: the guard
+    // allows what the insertion made (+10 %) while it relaxes, and catches any growth beyond.
+    let guard = w.guard.max_overlap_ratio;
+    w.guard.max_overlap_ratio = guard.max(1.1 * w.max_overlap_ratio);
+    let sink_err = |w: &World, e: crate::sink::SinkError| EngineError::Sink { step: w.step, message: e.to_string() };
+    let check = s.relaxation_check_interval_steps.max(1);
+    let mut n = 0u64;
+    let result = loop {
+        if n % check == 0 && n > 0 && unbalanced_force_ratio(w) < s.relaxation_unbalanced_force_ratio_below {
+            break Ok(());
+        }
+        if n >= s.relaxation_max_steps {
+            let message = format!(
+                "relaxation after breakage at step {} stopped by its cap of {} steps with an unbalanced-force ratio \
+                 of {:.3e} (wanted < {:.3e}); loading resumes",
+                w.step - n,
+                s.relaxation_max_steps,
+                unbalanced_force_ratio(w),
+                s.relaxation_unbalanced_force_ratio_below
+            );
+            break sink.warning(w, &message).map_err(|e| sink_err(w, e));
+        }
+        if let Err(e) = step(w) {
+            break Err(e);
+        }
+        n += 1;
+        if let Err(e) = sink.step_done(w) {
+            break Err(sink_err(w, e));
+        }
+        if sink.interrupted() {
+            break Err(EngineError::Interrupted { step: w.step, time_s: w.time_s });
+        }
+    };
+    w.breakage_on = was_on;
+    w.guard.max_overlap_ratio = guard;
+    for (g, (motion, velocity)) in w.walls.groups.iter_mut().zip(saved) {
+        // Restored as they were: a travel keeps its target, a velocity its speed.
+        g.motion = motion;
+        if matches!(motion, WallMotion::Velocity { .. }) {
+            g.velocity_m_s = velocity;
+        }
+    }
+    result
 }
 
 /// Sets the energy ledger's starting point (only at step 0, so a continued run keeps its account).
@@ -142,10 +237,12 @@ pub fn run_stage(
     let sink_err = |w: &World, e: crate::sink::SinkError| EngineError::Sink { step: w.step, message: e.to_string() };
     sink.stage_started(w, index, stage).map_err(|e| sink_err(w, e))?;
     let (step0, t0) = (w.step, w.time_s);
+    // Relaxation after breakage pauses the stage: its steps and time do not count.
+    let (mut paused_steps, mut paused_s) = (0u64, 0.0f64);
     let interval = stage.check_interval_steps.max(1);
     let reason = loop {
-        let steps = w.step - step0;
-        let elapsed = w.time_s - t0;
+        let steps = w.step - step0 - paused_steps;
+        let elapsed = w.time_s - t0 - paused_s;
         if stage.max_steps.is_some_and(|n| steps >= n) {
             break StopReason::MaxSteps;
         }
@@ -157,13 +254,21 @@ pub fn run_stage(
             break StopReason::Settled;
         }
         step(w)?;
+        let broke = crush(w, sink)?;
         sink.step_done(w).map_err(|e| sink_err(w, e))?;
         if sink.interrupted() {
             return Err(EngineError::Interrupted { step: w.step, time_s: w.time_s });
         }
+        if broke {
+            let (s0, t) = (w.step, w.time_s);
+            relax(w, sink)?;
+            paused_steps += w.step - s0;
+            paused_s += w.time_s - t;
+        }
     };
     w.growth = None;
     w.kinetic_damping = false;
+    w.breakage_on = false;
     let outcome = StageOutcome { reason, steps: w.step - step0, time_s: w.time_s - t0 };
     sink.stage_ended(w, index, stage, &outcome).map_err(|e| sink_err(w, e))?;
     Ok(outcome)

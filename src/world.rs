@@ -60,6 +60,9 @@ pub struct EnergyLedger {
     pub growth_work_j: f64,
     /// Kinetic energy taken out by zeroing velocities (a stage's reset, kinetic damping).
     pub removed_kinetic_j: f64,
+    /// Energy the fragment replacements put in: the enlarged fragments overlap (SPEC §4), so
+    /// stored (and a little kinetic) energy jumps at each breakage.
+    pub breakage_energy_j: f64,
     /// Upper bound of the energy that entered the system: initial energy plus the absolute
     /// value of every step's external work. Kinetic energy above it is numerical.
     pub input_bound_j: f64,
@@ -127,6 +130,9 @@ pub struct World {
     pub growth: Option<RadiusGrowth>,
     /// Zero all velocities at every kinetic-energy peak (see `StageActions::kinetic_damping`).
     pub kinetic_damping: bool,
+    /// The crushing model, if the scene has one, and whether the current stage lets discs break.
+    pub breakage: Option<crate::breakage::BreakageSettings>,
+    pub breakage_on: bool,
 }
 
 /// Radius growth at fixed density: `r = r₀ · factor^min(1, t/T)`, evaluated from the start
@@ -212,6 +218,8 @@ impl World {
             max_overlap_particle: 0,
             growth: None,
             kinetic_damping: false,
+            breakage: None,
+            breakage_on: false,
         };
         w.refresh_laws();
         w
@@ -284,6 +292,25 @@ impl World {
             self.dt_s = wanted;
         }
         Ok(())
+    }
+
+    /// Brings the half-step velocities to the current time with the current forces and makes
+    /// the next kick a half step. Done before particles are replaced: fragments take the
+    /// parent's motion *at* the breaking instant, and their (large) new forces must not be
+    /// applied over the half step before it — that would launch them.
+    pub fn synchronize_velocities(&mut self) {
+        if self.dt_prev_s == 0.0 || !self.forces_current {
+            return;
+        }
+        let half = 0.5 * self.dt_prev_s;
+        let p = &mut self.particles;
+        for k in 0..p.len() {
+            p.v[k] += (p.force[k] * p.inv_mass[k] + self.gravity_m_s2) * half;
+            if self.rotation {
+                p.omega[k] += p.torque[k] * p.inv_inertia[k] * half;
+            }
+        }
+        self.dt_prev_s = 0.0;
     }
 
     /// Stops every particle; the kinetic energy goes to the ledger's `removed_kinetic_j`.

@@ -125,6 +125,11 @@ impl EventSink for Progress {
         ));
         Ok(())
     }
+    fn warning(&mut self, _w: &World, message: &str) -> SinkResult {
+        // Warnings show even with --quiet.
+        self.bar.suspend(|| eprintln!("warning: {message}"));
+        Ok(())
+    }
     fn run_ended(&mut self, _w: &World, _r: Result<(), &EngineError>) -> SinkResult {
         self.bar.finish_and_clear();
         Ok(())

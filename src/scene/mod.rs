@@ -66,6 +66,29 @@ struct RawScene {
     output: RawOutput,
     #[serde(default)]
     specimen: Option<RawSpecimen>,
+    #[serde(default)]
+    breakage: Option<RawBreakage>,
+}
+
+#[derive(Deserialize, Debug)]
+#[serde(deny_unknown_fields)]
+struct RawBreakage {
+    strength_1mm_pa: Option<f64>,
+    size_exponent: Option<f64>,
+    anisotropy_threshold: Option<f64>,
+    d_min_break_m: Option<f64>,
+    weibull_modulus: Option<f64>,
+    check_interval_steps: Option<u64>,
+    #[serde(default)]
+    relaxation: RawRelaxation,
+}
+
+#[derive(Deserialize, Debug, Default)]
+#[serde(deny_unknown_fields)]
+struct RawRelaxation {
+    unbalanced_force_ratio_below: Option<f64>,
+    max_steps: Option<u64>,
+    check_interval_steps: Option<u64>,
 }
 
 #[derive(Deserialize, Debug)]
@@ -218,6 +241,7 @@ struct RawStage {
     zero_velocities: bool,
     #[serde(default)]
     kinetic_damping: bool,
+    breakage: Option<bool>,
 }
 
 #[derive(Deserialize, Debug)]
@@ -690,6 +714,7 @@ fn build(raw: RawScene, file: &str, base_dir: Option<&Path>, toml_text: String) 
                 friction: s.friction.map(|f| c.non_negative(&k("friction"), f)).transpose()?,
                 wall_motions,
                 zero_velocities: s.zero_velocities,
+                breakage: s.breakage,
                 kinetic_damping: s.kinetic_damping,
                 radius_growth: match &s.radius_growth {
                     None => None,
@@ -734,7 +759,9 @@ fn build(raw: RawScene, file: &str, base_dir: Option<&Path>, toml_text: String) 
         guard.energy_factor = e;
     }
 
+    let breakage = raw.breakage.as_ref().map(|b| breakage_settings(&c, b, raw.seed)).transpose()?;
     let mut world = World::new(materials, skin);
+    world.breakage = breakage;
     world.gravity_m_s2 = match raw.gravity_m_s2 {
         Some(g) => c.vec("gravity_m_s2", g)?,
         None => Vec2::ZERO,
@@ -814,6 +841,44 @@ fn particle(
         None => default_material,
     };
     Ok(NewParticle { v, omega, material, ..NewParticle::at(x, r) })
+}
+
+/// `[breakage]` → `BreakageSettings`; defaults are the study's (SPEC §1, §4).
+fn breakage_settings(c: &Ctx, b: &RawBreakage, seed: u64) -> Result<crate::breakage::BreakageSettings, SceneError> {
+    let d = crate::breakage::BreakageSettings::study(seed);
+    let whole = |key: &str, v: Option<u64>, default: u64| match v {
+        Some(0) => Err(c.invalid(key, 0, "a whole number ≥ 1")),
+        Some(n) => Ok(n),
+        None => Ok(default),
+    };
+    let threshold = b.anisotropy_threshold.unwrap_or(d.anisotropy_threshold);
+    if !(threshold.is_finite() && (0.0..1.0).contains(&threshold)) {
+        return Err(c.invalid(
+            "breakage.anisotropy_threshold",
+            threshold,
+            "a number in [0, 1) (A_f lies in [1/18, 1])",
+        ));
+    }
+    let r = &b.relaxation;
+    Ok(crate::breakage::BreakageSettings {
+        strength_1mm_pa: c.positive("breakage.strength_1mm_pa", b.strength_1mm_pa.unwrap_or(d.strength_1mm_pa))?,
+        size_exponent: c.finite("breakage.size_exponent", b.size_exponent.unwrap_or(d.size_exponent))?,
+        anisotropy_threshold: threshold,
+        d_min_break_m: c.non_negative("breakage.d_min_break_m", b.d_min_break_m.unwrap_or(d.d_min_break_m))?,
+        weibull_modulus: b.weibull_modulus.map(|m| c.positive("breakage.weibull_modulus", m)).transpose()?,
+        seed,
+        check_interval_steps: whole("breakage.check_interval_steps", b.check_interval_steps, d.check_interval_steps)?,
+        relaxation_unbalanced_force_ratio_below: c.positive(
+            "breakage.relaxation.unbalanced_force_ratio_below",
+            r.unbalanced_force_ratio_below.unwrap_or(d.relaxation_unbalanced_force_ratio_below),
+        )?,
+        relaxation_max_steps: whole("breakage.relaxation.max_steps", r.max_steps, d.relaxation_max_steps)?,
+        relaxation_check_interval_steps: whole(
+            "breakage.relaxation.check_interval_steps",
+            r.check_interval_steps,
+            d.relaxation_check_interval_steps,
+        )?,
+    })
 }
 
 /// A CSV with a header: `x_m,y_m,radius_m` and optionally `vx_m_s,vy_m_s,omega_rad_s,material`.
