@@ -28,12 +28,14 @@ fn study_law() -> crushdem::contact::ContactLaw {
 struct Recorder {
     events: Vec<BreakageEvent>,
     platen_force_n: Vec<f64>,
+    platen_y_m: Vec<f64>,
     warnings: Vec<String>,
 }
 
 impl EventSink for Recorder {
     fn step_done(&mut self, w: &World) -> SinkResult {
         self.platen_force_n.push(w.walls.groups[1].force_n.y);
+        self.platen_y_m.push(w.walls.groups[1].displacement_m.y);
         Ok(())
     }
     fn breakage(&mut self, _w: &World, e: &BreakageEvent) -> SinkResult {
@@ -294,4 +296,33 @@ fn the_single_grain_example_logs_its_breakage_and_force_displacement_curve() {
     let (d1, f1) = loading[loading.len() / 2];
     let k = (f2 - f1) / (d2 - d1);
     assert!((k / (3.5e7 / 2.0) - 1.0).abs() < 0.02, "loading stiffness {k}");
+}
+
+#[test]
+fn relaxation_pauses_the_loading_and_its_cap_warns() {
+    // The die, pressed at 0.05 m/s for a stage of 0.04 s of loading. Relaxation steps hold the
+    // platen still and do not count: the platen travels v × 0.04 s whatever the relaxation took.
+    let (r, v, t) = (20e-3, 0.05, 0.04);
+    let mut w = platens(r, pressing(v), true, die_settings());
+    let mut rec = Recorder::default();
+    run(&mut w, &[stage("crush", t)], &mut rec).unwrap();
+    assert!(!rec.events.is_empty());
+    let travel = -w.walls.groups[1].displacement_m.y;
+    assert!((travel - v * t).abs() < v * w.dt_s.max(3.1e-5), "travel {travel} vs {}", v * t);
+    // Right after the first breakage the platen stands still for the relaxation's steps.
+    let k = rec.events[0].step as usize;
+    assert!(rec.platen_y_m[k] == rec.platen_y_m[k + 50], "the platen moved while relaxing");
+    assert!(rec.warnings.is_empty());
+
+    // A criterion no relaxation meets: the cap of 2 000 steps ends each one, with a warning.
+    let capped = BreakageSettings {
+        relaxation_unbalanced_force_ratio_below: 1e-15,
+        relaxation_max_steps: 2000,
+        ..die_settings()
+    };
+    let mut w = platens(r, pressing(v), true, capped);
+    let mut rec = Recorder::default();
+    run(&mut w, &[stage("crush", t)], &mut rec).unwrap();
+    assert!(!rec.warnings.is_empty());
+    assert!(rec.warnings[0].contains("stopped by its cap of 2000 steps"), "{}", rec.warnings[0]);
 }
