@@ -204,6 +204,15 @@ fn relax(w: &mut World, sink: &mut dyn EventSink) -> Result<(), EngineError> {
     };
     w.breakage_on = was_on;
     w.guard.max_overlap_ratio = guard;
+    let result = match result {
+        Ok(()) if w.max_overlap_ratio > guard => Err(EngineError::UnrelaxedBreakage {
+            step: w.step,
+            particle_id: w.max_overlap_particle,
+            overlap_ratio: w.max_overlap_ratio,
+            limit: guard,
+        }),
+        other => other,
+    };
     for (g, (motion, velocity)) in w.walls.groups.iter_mut().zip(saved) {
         // Restored as they were: a travel keeps its target, a velocity its speed.
         g.motion = motion;

@@ -326,3 +326,16 @@ fn relaxation_pauses_the_loading_and_its_cap_warns() {
     assert!(!rec.warnings.is_empty());
     assert!(rec.warnings[0].contains("stopped by its cap of 2000 steps"), "{}", rec.warnings[0]);
 }
+
+#[test]
+fn a_fragment_left_squeezed_after_relaxing_is_named_as_such() {
+    // The study's d_min (2.5 mm) in a die: fragments of 0.46 mm carry kN contacts and stay
+    // overlapped beyond the guard's limit once the relaxation is over. The run stops with an
+    // error that says so and names the keys, not with "reduce the time step".
+    let mut w = platens(20e-3, pressing(0.05), true, BreakageSettings::study(1));
+    let mut rec = Recorder::default();
+    let e = run(&mut w, &[stage("crush", 0.1 * 20e-3 / 0.05)], &mut rec).unwrap_err();
+    let text = e.to_string();
+    assert!(matches!(e, crushdem::world::EngineError::UnrelaxedBreakage { .. }), "{text}");
+    assert!(text.contains("breakage.d_min_break_m"), "{text}");
+}
