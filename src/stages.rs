@@ -126,13 +126,13 @@ impl Stage {
 /// Breaks every disc that meets the criterion now (if the stage allows it and a check is due)
 /// and reports each breakage; true when any broke.
 fn crush(w: &mut World, sink: &mut dyn EventSink) -> Result<bool, EngineError> {
-    let Some(settings) = w.breakage.clone().filter(|_| w.breakage_on) else { return Ok(false) };
-    if w.step % settings.check_interval_steps.max(1) != 0 {
-        return Ok(false);
-    }
-    // Cheap when nothing breaks: the energies are only taken around an actual replacement.
+    // Nothing is cloned or allocated per step: the settings are borrowed for the search, and the
+    // energies are only taken around an actual replacement.
+    let found = match &w.breakage {
+        Some(s) if w.breakage_on && w.step % s.check_interval_steps.max(1) == 0 => crate::breakage::find(w, s),
+        _ => return Ok(false),
+    };
     let before = |w: &World| crate::measure::kinetic_energy_j(w) + stored_energy(w);
-    let found = crate::breakage::find(w, &settings);
     if found.is_empty() {
         return Ok(false);
     }
