@@ -20,12 +20,35 @@ pub enum WallMotion {
         damping_n_s_m: f64,
     },
     /// Stress servo along `direction` (unit, pointing into the specimen):
-    /// `v = G (F_target − F_measured)`, `G = α / (K_c Δt)`, |v| ≤ `max_speed_m_s` (SPEC §5).
+    /// `v = G (F_target − F_measured)`, |v| ≤ `max_speed_m_s`, with SPEC §5's `G = α / (K_c Δt)`
+    /// extended by the contacts' dashpots to `G = α / (K_c Δt + C_c)`: within one step the force
+    /// answers a wall speed v by (K_c Δt + C_c) v, and with the study's constant η, C_c is ~150 ×
+    /// K_c Δt, so SPEC's gain alone makes the loop gain ~75 α and the servo chatters at its cap;
+    /// plus a prescribed `drive_m_s` across it (the top ring of a simple-shear box: driven
+    /// horizontally, servo-controlled vertically). The drive pauses while a breakage relaxes.
     Servo {
         direction: Vec2,
         target_force_n: f64,
         gain: f64,
         max_speed_m_s: f64,
+        drive_m_s: Vec2,
+    },
+    /// Moves with group `leader` (walls attached to another, e.g. a top ring to its cap).
+    Follow {
+        leader: u16,
+    },
+    /// One ring of a stacked-ring shear box (SPEC §5): free along x under the particle forces
+    /// (mass, damper to ground); vertically it spans the share [`lo`, `hi`] of the gap between
+    /// `base_y_m` and the bottom of group `leader` (`leader_bottom_y0_m` + its displacement), so
+    /// the stack follows the specimen height and never jams or opens. Its segments are vertical.
+    Ring {
+        mass_kg: f64,
+        damping_n_s_m: f64,
+        leader: u16,
+        base_y_m: f64,
+        leader_bottom_y0_m: f64,
+        lo: f64,
+        hi: f64,
     },
     /// Travel `distance_m` along `direction` (unit) at up to `max_speed_m_s`, arriving exactly,
     /// never backing off; with `max_force_n`, a servo slows the wall so the particles' force on
@@ -54,7 +77,12 @@ pub struct WallGroup {
     pub force_n: Vec2,
     /// Summed normal stiffness of the group's active contacts (for the servo gain).
     pub contact_stiffness_n_m: f64,
+    /// Summed normal dashpot coefficients of the group's active contacts (for the servo gain).
+    pub contact_damping_n_s_m: f64,
     pub contact_count: u32,
+    /// Largest distance any point of a segment moved beyond the group displacement, summed
+    /// over steps (stretching rings): the Verlet test adds it, so it stays a bound.
+    pub stretch_m: f64,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -80,7 +108,9 @@ impl WallGroup {
             displacement_m: Vec2::ZERO,
             force_n: Vec2::ZERO,
             contact_stiffness_n_m: 0.0,
+            contact_damping_n_s_m: 0.0,
             contact_count: 0,
+            stretch_m: 0.0,
         };
         g.set_motion(motion);
         g
@@ -114,32 +144,50 @@ impl WallGroup {
         }
     }
 
-    /// The velocity for the next half step from the forces at the current step.
+    /// How much the particles' force on the group changes per unit wall speed within one step:
+    /// `K_c Δt + C_c` (N·s/m), the servo's plant.
+    pub fn response_n_s_m(&self, dt_s: f64) -> f64 {
+        self.contact_stiffness_n_m * dt_s + self.contact_damping_n_s_m
+    }
+
+    /// The velocity for the next half step from the forces at the current step. A `Follow` or
+    /// `Ring` group also needs its leader's new velocity (`leader_m_s`).
     pub fn next_velocity(&self, dt_s: f64) -> Vec2 {
+        self.next_velocity_with(dt_s, Vec2::ZERO)
+    }
+
+    fn next_velocity_with(&self, dt_s: f64, leader_m_s: Vec2) -> Vec2 {
         match self.motion {
             WallMotion::Fixed => Vec2::ZERO,
+            WallMotion::Follow { .. } => leader_m_s,
+            WallMotion::Ring { mass_kg, damping_n_s_m, lo, hi, .. } => {
+                let v = self.velocity_m_s.x;
+                let f = self.force_n.x - damping_n_s_m * v;
+                // The middle of the ring moves with the middle of its share of the gap.
+                Vec2::new(v + dt_s * f / mass_kg, 0.5 * (lo + hi) * leader_m_s.y)
+            }
             WallMotion::Velocity { velocity_m_s } => velocity_m_s,
             WallMotion::Free { axis, mass_kg, damping_n_s_m } => {
                 let v = self.velocity_m_s.dot(axis);
                 let f = self.force_n.dot(axis) - damping_n_s_m * v;
                 axis * (v + dt_s * f / mass_kg)
             }
-            WallMotion::Servo { direction, target_force_n, gain, max_speed_m_s } => {
+            WallMotion::Servo { direction, target_force_n, gain, max_speed_m_s, drive_m_s } => {
                 // Particles push the wall back against `direction`.
                 let measured = -self.force_n.dot(direction);
                 let speed = if self.contact_stiffness_n_m > 0.0 {
-                    gain / (self.contact_stiffness_n_m * dt_s) * (target_force_n - measured)
+                    gain / self.response_n_s_m(dt_s) * (target_force_n - measured)
                 } else {
                     max_speed_m_s
                 };
-                direction * speed.clamp(-max_speed_m_s, max_speed_m_s)
+                direction * speed.clamp(-max_speed_m_s, max_speed_m_s) + drive_m_s
             }
             WallMotion::Travel { direction, max_speed_m_s, max_force_n, gain, .. } => {
                 let mut speed = max_speed_m_s.min(self.travel_remaining_m() / dt_s);
                 if let Some(cap) = max_force_n {
                     if self.contact_stiffness_n_m > 0.0 {
                         let measured = -self.force_n.dot(direction);
-                        speed = speed.min(gain / (self.contact_stiffness_n_m * dt_s) * (cap - measured));
+                        speed = speed.min(gain / self.response_n_s_m(dt_s) * (cap - measured));
                     }
                 }
                 direction * speed.max(0.0)
@@ -157,23 +205,78 @@ impl Walls {
         self.groups.iter().position(|g| g.name == name)
     }
 
-    /// Advances every group by one step: new velocities from the current forces, then
-    /// positions. Returns the work done on the particles by the moving walls (J).
+    /// Advances every group by one step: new velocities from the current forces (leaders
+    /// first, then the groups that follow them), then positions. Returns the work done on the
+    /// particles by the moving walls (J); for a stretching ring it is taken at the ring's middle,
+    /// which is first order in the ring's share of the gap.
     pub fn advance(&mut self, dt_s: f64) -> f64 {
         let mut work_j = 0.0;
-        for g in &mut self.groups {
-            g.velocity_m_s = g.next_velocity(dt_s);
-            let step = g.velocity_m_s * dt_s;
-            g.displacement_m += step;
-            // The particles feel −force_n; the wall moves by `step`.
-            work_j -= g.force_n.dot(step);
+        for pass in 0..2 {
+            for k in 0..self.groups.len() {
+                let leader = match self.groups[k].motion {
+                    WallMotion::Follow { leader } | WallMotion::Ring { leader, .. } => Some(leader as usize),
+                    _ => None,
+                };
+                if leader.is_some() != (pass == 1) {
+                    continue;
+                }
+                let leader_v = leader.map_or(Vec2::ZERO, |l| self.groups[l].velocity_m_s);
+                let g = &mut self.groups[k];
+                g.velocity_m_s = g.next_velocity_with(dt_s, leader_v);
+                let step = g.velocity_m_s * dt_s;
+                g.displacement_m += step;
+                // The particles feel −force_n; the wall moves by `step`.
+                work_j -= g.force_n.dot(step);
+                if let WallMotion::Ring { lo, hi, .. } = g.motion {
+                    g.stretch_m += 0.5 * (hi - lo) * (leader_v.y * dt_s).abs();
+                }
+            }
         }
         for s in &mut self.segments {
-            let step = self.groups[s.group as usize].velocity_m_s * dt_s;
-            s.a += step;
-            s.b += step;
+            let g = &self.groups[s.group as usize];
+            let step = g.velocity_m_s * dt_s;
+            match g.motion {
+                WallMotion::Ring { base_y_m, leader_bottom_y0_m, leader, lo, hi, .. } => {
+                    // Set from the leader's position, not accumulated: the stack stays exact.
+                    let top = leader_bottom_y0_m + self.groups[leader as usize].displacement_m.y;
+                    let (y_lo, y_hi) = (base_y_m + lo * (top - base_y_m), base_y_m + hi * (top - base_y_m));
+                    let (low, high) = if s.a.y <= s.b.y { (&mut s.a, &mut s.b) } else { (&mut s.b, &mut s.a) };
+                    low.x += step.x;
+                    high.x += step.x;
+                    low.y = y_lo;
+                    high.y = y_hi;
+                }
+                _ => {
+                    s.a += step;
+                    s.b += step;
+                }
+            }
         }
         work_j
+    }
+
+    /// Pauses every prescribed motion (a velocity or travel stops, a servo's drive stops, the
+    /// servo itself keeps acting) and returns what to hand back to `resume`.
+    pub fn pause_prescribed(&mut self) -> Vec<(WallMotion, Vec2)> {
+        let saved = self.groups.iter().map(|g| (g.motion, g.velocity_m_s)).collect();
+        for g in &mut self.groups {
+            match &mut g.motion {
+                WallMotion::Velocity { .. } | WallMotion::Travel { .. } => g.motion = WallMotion::Fixed,
+                WallMotion::Servo { drive_m_s, .. } => *drive_m_s = Vec2::ZERO,
+                _ => {}
+            }
+        }
+        saved
+    }
+
+    /// Restores what `pause_prescribed` paused: a travel keeps its target, a velocity its speed.
+    pub fn resume(&mut self, saved: Vec<(WallMotion, Vec2)>) {
+        for (g, (motion, velocity)) in self.groups.iter_mut().zip(saved) {
+            g.motion = motion;
+            if matches!(motion, WallMotion::Velocity { .. }) {
+                g.velocity_m_s = velocity;
+            }
+        }
     }
 
     /// True when any group may move (so the neighbour list must watch wall displacement).
@@ -195,6 +298,7 @@ mod tests {
                 target_force_n: 1000.0,
                 gain: 0.5,
                 max_speed_m_s: 0.1,
+                drive_m_s: Vec2::ZERO,
             },
             0,
         );

@@ -419,6 +419,7 @@ impl ContactStore {
         for g in &mut walls.groups {
             g.force_n = Vec2::ZERO;
             g.contact_stiffness_n_m = 0.0;
+            g.contact_damping_n_s_m = 0.0;
             g.contact_count = 0;
         }
         for k in 0..self.wi.len() {
@@ -464,6 +465,7 @@ impl ContactStore {
             };
             group.force_n += on_wall;
             group.contact_stiffness_n_m += params.kn;
+            group.contact_damping_n_s_m += params.eta_n;
             group.contact_count += 1;
             wall_sum.dissipated_tangential_j += out.dissipated_tangential_j;
             wall_sum.active_wall_pairs += 1;

@@ -22,6 +22,7 @@ pub mod particles;
 pub mod psd;
 pub mod replay;
 pub mod scene;
+pub mod shear;
 pub mod sink;
 pub mod specimen;
 pub mod specimen_file;

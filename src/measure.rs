@@ -76,6 +76,12 @@ pub fn unbalanced_force_ratio(w: &World) -> f64 {
 /// Love–Weber stress of the particles whose centres lie in `region`, compression positive:
 /// `σ = −(1/A) Σ_p Σ_c (x_c − x_p) ⊗ f_c`, with `f_c` the force on p at contact point `x_c`.
 pub fn love_weber_stress(w: &World, region: &Region) -> Mat2 {
+    love_weber_stress_of(w, |x| region.contains(x), region.area_m2())
+}
+
+/// The same over the particles whose centres satisfy `inside`, averaged over `area_m2`
+/// (a band of a shear zone whose walls move).
+pub fn love_weber_stress_of(w: &World, inside: impl Fn(Vec2) -> bool, area_m2: f64) -> Mat2 {
     let (c, p) = (&w.contacts, &w.particles);
     let mut s = Mat2::default();
     for k in 0..c.pair_count() {
@@ -86,21 +92,21 @@ pub fn love_weber_stress(w: &World, region: &Region) -> Mat2 {
         let (a, b) = (c.i[k] as usize, c.j[k] as usize);
         let f = c.force[k].on_j;
         let xc = p.x[a] + rec.normal * rec.arm_i_m;
-        if region.contains(p.x[a]) {
+        if inside(p.x[a]) {
             s += Mat2::outer(xc - p.x[a], -f);
         }
-        if region.contains(p.x[b]) {
+        if inside(p.x[b]) {
             s += Mat2::outer(xc - p.x[b], f);
         }
     }
     for k in 0..c.wall_pair_count() {
         let rec = &c.wrecord[k];
         let a = c.wi[k] as usize;
-        if rec.active && region.contains(p.x[a]) {
+        if rec.active && inside(p.x[a]) {
             s += Mat2::outer(rec.normal * rec.arm_i_m, -c.wforce[k].on_j);
         }
     }
-    s.scale(-1.0 / (region.area_m2() * THICKNESS_M))
+    s.scale(-1.0 / (area_m2 * THICKNESS_M))
 }
 
 /// Stress on the packing from its boundary, compression positive:

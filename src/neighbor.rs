@@ -150,7 +150,8 @@ pub struct VerletTracker {
     pub skin_m: f64,
     x_ref: Vec<Vec2>,
     r_ref: Vec<f64>,
-    wall_ref: Vec<Vec2>,
+    /// Each group's displacement and stretch at the last rebuild.
+    wall_ref: Vec<(Vec2, f64)>,
     pub rebuilds: u64,
     pub valid: bool,
 }
@@ -166,7 +167,7 @@ impl VerletTracker {
         self.r_ref.clear();
         self.r_ref.extend_from_slice(r);
         self.wall_ref.clear();
-        self.wall_ref.extend(walls.groups.iter().map(|g| g.displacement_m));
+        self.wall_ref.extend(walls.groups.iter().map(|g| (g.displacement_m, g.stretch_m)));
         self.rebuilds += 1;
         self.valid = true;
     }
@@ -190,8 +191,12 @@ impl VerletTracker {
         if 2.0 * disc >= self.skin_m {
             return true;
         }
-        let wall =
-            walls.groups.iter().zip(&self.wall_ref).map(|(g, d0)| (g.displacement_m - *d0).norm()).fold(0.0, f64::max);
+        let wall = walls
+            .groups
+            .iter()
+            .zip(&self.wall_ref)
+            .map(|(g, (d0, s0))| (g.displacement_m - *d0).norm() + (g.stretch_m - s0))
+            .fold(0.0, f64::max);
         disc + wall >= self.skin_m
     }
 }

@@ -23,13 +23,18 @@ pub struct StopWhen {
     /// The unbalanced-force criterion also holds when no contact carries load (every overlap
     /// below `LOAD_FREE_OVERLAP_RATIO` of a radius): the ratio of two vanishing means is noise.
     pub load_free_settles: bool,
+    /// Every servo's measured force is within this fraction of its target.
+    pub servo_within: Option<f64>,
     /// Criteria are not checked before this much stage time has passed.
     pub min_time_s: f64,
 }
 
 impl StopWhen {
     pub fn is_empty(&self) -> bool {
-        self.kinetic_energy_below_j.is_none() && self.unbalanced_force_ratio_below.is_none() && !self.walls_arrived
+        self.kinetic_energy_below_j.is_none()
+            && self.unbalanced_force_ratio_below.is_none()
+            && !self.walls_arrived
+            && self.servo_within.is_none()
     }
 }
 
@@ -50,6 +55,8 @@ pub struct StageActions {
     pub kinetic_damping: bool,
     /// `Some(false)`: no disc breaks in this stage even when the scene has a crushing model.
     pub breakage: Option<bool>,
+    /// The shear box's strains count from here (the start of shearing).
+    pub shear_start: bool,
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -103,6 +110,11 @@ impl Stage {
             w.zero_velocities();
         }
         w.kinetic_damping = a.kinetic_damping;
+        if a.shear_start {
+            if let Some(sb) = w.shear.as_mut() {
+                sb.shear_start_m = Some(w.walls.groups[sb.cap].displacement_m);
+            }
+        }
         // Nothing breaks while radii grow: the growth follows particle indices.
         w.breakage_on = w.breakage.is_some() && a.breakage != Some(false) && a.radius_growth.is_none();
         w.growth = a.radius_growth.map(|(factor, duration_s)| RadiusGrowth::start(&w.particles, factor, duration_s));
@@ -117,6 +129,7 @@ impl Stage {
         }
         s.kinetic_energy_below_j.is_none_or(|e| w.energy.kinetic_j < e)
             && (!s.walls_arrived || w.walls.groups.iter().all(|g| g.travel_remaining_m() == 0.0))
+            && s.servo_within.is_none_or(|tol| crate::shear::servos_within(w, tol))
             && s.unbalanced_force_ratio_below.is_none_or(|r| {
                 (s.load_free_settles && w.max_overlap_ratio < LOAD_FREE_OVERLAP_RATIO) || unbalanced_force_ratio(w) < r
             })
@@ -161,12 +174,7 @@ fn crush(w: &mut World, sink: &mut dyn EventSink) -> Result<bool, EngineError> {
 /// unbalanced-force ratio is below the threshold or the step cap ends it (with a warning).
 fn relax(w: &mut World, sink: &mut dyn EventSink) -> Result<(), EngineError> {
     let Some(s) = w.breakage.clone() else { return Ok(()) };
-    let saved: Vec<(WallMotion, Vec2)> = w.walls.groups.iter().map(|g| (g.motion, g.velocity_m_s)).collect();
-    for g in &mut w.walls.groups {
-        if matches!(g.motion, WallMotion::Velocity { .. } | WallMotion::Travel { .. }) {
-            g.motion = WallMotion::Fixed;
-        }
-    }
+    let saved = w.walls.pause_prescribed();
     let was_on = std::mem::replace(&mut w.breakage_on, false);
     // The enlarged fragments start overlapped (SPEC §4: up to ≈ 0.1 of a parent radius, more for a
     // small fragment next to a loaded contact). That is geometry, not instability: the guard
@@ -213,13 +221,7 @@ fn relax(w: &mut World, sink: &mut dyn EventSink) -> Result<(), EngineError> {
         }),
         other => other,
     };
-    for (g, (motion, velocity)) in w.walls.groups.iter_mut().zip(saved) {
-        // Restored as they were: a travel keeps its target, a velocity its speed.
-        g.motion = motion;
-        if matches!(motion, WallMotion::Velocity { .. }) {
-            g.velocity_m_s = velocity;
-        }
-    }
+    w.walls.resume(saved);
     result
 }
 

@@ -139,6 +139,8 @@ pub struct World {
     /// The crushing model, if the scene has one, and whether the current stage lets discs break.
     pub breakage: Option<crate::breakage::BreakageSettings>,
     pub breakage_on: bool,
+    /// The simple-shear apparatus, when the walls are one (what its measurements need).
+    pub shear: Option<crate::shear::ShearBox>,
 }
 
 /// Radius growth at fixed density: `r = r₀ · factor^min(1, t/T)`, evaluated from the start
@@ -226,6 +228,7 @@ impl World {
             kinetic_damping: false,
             breakage: None,
             breakage_on: false,
+            shear: None,
         };
         w.refresh_laws();
         w

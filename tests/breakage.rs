@@ -109,6 +109,7 @@ fn a_disc_held_just_below_the_breaking_force_does_not_break() {
         target_force_n: 0.98 * F_STUDY,
         gain: 0.5,
         max_speed_m_s: 0.05,
+        drive_m_s: Vec2::ZERO,
     };
     let mut w = platens(r, servo, false, BreakageSettings::study(1));
     let mut rec = Recorder::default();
@@ -159,6 +160,7 @@ fn a_disc_below_d_min_never_breaks() {
         target_force_n: 1.5 * F_STUDY,
         gain: 0.5,
         max_speed_m_s: 0.05,
+        drive_m_s: Vec2::ZERO,
     };
     let mut w = platens(r, servo, false, settings);
     let mut rec = Recorder::default();

@@ -137,6 +137,8 @@ pub fn motion_name(m: &WallMotion) -> &'static str {
         WallMotion::Free { .. } => "free",
         WallMotion::Servo { .. } => "servo",
         WallMotion::Travel { .. } => "travel",
+        WallMotion::Follow { .. } => "follow",
+        WallMotion::Ring { .. } => "ring",
     }
 }
 
@@ -166,6 +168,8 @@ pub fn macro_sample(w: &World, stage_index: u32, stage: &str) -> MacroSample {
     let e = &w.energy;
     let stored_j = measure::stored_energy(w);
     let (have, put_in) = measure::energy_balance_of(w, e.kinetic_j, stored_j);
+    let s = crate::shear::measure(w);
+    let of = |f: fn(&crate::shear::ShearState) -> f64| s.as_ref().map(f).filter(|v| v.is_finite());
     MacroSample {
         step: w.step,
         sim_time_s: w.time_s,
@@ -187,5 +191,17 @@ pub fn macro_sample(w: &World, stage_index: u32, stage: &str) -> MacroSample {
         unbalanced_force_ratio: measure::unbalanced_force_ratio(w),
         max_overlap_ratio: w.max_overlap_ratio,
         neighbor_rebuilds: w.verlet.rebuilds,
+        shear_strain: s.and_then(|s| s.shear_strain),
+        volumetric_strain: s.and_then(|s| s.volumetric_strain),
+        shear_stress_top_pa: of(|s| s.shear_stress_top_pa),
+        shear_stress_plane_pa: of(|s| s.shear_stress_plane_pa),
+        vertical_stress_pa: of(|s| s.vertical_stress_pa),
+        stress_ratio: of(|s| s.shear_stress_top_pa / s.vertical_stress_pa),
+        zone_stress_xx_pa: of(|s| s.zone_stress_xx_pa),
+        zone_stress_yy_pa: of(|s| s.zone_stress_yy_pa),
+        zone_stress_xy_pa: of(|s| s.zone_stress_xy_pa),
+        relative_breakage: of(|s| s.relative_breakage),
+        d50_m: of(|s| s.d50_m),
+        inertial_number: of(|s| s.inertial_number),
     }
 }

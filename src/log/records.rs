@@ -52,6 +52,19 @@ pub struct MacroSample {
     #[serde(deserialize_with = "f64_or_nan")]
     pub max_overlap_ratio: f64,
     pub neighbor_rebuilds: u64,
+    // Simple shear (SPEC §5); null without a shear box. `None` and NaN both log as null.
+    pub shear_strain: Option<f64>,
+    pub volumetric_strain: Option<f64>,
+    pub shear_stress_top_pa: Option<f64>,
+    pub shear_stress_plane_pa: Option<f64>,
+    pub vertical_stress_pa: Option<f64>,
+    pub stress_ratio: Option<f64>,
+    pub zone_stress_xx_pa: Option<f64>,
+    pub zone_stress_yy_pa: Option<f64>,
+    pub zone_stress_xy_pa: Option<f64>,
+    pub relative_breakage: Option<f64>,
+    pub d50_m: Option<f64>,
+    pub inertial_number: Option<f64>,
 }
 
 /// `/run/stage`: a stage started or ended.

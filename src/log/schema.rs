@@ -9,7 +9,7 @@ use arrow_schema::{DataType, Field, Schema, SchemaRef};
 use serde_json::{json, Map, Value};
 
 /// Bumped on any change of a field list; `schemas/CHANGELOG.md` says what changed.
-pub const SCHEMA_VERSION: u32 = 1;
+pub const SCHEMA_VERSION: u32 = 2;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum FieldType {
@@ -115,7 +115,7 @@ pub const WALLS: &[FieldSpec] = &[
     TIME,
     f("group", U16, "", "Wall group index (order of the scene's wall groups, by name)."),
     f("name", Utf8, "", "Wall group name in the scene."),
-    f("motion", Utf8, "", "Motion law now in force: fixed, velocity, free, servo or travel."),
+    f("motion", Utf8, "", "Motion law now in force: fixed, velocity, free, servo, travel, follow or ring."),
     f("displacement_x_m", F64, "m", "Translation since the start of the run, x (segments translate rigidly)."),
     f("displacement_y_m", F64, "m", "Translation since the start, y."),
     f("velocity_x_m_s", F64, "m/s", "Velocity, x."),
@@ -146,6 +146,43 @@ pub const MACRO: &[FieldSpec] = &[
     f("unbalanced_force_ratio", F64, "1", "Mean net force over mean contact force."),
     f("max_overlap_ratio", F64, "1", "Largest overlap over the smaller radius."),
     f("neighbor_rebuilds", U64, "", "Verlet-list rebuilds so far."),
+    opt(
+        "shear_strain",
+        F64,
+        "1",
+        "Simple shear: γ = Δx_top / H since shearing started; null before it or without a shear box.",
+    ),
+    opt("volumetric_strain", F64, "1", "Simple shear: ε_v = −Δy_top / H since shearing started, contraction positive."),
+    opt(
+        "shear_stress_top_pa",
+        F64,
+        "Pa",
+        "Simple shear: τ, the particles' horizontal force on the top ring and cap over the width.",
+    ),
+    opt(
+        "shear_stress_plane_pa",
+        F64,
+        "Pa",
+        "Simple shear: τ from the contacts crossing the plane at the bottom of the top ring.",
+    ),
+    opt("vertical_stress_pa", F64, "Pa", "Simple shear: σ_y, the particles' vertical force on the cap over the width."),
+    opt("stress_ratio", F64, "1", "Simple shear: τ (top ring) / σ_y."),
+    opt(
+        "zone_stress_xx_pa",
+        F64,
+        "Pa",
+        "Simple shear: Love–Weber σ_xx of the particles in the shear zone, compression positive.",
+    ),
+    opt("zone_stress_yy_pa", F64, "Pa", "Simple shear: Love–Weber σ_yy of the shear zone."),
+    opt("zone_stress_xy_pa", F64, "Pa", "Simple shear: Love–Weber σ_xy (symmetric part) of the shear zone."),
+    opt(
+        "relative_breakage",
+        F64,
+        "1",
+        "Simple shear: Hardin's B_r of the particles now against those the run started with.",
+    ),
+    opt("d50_m", F64, "m", "Simple shear: mass-median diameter now."),
+    opt("inertial_number", F64, "1", "Simple shear: I = γ̇ d₅₀ √(ρ / σ_y), γ̇ from the top ring's drive speed."),
 ];
 
 pub const STAGES: &[FieldSpec] = &[

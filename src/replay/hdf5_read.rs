@@ -251,7 +251,7 @@ impl Hdf5Reader {
             1..=3 => self.read_frame(rank - 1).map_err(&e)?.1,
             4 => {
                 let row = self.macro_rows.as_mut().and_then(RowTable::pop).unwrap_or_default();
-                Frame::Macro(serde_json::from_value(row).map_err(|x| bad(x.to_string()))?)
+                Frame::Macro(Box::new(serde_json::from_value(row).map_err(|x| bad(x.to_string()))?))
             }
             _ => {
                 let mut row = self.events.as_mut().and_then(RowTable::pop).unwrap_or_default();

@@ -322,7 +322,7 @@ fn decode(topic: &str, data: &[u8]) -> Result<Option<Frame>, String> {
         topic::PARTICLES => Frame::Particles(batch()?),
         topic::CONTACTS => Frame::Contacts(batch()?),
         topic::WALLS => Frame::Walls(batch()?),
-        topic::MACRO => Frame::Macro(serde_json::from_slice(data).map_err(json_err)?),
+        topic::MACRO => Frame::Macro(Box::new(serde_json::from_slice(data).map_err(json_err)?)),
         topic::STAGE => Frame::Stage(serde_json::from_slice(data).map_err(json_err)?),
         topic::BREAKAGE => Frame::Breakage(Box::new(serde_json::from_slice(data).map_err(json_err)?)),
         _ => return Ok(None),

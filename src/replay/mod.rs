@@ -22,7 +22,7 @@ pub enum Frame {
     Particles(RecordBatch),
     Contacts(RecordBatch),
     Walls(RecordBatch),
-    Macro(MacroSample),
+    Macro(Box<MacroSample>),
     Stage(StageRecord),
     Breakage(Box<BreakageEvent>),
 }

@@ -34,7 +34,9 @@ pub enum SceneError {
     Override { assignment: String, message: String },
 }
 
+mod shear;
 mod specimen;
+use shear::{shear_spec, RawSimpleShear};
 use specimen::{specimen_spec, RawSpecimen};
 
 // ---------------------------------------------------------------- raw (serde) layer
@@ -68,6 +70,8 @@ struct RawScene {
     specimen: Option<RawSpecimen>,
     #[serde(default)]
     breakage: Option<RawBreakage>,
+    #[serde(default)]
+    simple_shear: Option<RawSimpleShear>,
 }
 
 #[derive(Deserialize, Debug)]
@@ -215,6 +219,9 @@ enum RawMotion {
         #[serde(default = "default_gain")]
         gain: f64,
         max_speed_m_s: f64,
+        /// A prescribed velocity across the servo direction (the top ring of a shear box).
+        #[serde(default)]
+        drive_velocity_m_s: [f64; 2],
     },
 }
 
@@ -264,6 +271,7 @@ struct RawStopWhen {
     walls_arrived: bool,
     #[serde(default)]
     load_free_settles: bool,
+    servo_within: Option<f64>,
     #[serde(default)]
     min_time_s: f64,
 }
@@ -339,6 +347,8 @@ pub struct Scene {
     pub output: OutputSettings,
     pub specimen: Option<SpecimenPlan>,
     pub source_specimen: Option<SpecimenSource>,
+    /// The simple-shear apparatus this scene builds (its groups are in `world.shear`).
+    pub shear: Option<crate::shear::ShearBoxSpec>,
 }
 
 pub(super) struct Ctx<'a> {
@@ -533,6 +543,7 @@ fn build(raw: RawScene, file: &str, base_dir: Option<&Path>, toml_text: String) 
         }
     }
     let mut source_specimen = None;
+    let mut specimen_box = None;
     if let Some(f) = &raw.particles.specimen {
         let path = match base_dir {
             Some(d) if Path::new(f).is_relative() => d.join(f),
@@ -548,6 +559,10 @@ fn build(raw: RawScene, file: &str, base_dir: Option<&Path>, toml_text: String) 
             };
             new_particles.push(NewParticle { material: m, ..*p });
         }
+        specimen_box = loaded.provenance.pointer("/spec/box_m").and_then(|b| {
+            let v: Vec<f64> = b.as_array()?.iter().filter_map(serde_json::Value::as_f64).collect();
+            <[f64; 4]>::try_from(v).ok()
+        });
         source_specimen = Some(SpecimenSource {
             path: path.display().to_string(),
             sha256: loaded.sha256,
@@ -664,8 +679,41 @@ fn build(raw: RawScene, file: &str, base_dir: Option<&Path>, toml_text: String) 
         }
     };
 
+    // The simple-shear apparatus around a prepared specimen: its walls and its two stages.
+    let shear = match &raw.simple_shear {
+        None => None,
+        Some(s) => {
+            if raw.specimen.is_some() {
+                return Err(c.invalid(
+                    "simple_shear",
+                    "(with [specimen])",
+                    "a scene that starts from a prepared specimen (particles.specimen = \"…/specimen.parquet\"); \
+                     prepare it with its own scene first",
+                ));
+            }
+            if let Some(name) = raw.walls.keys().next() {
+                return Err(c.invalid(
+                    &format!("walls.{name}"),
+                    "(a wall group)",
+                    "no [walls] with [simple_shear]: the apparatus is the scene's walls",
+                ));
+            }
+            let material = match s.material() {
+                Some(n) => c.material("simple_shear.material", n, &names)?,
+                None => default_material,
+            };
+            let centres: Vec<(Vec2, f64)> = new_particles.iter().map(|p| (p.x, p.radius_m)).collect();
+            let spec = shear_spec(&c, s, material, specimen_box, &centres)?;
+            let mut sb = crate::shear::add_apparatus(&mut walls, &spec);
+            let diameters: Vec<f64> = new_particles.iter().map(|p| 2.0 * p.radius_m).collect();
+            sb.initial_breakage_potential = crate::psd::hardin_potential(&diameters);
+            stages = crate::shear::stages(&spec, sb.cap, raw.breakage.is_some());
+            Some((spec, sb))
+        }
+    };
+
     // Stages.
-    if raw.stages.is_empty() && specimen.is_none() {
+    if raw.stages.is_empty() && specimen.is_none() && shear.is_none() {
         return Err(c.invalid("stages", "[]", "at least one [[stages]] table"));
     }
     for (i, s) in raw.stages.iter().enumerate() {
@@ -706,6 +754,7 @@ fn build(raw: RawScene, file: &str, base_dir: Option<&Path>, toml_text: String) 
                     .transpose()?,
                 walls_arrived: sw.walls_arrived,
                 load_free_settles: sw.load_free_settles,
+                servo_within: sw.servo_within.map(|v| c.positive(&k("stop_when.servo_within"), v)).transpose()?,
                 min_time_s: c.non_negative(&k("stop_when.min_time_s"), sw.min_time_s)?,
             },
             check_interval_steps: s.check_interval_steps.max(1),
@@ -716,6 +765,7 @@ fn build(raw: RawScene, file: &str, base_dir: Option<&Path>, toml_text: String) 
                 zero_velocities: s.zero_velocities,
                 breakage: s.breakage,
                 kinetic_damping: s.kinetic_damping,
+                shear_start: false,
                 radius_growth: match &s.radius_growth {
                     None => None,
                     Some(g) => Some((
@@ -769,6 +819,10 @@ fn build(raw: RawScene, file: &str, base_dir: Option<&Path>, toml_text: String) 
     world.time_step = time_step;
     world.guard = guard;
     world.walls = walls;
+    let shear = shear.map(|(spec, sb)| {
+        world.shear = Some(sb);
+        spec
+    });
     for p in new_particles {
         world.add_particle(p);
     }
@@ -788,6 +842,7 @@ fn build(raw: RawScene, file: &str, base_dir: Option<&Path>, toml_text: String) 
         output: output_settings(&c, &raw.output, specimen.is_some())?,
         specimen,
         source_specimen,
+        shear,
     })
 }
 
@@ -939,7 +994,15 @@ fn motion(c: &Ctx, key: &str, m: &RawMotion, group_length_m: f64) -> Result<Wall
                 gain,
             }
         }
-        RawMotion::Servo { direction, target_stress_pa, target_force_n, length_m, gain, max_speed_m_s } => {
+        RawMotion::Servo {
+            direction,
+            target_stress_pa,
+            target_force_n,
+            length_m,
+            gain,
+            max_speed_m_s,
+            drive_velocity_m_s,
+        } => {
             let target_force_n = match (target_stress_pa, target_force_n) {
                 (Some(s), None) => {
                     let l = match length_m {
@@ -967,11 +1030,21 @@ fn motion(c: &Ctx, key: &str, m: &RawMotion, group_length_m: f64) -> Result<Wall
             if !(gain > 0.0 && gain <= 1.0) {
                 return Err(c.invalid(&format!("{key}.gain"), gain, "a number in (0, 1] (SPEC: 0.5–0.8)"));
             }
+            let direction = c.unit(&format!("{key}.direction"), direction)?;
+            let drive_m_s = c.vec(&format!("{key}.drive_velocity_m_s"), drive_velocity_m_s)?;
+            if drive_m_s.dot(direction).abs() > 1e-12 * drive_m_s.norm() {
+                return Err(c.invalid(
+                    &format!("{key}.drive_velocity_m_s"),
+                    format!("{drive_velocity_m_s:?}"),
+                    "a velocity across the servo direction (their dot product 0)",
+                ));
+            }
             WallMotion::Servo {
-                direction: c.unit(&format!("{key}.direction"), direction)?,
+                direction,
                 target_force_n,
                 gain,
                 max_speed_m_s: c.positive(&format!("{key}.max_speed_m_s"), max_speed_m_s)?,
+                drive_m_s,
             }
         }
     })
