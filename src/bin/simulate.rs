@@ -69,6 +69,8 @@ struct Progress {
     stage: Option<Stage>,
     sigint: Arc<AtomicBool>,
     sigterm: Arc<AtomicBool>,
+    /// Without a terminal, a status line every this many steps (`output.progress_interval_steps`).
+    interval_steps: u64,
 }
 
 impl Progress {
@@ -110,6 +112,21 @@ impl EventSink for Progress {
             let rate = (w.step - self.stage_step0) as f64 / self.stage_started.elapsed().as_secs_f64().max(1e-9);
             self.bar.set_position((self.fraction(w) * 1000.0) as u64);
             self.bar.set_message(format!("{name} step {} t={:.3e}s {:.0} steps/s", w.step, w.time_s, rate));
+        } else if self.lines && self.bar.is_hidden() && w.step % self.interval_steps.max(1) == 0 {
+            // A log file or a cluster job's output: where the run is, and the shear state if any.
+            let name = self.stage.as_ref().map_or("", |s| s.name.as_str());
+            let rate = (w.step - self.stage_step0) as f64 / self.stage_started.elapsed().as_secs_f64().max(1e-9);
+            let shear =
+                crushdem::shear::measure(w).map_or(String::new(), |s| format!("; {}", crushdem::shear::describe(&s)));
+            self.say(format!(
+                "  step {} t = {:.4e} s, `{name}` {:.1} %, {} particles, Δt = {:.3e} s, {:.3e} particle-steps/s{shear}",
+                w.step,
+                w.time_s,
+                100.0 * self.fraction(w),
+                w.particles.len(),
+                w.dt_s,
+                rate * w.particles.len() as f64
+            ));
         }
         Ok(())
     }
@@ -123,6 +140,9 @@ impl EventSink for Progress {
             self.stage_started.elapsed().as_secs_f64(),
             measure::unbalanced_force_ratio(w)
         ));
+        if let Some(state) = crushdem::shear::measure(w) {
+            self.say(format!("    {}", crushdem::shear::describe(&state)));
+        }
         Ok(())
     }
     fn warning(&mut self, _w: &World, message: &str) -> SinkResult {
@@ -256,6 +276,7 @@ fn real_main() -> Result<i32> {
         stage: None,
         sigint: sigint.clone(),
         sigterm: sigterm.clone(),
+        interval_steps: scene.output.progress_interval_steps,
     };
 
     let mut capture = scene.specimen.as_ref().map(|p| SpecimenCapture {
@@ -419,6 +440,9 @@ fn summary(scene: &Scene, wall_s: f64, run_dir: &Path, logs: &[&str], stats: &cr
     );
     for (name, f) in measure::wall_forces(w) {
         println!("wall `{name}`      force ({:.4e}, {:.4e}) N/m", f.x, f.y);
+    }
+    if let Some(s) = crushdem::shear::measure(w) {
+        println!("simple shear    {}", crushdem::shear::describe(&s));
     }
     for n in logs {
         let p = run_dir.join(n);

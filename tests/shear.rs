@@ -1,0 +1,292 @@
+//! Stacked-ring simple shear (SPEC §5) on the small scene (`examples/shear_small.toml`): the
+//! servo holds σ_y, the rings keep the width and follow the height, τ from the top ring equals τ
+//! across the plane at its bottom, the shear stops at its γ, energy is accounted for, and an
+//! uncrushable run never creates a particle (while a weak crushable one does, so that test can fail).
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use crushdem::boundary::{WallMotion, Walls};
+use crushdem::math::Vec2;
+use crushdem::scene::Scene;
+use crushdem::shear::{add_apparatus, measure, ShearBoxSpec, ShearState};
+use crushdem::sink::{EventSink, SinkResult};
+use crushdem::stages::{run, Stage};
+use crushdem::world::World;
+
+/// One recorded sample of a run: stage index, step and the shear state.
+#[derive(Clone, Debug)]
+struct Sample {
+    stage: usize,
+    state: ShearState,
+    particles: usize,
+}
+
+#[derive(Default)]
+struct Recorder {
+    stage: usize,
+    every: u64,
+    samples: Vec<Sample>,
+    stage_end: Vec<Sample>,
+    /// Largest |width of a ring − specimen width| seen, and the largest stacking mismatch (m).
+    width_error_m: f64,
+    stack_error_m: f64,
+    created: usize,
+}
+
+impl Recorder {
+    fn sample(&self, w: &World) -> Sample {
+        Sample { stage: self.stage, state: measure(w).expect("a shear box"), particles: w.particles.len() }
+    }
+    fn check_rings(&mut self, w: &World) {
+        let sb = w.shear.as_ref().unwrap();
+        let mut below = sb.base_top_y_m;
+        for &g in &sb.rings {
+            let segs: Vec<_> = w.walls.segments.iter().filter(|s| s.group as usize == g).collect();
+            let width = (segs[1].a.x - segs[0].a.x).abs();
+            self.width_error_m = self.width_error_m.max((width - sb.width_m).abs());
+            let (lo, hi) = (segs[0].a.y.min(segs[0].b.y), segs[0].a.y.max(segs[0].b.y));
+            self.stack_error_m = self.stack_error_m.max((lo - below).abs());
+            below = hi;
+        }
+        self.stack_error_m = self.stack_error_m.max((below - sb.plane_y_m(&w.walls)).abs());
+    }
+}
+
+impl EventSink for Recorder {
+    fn stage_started(&mut self, _w: &World, index: usize, _s: &Stage) -> SinkResult {
+        self.stage = index;
+        Ok(())
+    }
+    fn step_done(&mut self, w: &World) -> SinkResult {
+        if w.step % self.every == 0 {
+            let s = self.sample(w);
+            self.samples.push(s);
+            self.check_rings(w);
+        }
+        Ok(())
+    }
+    fn stage_ended(&mut self, w: &World, _i: usize, _s: &Stage, _o: &crushdem::stages::StageOutcome) -> SinkResult {
+        let s = self.sample(w);
+        self.stage_end.push(s);
+        Ok(())
+    }
+    fn breakage(&mut self, _w: &World, e: &crushdem::events::BreakageEvent) -> SinkResult {
+        self.created += e.fragments.len();
+        Ok(())
+    }
+}
+
+/// A sink that records nothing (the specimen preparation).
+struct Quiet;
+impl EventSink for Quiet {}
+
+fn examples() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("examples")
+}
+
+/// The small specimen, prepared once per test process and saved as a real specimen file.
+fn specimen_file() -> &'static PathBuf {
+    static FILE: OnceLock<PathBuf> = OnceLock::new();
+    FILE.get_or_init(|| {
+        let scene = Scene::from_file(&examples().join("shear_small_specimen.toml"), &[]).unwrap();
+        let mut w = scene.world;
+        run(&mut w, &scene.stages, &mut Quiet).unwrap();
+        let dir = common::scratch("shear-specimen");
+        let path = dir.join("specimen.parquet");
+        let provenance = serde_json::json!({ "spec": scene.specimen.unwrap().spec.describe() });
+        crushdem::specimen_file::write(&path, &w, &provenance).unwrap();
+        path
+    })
+}
+
+/// Runs the small shear scene with `overrides` (the specimen path is set here).
+fn shear(overrides: &[&str]) -> (Scene, World, Recorder) {
+    let mut o = vec![format!("particles.specimen = \"{}\"", specimen_file().display())];
+    o.extend(overrides.iter().map(|s| s.to_string()));
+    let scene = Scene::from_file(&examples().join("shear_small.toml"), &o).unwrap();
+    let mut w = scene.world.clone();
+    let mut rec = Recorder { every: 100, ..Default::default() };
+    run(&mut w, &scene.stages, &mut rec).unwrap();
+    (scene, w, rec)
+}
+
+/// The uncrushable small run, shared by the tests that read it.
+fn uncrushable() -> &'static (Scene, World, Recorder) {
+    static RUN: OnceLock<(Scene, World, Recorder)> = OnceLock::new();
+    RUN.get_or_init(|| shear(&[]))
+}
+
+#[test]
+fn the_servo_holds_the_vertical_stress_after_consolidation() {
+    let (scene, _, rec) = uncrushable();
+    let target = scene.shear.as_ref().unwrap().vertical_stress_pa;
+    let end = &rec.stage_end[0];
+    let dev = (end.state.vertical_stress_pa - target).abs() / target;
+    assert!(dev <= 0.02, "σ_y = {:.1} kPa at the end of consolidation", end.state.vertical_stress_pa / 1e3);
+    // While shearing the cap follows the specimen's contraction (≈ 6 mm/s here), and a proportional
+    // servo lags a moving target by v / G = v (K_c Δt + C_c) / α: 1.5–2 % at α = 0.5 in this small,
+    // fast-contracting box (measured; the study's runs report theirs). So the mean within 3 %, and no
+    // sample off by more than 10 % (a chain collapsing under the cap unloads it for a few hundred
+    // steps before the servo catches up).
+    let shear: Vec<f64> = rec.samples.iter().filter(|s| s.stage == 1).map(|s| s.state.vertical_stress_pa).collect();
+    let mean = shear.iter().sum::<f64>() / shear.len() as f64;
+    assert!((mean - target).abs() <= 0.03 * target, "mean σ_y while shearing {:.1} kPa", mean / 1e3);
+    let worst = shear.iter().map(|s| (s - target).abs() / target).fold(0.0, f64::max);
+    assert!(worst <= 0.10, "σ_y strayed {:.1} % from its target", 100.0 * worst);
+}
+
+#[test]
+fn the_rings_keep_the_width_and_stack_without_gaps() {
+    let (_, w, rec) = uncrushable();
+    assert!(rec.width_error_m < 1e-12, "a ring's width changed by {:e} m", rec.width_error_m);
+    // The rings are set from the cap's position every step: the stack tiles the zone exactly.
+    assert!(rec.stack_error_m < 1e-12, "rings gap or overlap by {:e} m", rec.stack_error_m);
+    // No particle left the box: each centre lies between the walls at its height.
+    let sb = w.shear.as_ref().unwrap();
+    for (k, x) in w.particles.x.iter().enumerate() {
+        let g = if x.y < sb.base_top_y_m {
+            sb.base_ring
+        } else if x.y >= sb.plane_y_m(&w.walls) {
+            sb.top_ring
+        } else {
+            let f = (x.y - sb.base_top_y_m) / (sb.plane_y_m(&w.walls) - sb.base_top_y_m);
+            sb.rings[((f * sb.rings.len() as f64) as usize).min(sb.rings.len() - 1)]
+        };
+        let xs: Vec<f64> = w.walls.segments.iter().filter(|s| s.group as usize == g).map(|s| s.a.x).collect();
+        let (lo, hi) = (xs[0].min(xs[1]), xs[0].max(xs[1]));
+        assert!(x.x > lo && x.x < hi, "particle {k} at {x:?} is outside its ring [{lo}, {hi}]");
+    }
+    // The rings moved: the shear reached into the zone (a profile, not a rigid block).
+    let d: Vec<f64> = sb.rings.iter().map(|&g| w.walls.groups[g].displacement_m.x).collect();
+    assert!(d.iter().all(|&x| x > 0.0), "ring displacements {d:?}");
+    assert!(d.last().unwrap() > d.first().unwrap(), "ring displacements {d:?} should grow upward");
+}
+
+#[test]
+fn shear_stress_from_the_top_ring_equals_that_across_its_bottom_plane() {
+    let (scene, _, rec) = uncrushable();
+    let sigma = scene.shear.as_ref().unwrap().vertical_stress_pa;
+    // Quasi-static: the two differ by the inertia of what lies above the plane, which is small except
+    // for the moments a chain collapses. So every sample within 10 %, 95 % of them within 5 %, and
+    // the means within 1 %.
+    let (mut n, mut close, mut sum_top, mut sum_plane) = (0, 0, 0.0, 0.0);
+    for s in rec.samples.iter().filter(|s| s.stage == 1 && s.state.shear_strain.unwrap() >= 0.01) {
+        let (top, plane) = (s.state.shear_stress_top_pa, s.state.shear_stress_plane_pa);
+        assert!(top > 0.05 * sigma, "τ = {top} Pa at γ = {:?}", s.state.shear_strain);
+        assert!((top - plane).abs() <= 0.10 * top, "τ top {top:.0} Pa vs plane {plane:.0} Pa");
+        close += usize::from((top - plane).abs() <= 0.05 * top);
+        (sum_top, sum_plane) = (sum_top + top, sum_plane + plane);
+        n += 1;
+    }
+    assert!(n > 50, "{n} samples");
+    assert!(close as f64 >= 0.95 * n as f64, "{close} of {n} samples within 5 %");
+    assert!((sum_top - sum_plane).abs() <= 0.01 * sum_top, "mean τ top {sum_top} vs plane {sum_plane} (sums)");
+    // The Love–Weber stress of the zone is the same state seen from inside (compression positive,
+    // so σ_xy ≈ −τ); it averages over a band the boundary cuts through, hence the looser 15 %.
+    let last = rec.stage_end[1].state;
+    assert!((last.zone_stress_xy_pa + last.shear_stress_top_pa).abs() <= 0.15 * last.shear_stress_top_pa);
+    assert!((last.zone_stress_yy_pa - last.vertical_stress_pa).abs() <= 0.15 * last.vertical_stress_pa);
+}
+
+#[test]
+fn the_shear_stops_at_its_strain_and_the_run_stays_quasi_static() {
+    let (scene, w, rec) = uncrushable();
+    let spec = scene.shear.as_ref().unwrap();
+    let gamma = rec.stage_end[1].state.shear_strain.unwrap();
+    // The drive moves v Δt per step; the stage ends within half a step of γ H / v.
+    let tol = spec.shear_speed_m_s * w.dt_s / spec.zone_height_m();
+    assert!((gamma - spec.target_shear_strain).abs() <= tol, "γ = {gamma}");
+    for s in rec.samples.iter().filter(|s| s.stage == 1) {
+        assert!(s.state.inertial_number <= 1e-3, "I = {}", s.state.inertial_number);
+    }
+    // Every joule the walls put in is stored, dissipated or kinetic (the rings' stretching is
+    // booked at their middles: first order in one ring's share of the height).
+    let (have, put_in) = crushdem::measure::energy_balance(w);
+    assert!((have - put_in).abs() <= 0.01 * put_in, "energy balance {have} J vs {put_in} J");
+}
+
+#[test]
+fn an_uncrushable_run_never_creates_a_particle_and_a_weak_crushable_one_does() {
+    let (_, w, rec) = uncrushable();
+    assert_eq!(rec.created, 0);
+    assert!(rec.samples.iter().all(|s| s.particles == 320));
+    assert_eq!(w.particles.len(), 320);
+    assert_eq!(rec.stage_end[1].state.relative_breakage, 0.0);
+    // Grains a tenth as strong (π t σ 1 mm = 1.6 kN, about the mean contact force at 200 kPa):
+    // they break, their fragments are new particles, and Hardin's B_r says so.
+    let (_, w, rec) = shear(&[
+        "breakage = { strength_1mm_pa = 5e5, d_min_break_m = 0.006 }",
+        "simple_shear.target_shear_strain = 0.01",
+    ]);
+    assert!(rec.created > 0, "nothing broke");
+    assert!(w.particles.len() > 320);
+    assert!(rec.stage_end[1].state.relative_breakage > 0.0);
+}
+
+/// The rings tile the zone between the base ring and the top ring exactly while the cap moves,
+/// with no particles at all (pure kinematics).
+#[test]
+fn ring_stack_follows_the_cap() {
+    let mut walls = Walls::default();
+    let spec = ShearBoxSpec::study(Vec2::ZERO, Vec2::new(0.3, 0.3), 2e5, 0.05);
+    let sb = add_apparatus(&mut walls, &spec);
+    walls.groups[sb.cap].set_motion(WallMotion::Velocity { velocity_m_s: Vec2::new(0.05, -0.2) });
+    for _ in 0..1000 {
+        walls.advance(1e-4);
+    }
+    let top = sb.plane_y_m(&walls);
+    assert!((top - (0.23 - 0.02)).abs() < 1e-12, "top ring bottom at {top}");
+    let h = (top - 0.07) / 8.0;
+    for (i, &g) in sb.rings.iter().enumerate() {
+        for s in walls.segments.iter().filter(|s| s.group as usize == g) {
+            let (lo, hi) = (s.a.y.min(s.b.y), s.a.y.max(s.b.y));
+            assert!((lo - (0.07 + i as f64 * h)).abs() < 1e-12 && (hi - (0.07 + (i + 1) as f64 * h)).abs() < 1e-12);
+        }
+        // No particle forces: the free rings stay where they are.
+        assert_eq!(walls.groups[g].displacement_m.x, 0.0);
+    }
+    // The top ring follows the cap in both directions.
+    assert_eq!(walls.groups[sb.top_ring].displacement_m, walls.groups[sb.cap].displacement_m);
+    // The Verlet bound covers the ends of a stretching ring: stretch ≥ the end's extra travel.
+    let last = *sb.rings.last().unwrap();
+    let g = &walls.groups[last];
+    let end_travel = 0.02; // the top end moves with the cap
+    assert!(g.displacement_m.norm() + g.stretch_m >= end_travel * (1.0 - 1e-12));
+}
+
+/// Every shear example in `examples/` loads against a prepared specimen (in a fresh clone the
+/// study's specimen is not there yet, so the small one stands in: this checks keys, not the box),
+/// and the study's four ask for what SPEC §5 says.
+#[test]
+fn the_shear_examples_load() {
+    let set = format!("particles.specimen = \"{}\"", specimen_file().display());
+    let mut study = 0;
+    for entry in std::fs::read_dir(examples()).unwrap() {
+        let path = entry.unwrap().path();
+        let name = path.file_name().unwrap().to_string_lossy().into_owned();
+        if !name.starts_with("shear_") || name.ends_with("_specimen.toml") {
+            continue;
+        }
+        let mut o = vec![set.clone()];
+        if name.contains("kpa") {
+            // The small specimen in a study-height box, so the 0.07 m rings leave SPEC's 0.16 m zone.
+            o.push("simple_shear.box_m = [0.0, 0.0, 0.12, 0.30]".into());
+        }
+        let scene = Scene::from_file(&path, &o).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let spec = scene.shear.as_ref().unwrap_or_else(|| panic!("{name}: no [simple_shear]"));
+        assert_eq!(scene.stages.len(), 2, "{name}");
+        if name.contains("kpa") {
+            study += 1;
+            let kpa: f64 = name[6..9].parse().unwrap();
+            assert_eq!(spec.vertical_stress_pa, kpa * 1e3, "{name}");
+            assert_eq!(spec.target_shear_strain, 0.35, "{name}");
+            assert!((spec.zone_height_m() - 0.16).abs() < 1e-12, "{name}");
+            assert_eq!((spec.ring_count, spec.base_ring_height_m, spec.top_ring_height_m), (8, 0.07, 0.07), "{name}");
+            assert_eq!(scene.world.breakage.is_some(), !name.contains("uncrushable"), "{name}");
+        }
+    }
+    assert_eq!(study, 4);
+}
