@@ -7,6 +7,7 @@
 //! writing MCAP / HDF5), `replay` (bounded-memory readers of those logs) and `tables`
 //! (Parquet), which the `simulate` and `analyze` binaries wire together.
 
+pub mod analysis;
 pub mod boundary;
 pub mod breakage;
 pub mod contact;
@@ -19,6 +20,7 @@ pub mod math;
 pub mod measure;
 pub mod neighbor;
 pub mod particles;
+pub mod plots;
 pub mod psd;
 pub mod replay;
 pub mod scene;

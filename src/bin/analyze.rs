@@ -31,6 +31,16 @@ enum Command {
         #[arg(long)]
         scene: bool,
     },
+    /// The simple-shear figures of one or more runs overlaid (τ/σ_y, ε_v, B_r, particle count
+    /// against γ; mass PSD of the specimen and at the end), as PNG and SVG, and a summary table.
+    Figures {
+        /// Run directories or log files; each is labelled by its directory name.
+        #[arg(required = true)]
+        runs: Vec<PathBuf>,
+        /// Output directory for the figures.
+        #[arg(short, long, value_name = "OUT_DIR", default_value = "figures")]
+        out: PathBuf,
+    },
 }
 
 fn main() {
@@ -47,6 +57,7 @@ fn real_main() -> Result<i32> {
     let args = Args::parse();
     match args.command {
         Some(Command::Inspect { log, scene }) => inspect(&log, scene),
+        Some(Command::Figures { runs, out }) => figures(&runs, &out),
         None => {
             let Some(run) = args.run else {
                 anyhow::bail!("no run given: `analyze RUN_DIR [-o OUT_DIR]` or `analyze inspect LOG` (see --help)");
@@ -105,6 +116,49 @@ fn analyze(run: &Path, out: Option<PathBuf>) -> Result<i32> {
         return Ok(2);
     }
     Ok(if matches!(rep.ending, Ending::Damaged { .. }) { 2 } else { 0 })
+}
+
+fn figures(runs: &[PathBuf], out: &Path) -> Result<i32> {
+    use crushdem::analysis::{shear_charts, shear_curves, summarize};
+    let mut curves = Vec::new();
+    for r in runs {
+        let name = run_dir_of(r).file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        let c = shear_curves(r, &name)?;
+        if c.points.is_empty() {
+            anyhow::bail!("{}: no shear samples (not a simple-shear run, or it never sheared)", r.display());
+        }
+        curves.push(c);
+    }
+    std::fs::create_dir_all(out)?;
+    for (stem, chart) in shear_charts(&curves) {
+        crushdem::plots::write(&chart, &out.join(stem)).map_err(|e| anyhow::anyhow!(e))?;
+    }
+    println!(
+        "| run | γ | τ/σ_y end | peak τ/σ_y (at γ) | max ε_v (at γ) | ε_v end | B_r end | particles | mean σ_y (kPa) | max I |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|---|");
+    for c in &curves {
+        let Some(s) = summarize(c) else { continue };
+        println!(
+            "| {}{} | {:.4} | {:.3} | {:.3} ({:.3}) | {:.4} ({:.3}) | {:.4} | {:.4} | {} → {} | {:.1} | {:.2e} |",
+            c.name,
+            if c.complete { "" } else { " (log incomplete)" },
+            s.gamma_end,
+            s.ratio_end,
+            s.ratio_peak,
+            s.gamma_at_peak,
+            s.contraction_max,
+            s.gamma_at_contraction_max,
+            s.volumetric_end,
+            s.breakage_end,
+            s.particles_start,
+            s.particles_end,
+            s.mean_vertical_stress_pa / 1e3,
+            s.max_inertial_number
+        );
+    }
+    println!("figures in {}", out.display());
+    Ok(0)
 }
 
 fn inspect(log: &Path, show_scene: bool) -> Result<i32> {

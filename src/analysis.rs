@@ -1,0 +1,167 @@
+//! Analysis products computed from a log alone. So far: the simple-shear curves of a run and the
+//! study's comparison charts (SPEC §5–6).
+
+use std::path::Path;
+
+use arrow_array::{Array, Float64Array};
+
+use crate::plots::{Chart, Series};
+use crate::replay::{self, Entry, Frame, ReplayError};
+
+/// One macro sample of a shear run.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ShearPoint {
+    pub shear_strain: f64,
+    pub volumetric_strain: f64,
+    pub stress_ratio: f64,
+    pub vertical_stress_pa: f64,
+    pub relative_breakage: f64,
+    pub particle_count: u64,
+    pub inertial_number: f64,
+    pub sim_time_s: f64,
+}
+
+/// A shear run as curves: every macro sample while shearing, and the diameters of the first and
+/// last particle frames (for the PSD before and after).
+#[derive(Clone, Debug, Default)]
+pub struct ShearCurves {
+    pub name: String,
+    pub points: Vec<ShearPoint>,
+    pub initial_diameters_m: Vec<f64>,
+    pub final_diameters_m: Vec<f64>,
+    /// Whether the log is complete (a run still going or killed has a truncated one).
+    pub complete: bool,
+}
+
+/// Replays `log` (a run directory or log file) into its shear curves.
+pub fn shear_curves(log: &Path, name: &str) -> Result<ShearCurves, ReplayError> {
+    let mut reader = replay::open(log)?;
+    let mut c = ShearCurves { name: name.to_string(), ..Default::default() };
+    let mut last_particles = None;
+    for entry in reader.by_ref() {
+        let Entry::Frame { frame, .. } = entry? else { continue };
+        match frame {
+            Frame::Macro(m) => {
+                if let (Some(g), Some(e), Some(r)) = (m.shear_strain, m.volumetric_strain, m.stress_ratio) {
+                    c.points.push(ShearPoint {
+                        shear_strain: g,
+                        volumetric_strain: e,
+                        stress_ratio: r,
+                        vertical_stress_pa: m.vertical_stress_pa.unwrap_or(f64::NAN),
+                        relative_breakage: m.relative_breakage.unwrap_or(f64::NAN),
+                        particle_count: m.particle_count,
+                        inertial_number: m.inertial_number.unwrap_or(f64::NAN),
+                        sim_time_s: m.sim_time_s,
+                    });
+                }
+            }
+            Frame::Particles(batch) => {
+                let d = diameters(&batch);
+                if c.initial_diameters_m.is_empty() {
+                    c.initial_diameters_m = d;
+                } else {
+                    last_particles = Some(d);
+                }
+            }
+            _ => {}
+        }
+    }
+    c.final_diameters_m = last_particles.unwrap_or_else(|| c.initial_diameters_m.clone());
+    c.complete = reader.ending() == replay::Ending::Complete;
+    Ok(c)
+}
+
+fn diameters(batch: &arrow_array::RecordBatch) -> Vec<f64> {
+    batch
+        .column_by_name("radius_m")
+        .and_then(|a| a.as_any().downcast_ref::<Float64Array>())
+        .map(|a| (0..a.len()).map(|k| 2.0 * a.value(k)).collect())
+        .unwrap_or_default()
+}
+
+/// The study's figures for several runs overlaid: τ/σ_y, ε_v, B_r and particle count against γ,
+/// and the mass PSD before (light) and after. (file stem, chart).
+pub fn shear_charts(runs: &[ShearCurves]) -> Vec<(&'static str, Chart)> {
+    let vs_gamma = |title: &str, y: &str, f: fn(&ShearPoint) -> f64| Chart {
+        title: title.into(),
+        x_label: "shear strain γ".into(),
+        y_label: y.into(),
+        log_x: false,
+        series: runs
+            .iter()
+            .enumerate()
+            .map(|(i, r)| Series {
+                name: r.name.clone(),
+                points: r.points.iter().map(|p| (p.shear_strain, f(p))).collect(),
+                light: false,
+                group: i,
+            })
+            .collect(),
+    };
+    let psd = Chart {
+        title: "Mass PSD: the specimen (light) and the end of the run".into(),
+        x_label: "diameter D (mm)".into(),
+        y_label: "mass passing".into(),
+        log_x: true,
+        series: runs
+            .iter()
+            .enumerate()
+            .flat_map(|(i, r)| {
+                [(&r.initial_diameters_m, true, "specimen"), (&r.final_diameters_m, false, "end")].map(
+                    |(d, light, w)| {
+                        let points = crate::psd::mass_psd(d).into_iter().map(|(d, p)| (1e3 * d, p)).collect();
+                        Series { name: format!("{} ({w})", r.name), points, light, group: i }
+                    },
+                )
+            })
+            .collect(),
+    };
+    vec![
+        ("stress_ratio", vs_gamma("Stress ratio", "τ / σ_y (top ring)", |p| p.stress_ratio)),
+        ("volumetric_strain", vs_gamma("Volumetric strain (contraction positive)", "ε_v", |p| p.volumetric_strain)),
+        ("relative_breakage", vs_gamma("Hardin's relative breakage", "B_r", |p| p.relative_breakage)),
+        ("particle_count", vs_gamma("Particles", "count", |p| p.particle_count as f64)),
+        ("psd", psd),
+    ]
+}
+
+/// A run's headline numbers, for tables in docs: (γ reached, τ/σ_y at the end, peak τ/σ_y and its
+/// γ, largest contraction ε_v and its γ, ε_v at the end, B_r at the end, particles at the start and
+/// end, mean σ_y while shearing, largest I).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ShearSummary {
+    pub gamma_end: f64,
+    pub ratio_end: f64,
+    pub ratio_peak: f64,
+    pub gamma_at_peak: f64,
+    pub contraction_max: f64,
+    pub gamma_at_contraction_max: f64,
+    pub volumetric_end: f64,
+    pub breakage_end: f64,
+    pub particles_start: u64,
+    pub particles_end: u64,
+    pub mean_vertical_stress_pa: f64,
+    pub max_inertial_number: f64,
+}
+
+/// The summary of a run's curves, or `None` when it never sheared.
+pub fn summarize(c: &ShearCurves) -> Option<ShearSummary> {
+    let (first, last) = (c.points.first()?, c.points.last()?);
+    let peak = c.points.iter().max_by(|a, b| a.stress_ratio.total_cmp(&b.stress_ratio))?;
+    let contraction = c.points.iter().max_by(|a, b| a.volumetric_strain.total_cmp(&b.volumetric_strain))?;
+    let n = c.points.len() as f64;
+    Some(ShearSummary {
+        gamma_end: last.shear_strain,
+        ratio_end: last.stress_ratio,
+        ratio_peak: peak.stress_ratio,
+        gamma_at_peak: peak.shear_strain,
+        contraction_max: contraction.volumetric_strain,
+        gamma_at_contraction_max: contraction.shear_strain,
+        volumetric_end: last.volumetric_strain,
+        breakage_end: last.relative_breakage,
+        particles_start: first.particle_count,
+        particles_end: last.particle_count,
+        mean_vertical_stress_pa: c.points.iter().map(|p| p.vertical_stress_pa).sum::<f64>() / n,
+        max_inertial_number: c.points.iter().map(|p| p.inertial_number).fold(0.0, f64::max),
+    })
+}
