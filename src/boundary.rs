@@ -40,7 +40,9 @@ pub enum WallMotion {
     /// One ring of a stacked-ring shear box (SPEC §5): free along x under the particle forces
     /// (mass, damper to ground); vertically it spans the share [`lo`, `hi`] of the gap between
     /// `base_y_m` and the bottom of group `leader` (`leader_bottom_y0_m` + its displacement), so
-    /// the stack follows the specimen height and never jams or opens. Its segments are vertical.
+    /// the stack follows the specimen height and never jams or opens. Its segments are vertical
+    /// (the inner faces) or horizontal (flanges at its two ends, which close the step to a
+    /// neighbouring ring that has moved relative to it).
     Ring {
         mass_kg: f64,
         damping_n_s_m: f64,
@@ -238,13 +240,21 @@ impl Walls {
             match g.motion {
                 WallMotion::Ring { base_y_m, leader_bottom_y0_m, leader, lo, hi, .. } => {
                     // Set from the leader's position, not accumulated: the stack stays exact.
-                    let top = leader_bottom_y0_m + self.groups[leader as usize].displacement_m.y;
-                    let (y_lo, y_hi) = (base_y_m + lo * (top - base_y_m), base_y_m + hi * (top - base_y_m));
-                    let (low, high) = if s.a.y <= s.b.y { (&mut s.a, &mut s.b) } else { (&mut s.b, &mut s.a) };
-                    low.x += step.x;
-                    high.x += step.x;
-                    low.y = y_lo;
-                    high.y = y_hi;
+                    let l = &self.groups[leader as usize];
+                    let ends = |top: f64| (base_y_m + lo * (top - base_y_m), base_y_m + hi * (top - base_y_m));
+                    let (y_lo, y_hi) = ends(leader_bottom_y0_m + l.displacement_m.y);
+                    s.a.x += step.x;
+                    s.b.x += step.x;
+                    if s.a.y == s.b.y {
+                        // A flange: it stays at the end of the ring it was at before this step.
+                        let (lo0, hi0) = ends(leader_bottom_y0_m + l.displacement_m.y - l.velocity_m_s.y * dt_s);
+                        let y = if (s.a.y - hi0).abs() < (s.a.y - lo0).abs() { y_hi } else { y_lo };
+                        (s.a.y, s.b.y) = (y, y);
+                    } else {
+                        let (low, high) = if s.a.y < s.b.y { (&mut s.a, &mut s.b) } else { (&mut s.b, &mut s.a) };
+                        low.y = y_lo;
+                        high.y = y_hi;
+                    }
                 }
                 _ => {
                     s.a += step;

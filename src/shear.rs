@@ -6,7 +6,11 @@
 //! `ring_N`, each a left–right pair of vertical segments free along x (mass, damper) whose
 //! heights are fixed shares of the gap to the top ring, so the stack follows the specimen; the
 //! top ring's side walls (`top_ring`, attached to the cap) and the `cap`, driven along x at
-//! constant speed and servo-controlled along y to hold σ_y.
+//! constant speed and servo-controlled along y to hold σ_y. Every ring end that meets another ring
+//! carries a horizontal flange reaching outward one specimen width: when neighbouring rings have
+//! moved apart by Δx, the step between their inner faces is a gap of Δx in a bare outline, and
+//! discs leave through it (seen at γ ≈ 30 %, where the top ring sits 50 mm off the base); the
+//! flange closes it, as the overlapping ring faces of a real apparatus do.
 
 use crate::boundary::{Segment, WallGroup, WallMotion, Walls};
 use crate::math::{Vec2, THICKNESS_M};
@@ -153,11 +157,14 @@ pub fn add_apparatus(walls: &mut Walls, spec: &ShearBoxSpec) -> ShearBox {
     };
     let v = Vec2::new;
     let base_floor = group(walls, BASE_FLOOR, WallMotion::Fixed, &[(v(lo.x, lo.y), v(hi.x, lo.y))]);
+    let f = spec.width_m();
+    // Flanges at height y: outward from the left and right inner faces.
+    let flanges = |y: f64| [(v(lo.x - f, y), v(lo.x, y)), (v(hi.x, y), v(hi.x + f, y))];
     let base_ring = group(
         walls,
         BASE_RING,
         WallMotion::Fixed,
-        &[(v(lo.x, lo.y), v(lo.x, base_top)), (v(hi.x, lo.y), v(hi.x, base_top))],
+        &[[(v(lo.x, lo.y), v(lo.x, base_top)), (v(hi.x, lo.y), v(hi.x, base_top))], flanges(base_top)].concat(),
     );
     // The cap leads the rings; its index is known before it is added (rings, top ring, cap).
     let n = spec.ring_count as usize;
@@ -179,14 +186,14 @@ pub fn add_apparatus(walls: &mut Walls, spec: &ShearBoxSpec) -> ShearBox {
             walls,
             &format!("ring_{}", i + 1),
             motion,
-            &[(v(lo.x, y0), v(lo.x, y1)), (v(hi.x, y0), v(hi.x, y1))],
+            &[[(v(lo.x, y0), v(lo.x, y1)), (v(hi.x, y0), v(hi.x, y1))], flanges(y0), flanges(y1)].concat(),
         ));
     }
     let top_ring = group(
         walls,
         TOP_RING,
         WallMotion::Follow { leader: cap_index },
-        &[(v(lo.x, top_bottom), v(lo.x, hi.y)), (v(hi.x, top_bottom), v(hi.x, hi.y))],
+        &[[(v(lo.x, top_bottom), v(lo.x, hi.y)), (v(hi.x, top_bottom), v(hi.x, hi.y))], flanges(top_bottom)].concat(),
     );
     let cap = group(walls, CAP, spec.cap_motion(false), &[(v(lo.x, hi.y), v(hi.x, hi.y))]);
     debug_assert_eq!(cap, cap_index as usize);

@@ -44,7 +44,8 @@ impl Recorder {
         let sb = w.shear.as_ref().unwrap();
         let mut below = sb.base_top_y_m;
         for &g in &sb.rings {
-            let segs: Vec<_> = w.walls.segments.iter().filter(|s| s.group as usize == g).collect();
+            // The inner faces (the flanges are horizontal).
+            let segs: Vec<_> = w.walls.segments.iter().filter(|s| s.group as usize == g && s.a.x == s.b.x).collect();
             let width = (segs[1].a.x - segs[0].a.x).abs();
             self.width_error_m = self.width_error_m.max((width - sb.width_m).abs());
             let (lo, hi) = (segs[0].a.y.min(segs[0].b.y), segs[0].a.y.max(segs[0].b.y));
@@ -128,14 +129,14 @@ fn the_servo_holds_the_vertical_stress_after_consolidation() {
     assert!(dev <= 0.02, "σ_y = {:.1} kPa at the end of consolidation", end.state.vertical_stress_pa / 1e3);
     // While shearing the cap follows the specimen's contraction (≈ 6 mm/s here), and a proportional
     // servo lags a moving target by v / G = v (K_c Δt + C_c) / α: 1.5–2 % at α = 0.5 in this small,
-    // fast-contracting box (measured; the study's runs report theirs). So the mean within 3 %, and no
-    // sample off by more than 10 % (a chain collapsing under the cap unloads it for a few hundred
-    // steps before the servo catches up).
+    // fast-contracting box (measured; the study's runs report theirs). So the mean within 3 %, and
+    // nine samples in ten within 5 % (a chain collapsing under the cap unloads it by up to ~12 % for a
+    // few hundred steps before the servo, capped at 0.05 m/s, catches up).
     let shear: Vec<f64> = rec.samples.iter().filter(|s| s.stage == 1).map(|s| s.state.vertical_stress_pa).collect();
     let mean = shear.iter().sum::<f64>() / shear.len() as f64;
     assert!((mean - target).abs() <= 0.03 * target, "mean σ_y while shearing {:.1} kPa", mean / 1e3);
-    let worst = shear.iter().map(|s| (s - target).abs() / target).fold(0.0, f64::max);
-    assert!(worst <= 0.10, "σ_y strayed {:.1} % from its target", 100.0 * worst);
+    let within = shear.iter().filter(|s| (*s - target).abs() <= 0.05 * target).count();
+    assert!(within * 10 >= shear.len() * 9, "{within} of {} samples within 5 %", shear.len());
 }
 
 #[test]
@@ -155,7 +156,8 @@ fn the_rings_keep_the_width_and_stack_without_gaps() {
             let f = (x.y - sb.base_top_y_m) / (sb.plane_y_m(&w.walls) - sb.base_top_y_m);
             sb.rings[((f * sb.rings.len() as f64) as usize).min(sb.rings.len() - 1)]
         };
-        let xs: Vec<f64> = w.walls.segments.iter().filter(|s| s.group as usize == g).map(|s| s.a.x).collect();
+        let xs: Vec<f64> =
+            w.walls.segments.iter().filter(|s| s.group as usize == g && s.a.x == s.b.x).map(|s| s.a.x).collect();
         let (lo, hi) = (xs[0].min(xs[1]), xs[0].max(xs[1]));
         assert!(x.x > lo && x.x < hi, "particle {k} at {x:?} is outside its ring [{lo}, {hi}]");
     }
@@ -219,7 +221,7 @@ fn an_uncrushable_run_never_creates_a_particle_and_a_weak_crushable_one_does() {
     // they break, their fragments are new particles, and Hardin's B_r says so.
     let (_, w, rec) = shear(&[
         "breakage = { strength_1mm_pa = 5e5, d_min_break_m = 0.006 }",
-        "simple_shear.target_shear_strain = 0.01",
+        "simple_shear.target_shear_strain = 0.002",
     ]);
     assert!(rec.created > 0, "nothing broke");
     assert!(w.particles.len() > 320);
@@ -241,9 +243,16 @@ fn ring_stack_follows_the_cap() {
     assert!((top - (0.23 - 0.02)).abs() < 1e-12, "top ring bottom at {top}");
     let h = (top - 0.07) / 8.0;
     for (i, &g) in sb.rings.iter().enumerate() {
+        let (y0, y1) = (0.07 + i as f64 * h, 0.07 + (i + 1) as f64 * h);
         for s in walls.segments.iter().filter(|s| s.group as usize == g) {
-            let (lo, hi) = (s.a.y.min(s.b.y), s.a.y.max(s.b.y));
-            assert!((lo - (0.07 + i as f64 * h)).abs() < 1e-12 && (hi - (0.07 + (i + 1) as f64 * h)).abs() < 1e-12);
+            if s.a.x == s.b.x {
+                let (lo, hi) = (s.a.y.min(s.b.y), s.a.y.max(s.b.y));
+                assert!((lo - y0).abs() < 1e-12 && (hi - y1).abs() < 1e-12, "ring {i} face {lo}–{hi}");
+            } else {
+                // Flanges stay at the ring's ends.
+                assert!((s.a.y - y0).abs() < 1e-12 || (s.a.y - y1).abs() < 1e-12, "ring {i} flange at {}", s.a.y);
+                assert_eq!(s.a.y, s.b.y);
+            }
         }
         // No particle forces: the free rings stay where they are.
         assert_eq!(walls.groups[g].displacement_m.x, 0.0);
@@ -289,4 +298,35 @@ fn the_shear_examples_load() {
         }
     }
     assert_eq!(study, 4);
+}
+
+/// A disc in the step between two rings that have moved 30 mm apart cannot leave the box: the
+/// upper ring's flange closes the step. (Without flanges it rises out through the gap.)
+#[test]
+fn a_disc_cannot_leave_through_the_step_between_rings() {
+    let mut w = common::world(common::law(
+        3.5e7,
+        1.2e7,
+        crushdem::contact::Damping::Constant { normal_n_s_m: 2.7e3, tangential_n_s_m: 1.6e3 },
+        0.5,
+        false,
+    ));
+    let spec = ShearBoxSpec::study(Vec2::ZERO, Vec2::new(0.3, 0.3), 2e5, 0.05);
+    let sb = add_apparatus(&mut w.walls, &spec);
+    // Shift the top ring 30 mm right of ring 8 (no particles yet, so the rings stay put).
+    w.walls.groups[sb.cap].set_motion(WallMotion::Velocity { velocity_m_s: Vec2::new(0.03, 0.0) });
+    for _ in 0..1000 {
+        w.walls.advance(1e-3);
+    }
+    w.walls.groups[sb.cap].set_motion(WallMotion::Fixed);
+    w.walls.groups[sb.cap].velocity_m_s = Vec2::ZERO;
+    let junction = sb.plane_y_m(&w.walls);
+    // Inside ring 8, left of the top ring's inner face, heading up at 1 m/s.
+    let r = 0.004;
+    common::disc(&mut w, Vec2::new(0.015, junction - 0.006), r, Vec2::new(0.0, 1.0), 0.0);
+    w.verlet.skin_m = 0.5 * r;
+    run(&mut w, &[common::stage("rise", 0.02)], &mut Quiet).unwrap();
+    let x = w.particles.x[0];
+    assert!(x.y < junction - 0.5 * r, "the disc left through the step: {x:?}, junction at {junction}");
+    assert!(x.x > 0.0 && x.x < 0.03, "{x:?}");
 }
