@@ -217,10 +217,12 @@ fn an_uncrushable_run_never_creates_a_particle_and_a_weak_crushable_one_does() {
     assert!(rec.samples.iter().all(|s| s.particles == 320));
     assert_eq!(w.particles.len(), 320);
     assert_eq!(rec.stage_end[1].state.relative_breakage, 0.0);
-    // Grains a tenth as strong (π t σ 1 mm = 1.6 kN, about the mean contact force at 200 kPa):
-    // they break, their fragments are new particles, and Hardin's B_r says so.
+    // Grains a tenth as strong (π t σ 1 mm = 1.6 kN, about the mean contact force at 200 kPa), from
+    // 10 mm up, crushing from the start of shearing: they break, their fragments are new particles,
+    // and Hardin's B_r says so.
     let (_, w, rec) = shear(&[
-        "breakage = { strength_1mm_pa = 5e5, d_min_break_m = 0.006 }",
+        "breakage = { strength_1mm_pa = 5e5, d_min_break_m = 0.010 }",
+        "simple_shear.consolidation.breakage = false",
         "simple_shear.target_shear_strain = 0.002",
     ]);
     assert!(rec.created > 0, "nothing broke");
