@@ -289,6 +289,17 @@ impl Walls {
         }
     }
 
+    /// True when every servo's measured force is within `tolerance` of its target (a stage's
+    /// `servo_within` criterion: the consolidation of a shear box).
+    pub fn servos_within(&self, tolerance: f64) -> bool {
+        self.groups.iter().all(|g| match g.motion {
+            WallMotion::Servo { direction, target_force_n, .. } => {
+                (-g.force_n.dot(direction) - target_force_n).abs() <= tolerance * target_force_n
+            }
+            _ => true,
+        })
+    }
+
     /// True when any group may move (so the neighbour list must watch wall displacement).
     pub fn any_moving(&self) -> bool {
         self.groups.iter().any(|g| !matches!(g.motion, WallMotion::Fixed))

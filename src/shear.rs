@@ -369,16 +369,6 @@ pub fn mass_median(diameters_m: &[f64]) -> f64 {
     f64::NAN
 }
 
-/// True when every servo is within `tolerance` of its target force (the consolidation's test).
-pub fn servos_within(w: &World, tolerance: f64) -> bool {
-    w.walls.groups.iter().all(|g| match g.motion {
-        WallMotion::Servo { direction, target_force_n, .. } => {
-            (-g.force_n.dot(direction) - target_force_n).abs() <= tolerance * target_force_n
-        }
-        _ => true,
-    })
-}
-
 /// One line for the console when a stage ends.
 pub fn describe(s: &ShearState) -> String {
     format!(

@@ -129,7 +129,7 @@ impl Stage {
         }
         s.kinetic_energy_below_j.is_none_or(|e| w.energy.kinetic_j < e)
             && (!s.walls_arrived || w.walls.groups.iter().all(|g| g.travel_remaining_m() == 0.0))
-            && s.servo_within.is_none_or(|tol| crate::shear::servos_within(w, tol))
+            && s.servo_within.is_none_or(|tol| w.walls.servos_within(tol))
             && s.unbalanced_force_ratio_below.is_none_or(|r| {
                 (s.load_free_settles && w.max_overlap_ratio < LOAD_FREE_OVERLAP_RATIO) || unbalanced_force_ratio(w) < r
             })
