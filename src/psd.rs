@@ -337,6 +337,23 @@ pub fn sieve(diameters_m: &[f64], sizes_m: &[f64]) -> Vec<f64> {
     sizes_m.iter().map(|&s| diameters_m.iter().filter(|&&x| x <= s).fold(0.0, |a, x| a + x * x) / total).collect()
 }
 
+/// Diameter below which half the mass lies (2D: mass ∝ D²), interpolated in the cumulative curve.
+pub fn mass_median(diameters_m: &[f64]) -> f64 {
+    let psd = mass_psd(diameters_m);
+    let mut prev = (0.0, 0.0);
+    for &(d, at) in &psd {
+        if at >= 0.5 {
+            return if at > prev.1 && prev.0 > 0.0 {
+                prev.0 + (d - prev.0) * (0.5 - prev.1) / (at - prev.1)
+            } else {
+                d
+            };
+        }
+        prev = (d, at);
+    }
+    f64::NAN
+}
+
 /// `n` sizes spaced evenly in log D from `d_min` to `d_max`, both included.
 pub fn log_spaced(d_min_m: f64, d_max_m: f64, n: usize) -> Vec<f64> {
     let n = n.max(2);
@@ -402,6 +419,14 @@ pub fn ks_statistic(samples: &[f64], cdf: impl Fn(f64) -> f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn mass_median_interpolates_the_cumulative_curve() {
+        // Masses 1 and 3 (D² in 2D): 1/4 passes at D = 1, all at √3; half at 1 + (√3 − 1)/3.
+        let d50 = mass_median(&[3f64.sqrt(), 1.0]);
+        assert!((d50 - (1.0 + (3f64.sqrt() - 1.0) / 3.0)).abs() < 1e-12, "{d50}");
+        assert!(mass_median(&[]).is_nan());
+    }
 
     fn study() -> Grading {
         Grading::PowerLaw { d_min_m: 0.0025, d_max_m: 0.060, exponent: 0.35 }

@@ -293,7 +293,7 @@ pub fn measure(w: &World) -> Option<ShearState> {
     let sigma_y = cap.force_n.y / width;
     let p = &w.particles;
     let diameters: Vec<f64> = p.radius_m.iter().map(|r| 2.0 * r).collect();
-    let d50 = mass_median(&diameters);
+    let d50 = crate::psd::mass_median(&diameters);
     let area: f64 = p.radius_m.iter().map(|r| std::f64::consts::PI * r * r).sum();
     let density = p.mass_kg.iter().sum::<f64>() / (area * THICKNESS_M);
     let rate = match cap.motion {
@@ -350,23 +350,6 @@ pub fn shear_force_across(w: &World, sb: &ShearBox, plane_y_m: f64) -> f64 {
         }
     }
     fx
-}
-
-/// Diameter below which half the mass lies (2D: mass ∝ D²), interpolated in the cumulative curve.
-pub fn mass_median(diameters_m: &[f64]) -> f64 {
-    let psd = crate::psd::mass_psd(diameters_m);
-    let mut prev = (0.0, 0.0);
-    for &(d, at) in &psd {
-        if at >= 0.5 {
-            return if at > prev.1 && prev.0 > 0.0 {
-                prev.0 + (d - prev.0) * (0.5 - prev.1) / (at - prev.1)
-            } else {
-                d
-            };
-        }
-        prev = (d, at);
-    }
-    f64::NAN
 }
 
 /// One line for the console when a stage ends.
