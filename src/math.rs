@@ -115,6 +115,17 @@ impl Mat2 {
     pub fn scale(self, s: f64) -> Mat2 {
         Mat2 { xx: self.xx * s, xy: self.xy * s, yx: self.yx * s, yy: self.yy * s }
     }
+    /// Principal values of the symmetric part, λ1 ≥ λ2, and the direction of λ1 as an axial
+    /// angle in [0, π).
+    pub fn principal(self) -> (f64, f64, f64) {
+        let (a, d, b) = (self.xx, self.yy, 0.5 * (self.xy + self.yx));
+        let (mean, half) = (0.5 * (a + d), (0.25 * (a - d) * (a - d) + b * b).sqrt());
+        let mut theta = 0.5 * (2.0 * b).atan2(a - d);
+        if theta < 0.0 {
+            theta += std::f64::consts::PI;
+        }
+        (mean + half, mean - half, theta)
+    }
     /// Largest absolute component, for relative comparisons.
     pub fn max_abs(self) -> f64 {
         self.xx.abs().max(self.xy.abs()).max(self.yx.abs()).max(self.yy.abs())

@@ -138,3 +138,142 @@ where
         .map_err(e)?;
     root.present().map_err(e)
 }
+
+/// What a shape of a picture stands for; the colours live here.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Ink {
+    /// An original grain.
+    Grain,
+    /// A fragment (generation ≥ 1).
+    Fragment,
+    /// A breakage candidate (A_f above the threshold).
+    Candidate,
+    /// The particle a picture is about.
+    Highlight,
+    /// A force-chain link.
+    Chain,
+    /// A contact force line outside the chains.
+    Force,
+    /// Curve colour `k` of the palette.
+    Series(usize),
+}
+
+impl Ink {
+    fn color(self) -> RGBAColor {
+        match self {
+            Ink::Grain => RGBColor(214, 214, 214).to_rgba(),
+            Ink::Fragment => RGBColor(255, 170, 90).to_rgba(),
+            Ink::Candidate => RGBColor(120, 170, 230).to_rgba(),
+            Ink::Highlight => RGBColor(214, 39, 40).to_rgba(),
+            Ink::Chain => RGBColor(150, 20, 20).to_rgba(),
+            Ink::Force => RGBColor(40, 40, 40).mix(0.8),
+            Ink::Series(k) => PALETTE[k % PALETTE.len()].to_rgba(),
+        }
+    }
+}
+
+/// A disc in data coordinates; `outline` draws the rim only.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Disc {
+    pub x: f64,
+    pub y: f64,
+    pub r: f64,
+    pub ink: Ink,
+    pub outline: bool,
+}
+
+/// A segment in data coordinates with its width in pixels.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Line {
+    pub a: (f64, f64),
+    pub b: (f64, f64),
+    pub width_px: u32,
+    pub ink: Ink,
+}
+
+/// A drawing in data coordinates at equal scale on both axes (a specimen snapshot, a rose).
+#[derive(Clone, Debug, Default)]
+pub struct Picture {
+    pub title: String,
+    pub discs: Vec<Disc>,
+    pub lines: Vec<Line>,
+    /// Filled polygons (rose wedges), drawn first.
+    pub polygons: Vec<(Vec<(f64, f64)>, Ink)>,
+    pub legend: Vec<(String, Ink)>,
+    /// Image width; the height follows the data's aspect.
+    pub width_px: u32,
+}
+
+/// Writes `stem.png` and `stem.svg` of a picture.
+pub fn write_picture(p: &Picture, stem: &Path) -> Result<(), String> {
+    register_font();
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+    let mut grow = |x: f64, y: f64, r: f64| {
+        if x.is_finite() && y.is_finite() {
+            x0 = x0.min(x - r);
+            x1 = x1.max(x + r);
+            y0 = y0.min(y - r);
+            y1 = y1.max(y + r);
+        }
+    };
+    p.discs.iter().for_each(|d| grow(d.x, d.y, d.r));
+    p.lines.iter().for_each(|l| {
+        grow(l.a.0, l.a.1, 0.0);
+        grow(l.b.0, l.b.1, 0.0);
+    });
+    p.polygons.iter().flat_map(|(v, _)| v).for_each(|&(x, y)| grow(x, y, 0.0));
+    if !(x1 > x0 && y1 > y0) {
+        (x0, x1, y0, y1) = (0.0, 1.0, 0.0, 1.0);
+    }
+    let width = p.width_px.max(200);
+    let (margin, top) = (20.0, 44.0 + 20.0 * p.legend.len().min(1) as f64);
+    let scale = (width as f64 - 2.0 * margin) / (x1 - x0);
+    let height = ((y1 - y0) * scale + margin + top).ceil().min(8000.0) as u32;
+    let map = move |x: f64, y: f64| ((margin + (x - x0) * scale) as i32, (top + (y1 - y) * scale) as i32);
+    let png = stem.with_extension("png");
+    let svg = stem.with_extension("svg");
+    paint(p, BitMapBackend::new(&png, (width, height)).into_drawing_area(), &map, scale)
+        .map_err(|e| format!("{}: {e}", png.display()))?;
+    paint(p, SVGBackend::new(&svg, (width, height)).into_drawing_area(), &map, scale)
+        .map_err(|e| format!("{}: {e}", svg.display()))
+}
+
+fn paint<DB: DrawingBackend>(
+    p: &Picture,
+    root: DrawingArea<DB, plotters::coord::Shift>,
+    map: &dyn Fn(f64, f64) -> (i32, i32),
+    scale: f64,
+) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    let e = |x: DrawingAreaErrorKind<DB::ErrorType>| x.to_string();
+    root.fill(&WHITE).map_err(e)?;
+    for (pts, ink) in &p.polygons {
+        let v: Vec<_> = pts.iter().map(|&(x, y)| map(x, y)).collect();
+        root.draw(&Polygon::new(v, ink.color().mix(0.45).filled())).map_err(e)?;
+    }
+    for d in &p.discs {
+        let r = ((d.r * scale).round() as i32).max(1);
+        let style = if d.outline { d.ink.color().stroke_width(2) } else { d.ink.color().filled() };
+        root.draw(&Circle::new(map(d.x, d.y), r, style)).map_err(e)?;
+        if !d.outline && r >= 3 {
+            root.draw(&Circle::new(map(d.x, d.y), r, RGBColor(120, 120, 120).stroke_width(1))).map_err(e)?;
+        }
+    }
+    for l in &p.lines {
+        root.draw(&PathElement::new(
+            vec![map(l.a.0, l.a.1), map(l.b.0, l.b.1)],
+            l.ink.color().stroke_width(l.width_px),
+        ))
+        .map_err(e)?;
+    }
+    root.draw(&Text::new(p.title.clone(), (20, 10), ("sans-serif", 20).into_font())).map_err(e)?;
+    let mut x = 20;
+    for (name, ink) in &p.legend {
+        root.draw(&Rectangle::new([(x, 38), (x + 14, 52)], ink.color().filled())).map_err(e)?;
+        root.draw(&Text::new(name.clone(), (x + 20, 37), ("sans-serif", 14).into_font())).map_err(e)?;
+        x += 28 + 8 * name.chars().count() as i32;
+    }
+    root.present().map_err(e)
+}

@@ -318,16 +318,37 @@ impl Sampler {
 /// The exact mass PSD of a set of discs: diameters sorted ascending with the mass fraction at
 /// or below each (mass ∝ D² per unit thickness).
 pub fn mass_psd(diameters_m: &[f64]) -> Vec<(f64, f64)> {
-    let mut d: Vec<f64> = diameters_m.to_vec();
-    d.sort_by(f64::total_cmp);
-    let total: f64 = d.iter().map(|x| x * x).sum();
+    let masses: Vec<f64> = diameters_m.iter().map(|d| d * d).collect();
+    mass_psd_of(diameters_m, &masses)
+}
+
+/// The exact mass PSD of particles with given diameters and masses (any densities): sorted
+/// ascending, with the mass fraction at or below each.
+pub fn mass_psd_of(diameters_m: &[f64], masses_kg: &[f64]) -> Vec<(f64, f64)> {
+    let mut order: Vec<usize> = (0..diameters_m.len()).collect();
+    order.sort_by(|&a, &b| diameters_m[a].total_cmp(&diameters_m[b]));
+    let total: f64 = masses_kg.iter().sum();
     let mut acc = 0.0;
-    d.into_iter()
-        .map(|x| {
-            acc += x * x;
-            (x, acc / total)
+    order
+        .into_iter()
+        .map(|k| {
+            acc += masses_kg[k];
+            (diameters_m[k], acc / total)
         })
         .collect()
+}
+
+/// The diameter below which a fraction `q` of the mass lies, interpolated linearly in the
+/// exact cumulative curve (between the previous particle's size and this one's).
+pub fn mass_quantile(psd: &[(f64, f64)], q: f64) -> f64 {
+    let mut prev = (0.0, 0.0);
+    for &(d, at) in psd {
+        if at >= q {
+            return if at > prev.1 && prev.0 > 0.0 { prev.0 + (d - prev.0) * (q - prev.1) / (at - prev.1) } else { d };
+        }
+        prev = (d, at);
+    }
+    f64::NAN
 }
 
 /// Mass fraction of the set passing each sieve size (diameter ≤ size).
@@ -339,19 +360,7 @@ pub fn sieve(diameters_m: &[f64], sizes_m: &[f64]) -> Vec<f64> {
 
 /// Diameter below which half the mass lies (2D: mass ∝ D²), interpolated in the cumulative curve.
 pub fn mass_median(diameters_m: &[f64]) -> f64 {
-    let psd = mass_psd(diameters_m);
-    let mut prev = (0.0, 0.0);
-    for &(d, at) in &psd {
-        if at >= 0.5 {
-            return if at > prev.1 && prev.0 > 0.0 {
-                prev.0 + (d - prev.0) * (0.5 - prev.1) / (at - prev.1)
-            } else {
-                d
-            };
-        }
-        prev = (d, at);
-    }
-    f64::NAN
+    mass_quantile(&mass_psd(diameters_m), 0.5)
 }
 
 /// `n` sizes spaced evenly in log D from `d_min` to `d_max`, both included.
@@ -379,9 +388,14 @@ pub const HARDIN_CUTOFF_M: f64 = 0.074e-3;
 /// Hardin's breakage potential of a set of discs, exact from the particle list (SPEC §6):
 /// `B_p = Σ m_i max(0, log₁₀(D_i / 0.074 mm)) / Σ m_i`, with m ∝ D² for discs of one density.
 pub fn hardin_potential(diameters_m: &[f64]) -> f64 {
+    let masses: Vec<f64> = diameters_m.iter().map(|d| d * d).collect();
+    hardin_potential_of(diameters_m, &masses)
+}
+
+/// Hardin's B_p with the particles' own masses (runs with several densities).
+pub fn hardin_potential_of(diameters_m: &[f64], masses_kg: &[f64]) -> f64 {
     let (mut num, mut den) = (0.0, 0.0);
-    for &d in diameters_m {
-        let m = d * d;
+    for (&d, &m) in diameters_m.iter().zip(masses_kg) {
         num += m * (d / HARDIN_CUTOFF_M).log10().max(0.0);
         den += m;
     }

@@ -37,7 +37,7 @@ pub fn table_fields(name: &str) -> Option<Vec<FieldSpec>> {
         "breakage_fragments" => schema::breakage_fragments_table(),
         "breakage_contacts" => schema::breakage_contacts_table(),
         "run" => schema::RUN.to_vec(),
-        _ => return None,
+        _ => return schema::analysis_tables().into_iter().find(|(n, _)| *n == name).map(|(_, f)| f.to_vec()),
     })
 }
 
@@ -92,10 +92,24 @@ pub struct TableSet {
     tables: BTreeMap<&'static str, Table>,
     rows: BTreeMap<&'static str, Vec<Value>>,
     next_event: u64,
+    /// The tables this set owns: written, or removed when stale.
+    names: Vec<&'static str>,
 }
 
 impl TableSet {
+    /// The channel tables of a log.
     pub fn new(out_dir: &Path) -> Result<Self, TableError> {
+        Self::owning(out_dir, TABLES.to_vec())
+    }
+
+    /// The analysis tables (`log::schema::analysis_tables`).
+    pub fn for_analysis(out_dir: &Path) -> Result<Self, TableError> {
+        let names = schema::analysis_tables().into_iter().map(|(n, _)| n).filter(|n| *n != "event_history").collect();
+        Self::owning(out_dir, names)
+    }
+
+    /// A set of the named tables (each known to `table_fields`).
+    pub fn owning(out_dir: &Path, names: Vec<&'static str>) -> Result<Self, TableError> {
         std::fs::create_dir_all(out_dir).map_err(|e| TableError::OutDir { path: out_dir.to_path_buf(), source: e })?;
         Ok(TableSet {
             out_dir: out_dir.to_path_buf(),
@@ -103,6 +117,7 @@ impl TableSet {
             tables: BTreeMap::new(),
             rows: BTreeMap::new(),
             next_event: 0,
+            names,
         })
     }
 
@@ -165,7 +180,8 @@ impl TableSet {
         Ok(())
     }
 
-    fn push_row(&mut self, name: &'static str, row: Value) -> Result<(), TableError> {
+    /// Appends one row (a JSON object with the table's fields), batched.
+    pub fn push_row(&mut self, name: &'static str, row: Value) -> Result<(), TableError> {
         let buf = self.rows.entry(name).or_default();
         buf.push(row);
         if buf.len() >= ROW_BUFFER {
@@ -207,6 +223,12 @@ impl TableSet {
     /// Flushes buffered rows, writes the run table and closes every file.
     pub fn finish(mut self, run_row: Value) -> Result<Vec<(String, PathBuf, u64)>, TableError> {
         self.push_row("run", run_row)?;
+        self.close()
+    }
+
+    /// Flushes buffered rows and closes every file; removes the set's tables that this replay
+    /// did not write.
+    pub fn close(mut self) -> Result<Vec<(String, PathBuf, u64)>, TableError> {
         let names: Vec<&'static str> = self.rows.keys().copied().collect();
         for n in names {
             if !self.rows[n].is_empty() {
@@ -214,7 +236,7 @@ impl TableSet {
             }
         }
         let mut out = Vec::new();
-        for name in TABLES {
+        for name in std::mem::take(&mut self.names) {
             if let Some(t) = self.tables.remove(name) {
                 t.writer.close().map_err(|e| TableError::Write { path: t.path.clone(), reason: e.to_string() })?;
                 out.push((name.to_string(), t.path, t.rows));

@@ -1,10 +1,15 @@
-//! `analyze RUN_DIR_OR_LOG [-o OUT_DIR]` — replay a log into Parquet tables, no re-run.
+//! `analyze RUN_DIR_OR_LOG [-o OUT_DIR] [--plots]` — replay a log into Parquet tables (its
+//! channels, then the analysis products per frame), no re-run.
+//! `analyze figures RUN...` — the study's figures, several runs overlaid.
+//! `analyze events RUN (--event K | --particle ID)` — one breakage replayed.
 //! `analyze inspect LOG` — what a log holds, and whether it is complete.
 
 use std::path::{Path, PathBuf};
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
+use crushdem::analysis::pass::{self, rose_picture, Analysis, Kept, Options, RoseFrame};
+use crushdem::analysis::{frame_charts, shear_charts, shear_curves, summarize, ShearCurves};
 use crushdem::log::{META_ENVIRONMENT, META_RUN, META_RUN_END};
 use crushdem::replay::{self, Ending};
 use crushdem::tables;
@@ -19,6 +24,51 @@ struct Args {
     /// Output directory for the tables. Default: <run directory>/analysis.
     #[arg(short, long, value_name = "OUT_DIR")]
     out: Option<PathBuf>,
+    /// Also draw the run's figures (PNG and SVG) under OUT_DIR/figures.
+    #[arg(long)]
+    plots: bool,
+    #[command(flatten)]
+    products: Products,
+}
+
+/// Choices of the per-frame products.
+#[derive(clap::Args, Debug, Clone)]
+struct Products {
+    /// A_f threshold of a breakage candidate. Default: the run's own, else 0.33.
+    #[arg(long, value_name = "A_F")]
+    anisotropy_threshold: Option<f64>,
+    /// Force chains: the alignment tolerance α of Peters et al. (2005).
+    #[arg(long, value_name = "DEG", default_value_t = 45.0)]
+    chain_angle_deg: f64,
+    /// Particle ids for the contact-force rose (repeat or comma-separate). Default: a
+    /// representative large particle.
+    #[arg(long = "rose-particle", value_name = "ID", value_delimiter = ',')]
+    rose_particles: Vec<u64>,
+    /// Shear strains of the snapshots and roses (the nearest frame to each).
+    #[arg(long, value_name = "GAMMA", value_delimiter = ',', default_values_t = [0.0, 0.05, 0.1, 0.2, 0.35])]
+    strains: Vec<f64>,
+}
+
+impl Products {
+    fn options(&self) -> Result<crushdem::analysis::pass::Options> {
+        if let Some(a) = self.anisotropy_threshold {
+            anyhow::ensure!((0.0..1.0).contains(&a), "--anisotropy-threshold {a}: expected a number in [0, 1)");
+        }
+        anyhow::ensure!(
+            self.chain_angle_deg > 0.0 && self.chain_angle_deg < 90.0,
+            "--chain-angle-deg {}: expected an angle in (0, 90)",
+            self.chain_angle_deg
+        );
+        if let Some(g) = self.strains.iter().find(|g| !g.is_finite()) {
+            anyhow::bail!("--strains {g}: expected finite shear strains");
+        }
+        Ok(crushdem::analysis::pass::Options {
+            anisotropy_threshold: self.anisotropy_threshold,
+            chain_angle_deg: self.chain_angle_deg,
+            rose_particles: self.rose_particles.clone(),
+            strains: self.strains.clone(),
+        })
+    }
 }
 
 #[derive(Subcommand, Debug)]
@@ -40,6 +90,23 @@ enum Command {
         /// Output directory for the figures.
         #[arg(short, long, value_name = "OUT_DIR", default_value = "figures")]
         out: PathBuf,
+        #[command(flatten)]
+        products: Products,
+    },
+    /// One breakage replayed: the particle's A_f, F_max and σ_t against its strength over the
+    /// frames before it broke, and its neighbourhood at the breaking step.
+    Events {
+        /// Run directory or log file.
+        run: PathBuf,
+        /// The K-th breakage event of the log (from 0).
+        #[arg(long, value_name = "K", conflicts_with = "particle", required_unless_present = "particle")]
+        event: Option<u64>,
+        /// The breakage of this particle id.
+        #[arg(long, value_name = "ID")]
+        particle: Option<u64>,
+        /// Output directory. Default: <run directory>/analysis/event_<K>.
+        #[arg(short, long, value_name = "OUT_DIR")]
+        out: Option<PathBuf>,
     },
 }
 
@@ -57,12 +124,13 @@ fn real_main() -> Result<i32> {
     let args = Args::parse();
     match args.command {
         Some(Command::Inspect { log, scene }) => inspect(&log, scene),
-        Some(Command::Figures { runs, out }) => figures(&runs, &out),
+        Some(Command::Figures { runs, out, products }) => figures(&runs, &out, &products.options()?),
+        Some(Command::Events { run, event, particle, out }) => events(&run, event, particle, out),
         None => {
             let Some(run) = args.run else {
                 anyhow::bail!("no run given: `analyze RUN_DIR [-o OUT_DIR]` or `analyze inspect LOG` (see --help)");
             };
-            analyze(&run, args.out)
+            analyze(&run, args.out, args.plots, &args.products.options()?)
         }
     }
 }
@@ -85,7 +153,7 @@ fn describe(e: &Ending) -> String {
     }
 }
 
-fn analyze(run: &Path, out: Option<PathBuf>) -> Result<i32> {
+fn analyze(run: &Path, out: Option<PathBuf>, plots: bool, opts: &Options) -> Result<i32> {
     let out = out.unwrap_or_else(|| run_dir_of(run).join("analysis"));
     let t0 = std::time::Instant::now();
     let rep = tables::write_tables(run, &out)?;
@@ -99,6 +167,40 @@ fn analyze(run: &Path, out: Option<PathBuf>) -> Result<i32> {
         rep.payload_bytes as f64 / 1e6,
         wall
     );
+    let t1 = std::time::Instant::now();
+    let a = pass::analyze(run, Some(&out), opts)?;
+    for (name, path, rows) in &a.tables {
+        println!("{name:<20} {rows:>10} rows  {}", path.display());
+    }
+    println!(
+        "analysed {} frames in {:.2} s (A_f threshold {}, chains α = {}°, rose of particle {:?})",
+        a.rows.len(),
+        t1.elapsed().as_secs_f64(),
+        a.anisotropy_threshold,
+        opts.chain_angle_deg,
+        a.rose_particles
+    );
+    if a.events_checked > 0 {
+        println!(
+            "breakage check: {} of {} events' A_f and F_max recomputed from their contacts agree with the engine's",
+            a.events_checked - a.events_inconsistent,
+            a.events_checked
+        );
+    }
+    if a.events_inconsistent > 0 {
+        eprintln!(
+            "error: {} breakage events disagree with their own contact lists (see breakage_check)",
+            a.events_inconsistent
+        );
+        return Ok(2);
+    }
+    if plots {
+        let name = run_dir_of(run).file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        let curves = crushdem::analysis::shear_curves(run, &name)?;
+        let dir = out.join("figures");
+        let n = draw(&dir, &[(name, curves, a)])?;
+        println!("{n} figures in {}", dir.display());
+    }
     let last = match (rep.last_step, rep.last_time_s) {
         (Some(s), Some(t)) => format!("step {s} (t = {t:.6e} s)"),
         _ => "no frames".into(),
@@ -118,26 +220,132 @@ fn analyze(run: &Path, out: Option<PathBuf>) -> Result<i32> {
     Ok(if matches!(rep.ending, Ending::Damaged { .. }) { 2 } else { 0 })
 }
 
-fn figures(runs: &[PathBuf], out: &Path) -> Result<i32> {
-    use crushdem::analysis::{shear_charts, shear_curves, summarize};
-    let mut curves = Vec::new();
+/// Every figure of the runs into `dir`: the shear curves and per-frame charts overlaid, and each
+/// run's snapshots and roses. Returns how many figures.
+fn draw(dir: &Path, runs: &[(String, ShearCurves, Analysis)]) -> Result<usize> {
+    use crushdem::plots::{write, write_picture};
+    std::fs::create_dir_all(dir)?;
+    let fail = |e: String| anyhow::anyhow!(e);
+    let mut n = 0;
+    let curves: Vec<ShearCurves> = runs.iter().map(|r| r.1.clone()).filter(|c| !c.points.is_empty()).collect();
+    if !curves.is_empty() {
+        for (stem, chart) in shear_charts(&curves) {
+            write(&chart, &dir.join(stem)).map_err(fail)?;
+            n += 1;
+        }
+    }
+    let named: Vec<(&str, &Analysis)> = runs.iter().map(|r| (r.0.as_str(), &r.2)).collect();
+    for (stem, chart) in frame_charts(&named) {
+        write(&chart, &dir.join(stem)).map_err(fail)?;
+        n += 1;
+    }
+    let prefix = |name: &str| if runs.len() > 1 { format!("{name}_") } else { String::new() };
+    for (name, _, a) in runs {
+        for k in &a.snapshots {
+            let tag = match k.shear_strain {
+                // No dot in a stem: `with_extension` would cut at it.
+                Some(g) => format!("gamma_{g:.3}").replace('.', "p"),
+                None => format!("step_{}", k.step),
+            };
+            let mut pic = k.picture.clone();
+            pic.title = format!("{name}, {}", pic.title);
+            write_picture(&pic, &dir.join(format!("{}snapshot_{tag}", prefix(name)))).map_err(fail)?;
+            n += 1;
+        }
+        for &id in &a.rose_particles {
+            let frames: Vec<&RoseFrame> = a.roses.iter().filter(|r| r.particle_id == id).collect();
+            let chosen = pick_rose_frames(&frames, &a.snapshots);
+            if !chosen.is_empty() {
+                let mut pic = rose_picture(id, &chosen);
+                pic.title = format!("{name}: {}", pic.title);
+                write_picture(&pic, &dir.join(format!("{}rose_{id}", prefix(name)))).map_err(fail)?;
+                n += 1;
+            }
+        }
+    }
+    Ok(n)
+}
+
+/// The rose frames at the snapshots' steps (the chosen strains), else the first and last.
+fn pick_rose_frames<'a>(frames: &[&'a RoseFrame], kept: &[Kept]) -> Vec<&'a RoseFrame> {
+    let at: Vec<&RoseFrame> = frames.iter().copied().filter(|f| kept.iter().any(|k| k.step == f.step)).collect();
+    if !at.is_empty() {
+        return at;
+    }
+    let mut v: Vec<&RoseFrame> = frames.first().into_iter().copied().collect();
+    if let Some(l) = frames.last().filter(|l| frames.len() > 1 && l.step != v[0].step) {
+        v.push(l);
+    }
+    v
+}
+
+fn events(run: &Path, event: Option<u64>, particle: Option<u64>, out: Option<PathBuf>) -> Result<i32> {
+    use crushdem::analysis::event::{replay_event, Which};
+    let which = match (event, particle) {
+        (Some(k), _) => Which::Event(k),
+        (None, Some(id)) => Which::Particle(id),
+        (None, None) => anyhow::bail!("give --event K or --particle ID"),
+    };
+    let probe = replay_event(run, which, None)?;
+    let out = out.unwrap_or_else(|| run_dir_of(run).join("analysis").join(format!("event_{}", probe.index)));
+    let r = replay_event(run, which, Some(&out))?;
+    let e = &r.event;
+    println!(
+        "event {}: particle {} (generation {}, r = {:.3} mm) broke at step {} (t = {:.6e} s) into {} fragments",
+        r.index,
+        e.parent_id,
+        e.parent_generation,
+        e.parent_radius_m * 1e3,
+        e.step,
+        e.sim_time_s,
+        e.fragments.len()
+    );
+    println!(
+        "  F_max = {:.4e} N, σ_t = {:.4e} Pa against σ_max(r) = {:.4e} Pa, A_f = {:.4}, {} contacts",
+        e.f_max_n,
+        e.tensile_stress_pa,
+        e.strength_pa,
+        e.anisotropy,
+        e.contacts.len()
+    );
+    println!("{:>12} {:>10} {:>5} {:>8} {:>12} {:>10}", "step", "γ", "n_c", "A_f", "F_max (N)", "σ_t/σ_max");
+    for h in &r.history {
+        println!(
+            "{:>12} {:>10} {:>5} {:>8.4} {:>12.4e} {:>10.4}{}",
+            h.step,
+            h.shear_strain.map(|g| format!("{g:.4}")).unwrap_or_else(|| "-".into()),
+            h.contact_count,
+            h.anisotropy,
+            h.f_max_n,
+            h.tensile_stress_pa / e.strength_pa,
+            if h.at_break { "  ← breaking state (event record)" } else { "" }
+        );
+    }
+    match r.neighbourhood_step {
+        Some(s) => println!("neighbourhood from the particles frame at step {s}; written to {}", out.display()),
+        None => println!("no particles frame holds the particle before it broke; written to {}", out.display()),
+    }
+    Ok(0)
+}
+
+fn figures(runs: &[PathBuf], out: &Path, opts: &Options) -> Result<i32> {
+    let mut all = Vec::new();
     for r in runs {
         let name = run_dir_of(r).file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
         let c = shear_curves(r, &name)?;
         if c.points.is_empty() {
             anyhow::bail!("{}: no shear samples (not a simple-shear run, or it never sheared)", r.display());
         }
-        curves.push(c);
+        let a = pass::analyze(r, None, opts)?;
+        all.push((name, c, a));
     }
-    std::fs::create_dir_all(out)?;
-    for (stem, chart) in shear_charts(&curves) {
-        crushdem::plots::write(&chart, &out.join(stem)).map_err(|e| anyhow::anyhow!(e))?;
-    }
+    let n = draw(out, &all)?;
+    let curves: Vec<&ShearCurves> = all.iter().map(|r| &r.1).collect();
     println!(
         "| run | γ | τ/σ_y end | peak τ/σ_y (at γ) | max ε_v (at γ) | ε_v end | B_r end | particles | mean σ_y (kPa) | max I |"
     );
     println!("|---|---|---|---|---|---|---|---|---|---|");
-    for c in &curves {
+    for c in curves {
         let Some(s) = summarize(c) else { continue };
         println!(
             "| {}{} | {:.4} | {:.3} | {:.3} ({:.3}) | {:.4} ({:.3}) | {:.4} | {:.4} | {} → {} | {:.1} | {:.2e} |",
@@ -157,7 +365,7 @@ fn figures(runs: &[PathBuf], out: &Path) -> Result<i32> {
             s.max_inertial_number
         );
     }
-    println!("figures in {}", out.display());
+    println!("{n} figures in {}", out.display());
     Ok(0)
 }
 

@@ -257,6 +257,198 @@ pub fn breakage_contacts_table() -> Vec<FieldSpec> {
     v
 }
 
+// Analysis tables: written by `analyze` from a log (not part of the log itself). One row per
+// particles frame unless said otherwise; `shear_strain` is the macro sample's at the frame's
+// step, null outside shearing.
+
+const GAMMA: FieldSpec = opt("shear_strain", F64, "1", "γ at the frame (simple shear); null before shearing.");
+
+/// The exact mass PSD of a frame: one row per particle, ascending diameter.
+pub const ANALYSIS_PSD: &[FieldSpec] = &[
+    STEP,
+    TIME,
+    GAMMA,
+    f("diameter_m", F64, "m", "Particle diameter."),
+    f("mass_passing", F64, "1", "Mass fraction of the frame's particles with diameter ≤ this one."),
+];
+
+/// The mass PSD of a frame on the fixed sieve series 2^(k/4) mm, k = −16…28.
+pub const ANALYSIS_PSD_SIEVES: &[FieldSpec] = &[
+    STEP,
+    TIME,
+    GAMMA,
+    f("sieve_m", F64, "m", "Sieve size 2^(k/4) mm."),
+    f("mass_passing", F64, "1", "Mass fraction with diameter ≤ sieve_m."),
+];
+
+/// Hardin's breakage measures and the grading's characteristic sizes per frame (SPEC §6).
+pub const ANALYSIS_BREAKAGE_INDEX: &[FieldSpec] = &[
+    STEP,
+    TIME,
+    GAMMA,
+    f("particle_count", U64, "", "Particles in the frame."),
+    f("fragment_count", U64, "", "Particles of generation ≥ 1."),
+    f("total_mass_kg", F64, "kg", "Total mass (conserved by breakage)."),
+    f("breakage_potential", F64, "1", "Hardin B_p = Σ m max(0, log10(D / 0.074 mm)) / Σ m."),
+    f("total_breakage", F64, "1", "B_t = B_p(first frame) − B_p."),
+    f("relative_breakage", F64, "1", "B_r = B_t / B_p(first frame)."),
+    f("d10_m", F64, "m", "Diameter with 10 % of the mass finer (interpolated in the exact curve)."),
+    f("d50_m", F64, "m", "Mass-median diameter."),
+    f("d60_m", F64, "m", "Diameter with 60 % of the mass finer."),
+    f("uniformity", F64, "1", "C_u = d60 / d10."),
+];
+
+/// Contact forces per frame: all particles and the breakage candidates (A_f above the threshold).
+pub const ANALYSIS_CONTACT_FORCES: &[FieldSpec] = &[
+    STEP,
+    TIME,
+    GAMMA,
+    f("contact_count", U64, "", "Disc–disc contacts."),
+    f("wall_contact_count", U64, "", "Disc–wall contacts."),
+    f("anisotropy_threshold", F64, "1", "A_f threshold of a candidate (the run's breakage setting)."),
+    f("candidate_count", U64, "", "Particles with A_f above the threshold."),
+    f("candidate_fraction", F64, "1", "candidate_count over the particles with a contact."),
+    f(
+        "mean_normal_force_n",
+        F64,
+        "N",
+        "Mean normal force over the contacts of all particles (each contact once per particle it touches).",
+    ),
+    f("mean_normal_force_candidates_n", F64, "N", "The same over the candidates' contacts; NaN without candidates."),
+    f("mean_normal_force_others_n", F64, "N", "The same over the other particles' contacts."),
+    f("max_normal_force_n", F64, "N", "Largest normal force."),
+    f("mean_anisotropy", F64, "1", "Mean A_f of the particles with a contact."),
+];
+
+/// Per particle per frame: the breakage criterion's inputs recomputed from the logged contacts.
+pub const ANALYSIS_PARTICLE_STATES: &[FieldSpec] = &[
+    STEP,
+    TIME,
+    f("id", U64, "", "Particle id."),
+    f("generation", U32, "", "0 for an original grain."),
+    f("contact_count", U32, "", "Contacts, walls included."),
+    f("anisotropy", F64, "1", "A_f over the 18 fixed 20° bins (SPEC §4)."),
+    f("f_max_n", F64, "N", "Largest normal contact force."),
+    f("tensile_stress_pa", F64, "Pa", "σ_t = F_max / (π r t)."),
+    f("major_stress_pa", F64, "Pa", "Major principal stress of the particle (Love), compression positive."),
+    f("major_direction_deg", F64, "deg", "Its direction in [0, 180)."),
+    f("candidate", Bool, "", "A_f above the threshold."),
+    opt("chain", U32, "", "Force chain the particle belongs to (index within the frame); null if none."),
+];
+
+/// Fabric and the strong/weak networks per frame (Satake 1982; Rothenburg & Bathurst 1989;
+/// Radjai et al. 1998). Anisotropies are a = 2(λ1 − λ2)/(λ1 + λ2) of the tensor named.
+pub const ANALYSIS_FABRIC: &[FieldSpec] = &[
+    STEP,
+    TIME,
+    GAMMA,
+    f("fabric_xx", F64, "1", "Contact-normal fabric F = ⟨n ⊗ n⟩ over disc–disc contacts, xx."),
+    f("fabric_yy", F64, "1", "F, yy."),
+    f("fabric_xy", F64, "1", "F, xy."),
+    f("contact_anisotropy", F64, "1", "a_c of F."),
+    f("contact_direction_deg", F64, "deg", "Major direction of F in [0, 180)."),
+    f("force_anisotropy", F64, "1", "a of the force-weighted fabric Σ f_n n ⊗ n / Σ f_n."),
+    f("force_direction_deg", F64, "deg", "Its major direction."),
+    f("strong_contact_fraction", F64, "1", "Contacts with f_n above the mean (the strong network)."),
+    f("strong_stress_share", F64, "1", "Share of Σ f_n l (the mean-stress sum) the strong network carries."),
+    f("strong_anisotropy", F64, "1", "a_c of the strong contacts."),
+    f("strong_direction_deg", F64, "deg", "Their major direction."),
+    f("weak_anisotropy", F64, "1", "a_c of the weak contacts."),
+    f("weak_direction_deg", F64, "deg", "Their major direction."),
+    f("coordination_number", F64, "1", "2 × disc–disc contacts / particles."),
+];
+
+/// Force chains per frame (Peters et al. 2005): summary.
+pub const ANALYSIS_FORCE_CHAINS: &[FieldSpec] = &[
+    STEP,
+    TIME,
+    GAMMA,
+    f("chain_angle_deg", F64, "deg", "Alignment tolerance α of the method."),
+    f("stressed_particle_count", U64, "", "Particles with major principal stress above the mean."),
+    f("chain_count", U64, "", "Chains of ≥ 3 particles."),
+    f("particles_in_chains", U64, "", "Particles in a chain."),
+    f("chain_particle_fraction", F64, "1", "particles_in_chains over all particles."),
+    f("mean_chain_particles", F64, "1", "Mean particles per chain; NaN without chains."),
+    f("max_chain_particles", U64, "", "Longest chain in particles."),
+    f("mean_chain_length_m", F64, "m", "Mean summed branch length of a chain."),
+    f("chain_orientation_deg", F64, "deg", "Mean axial orientation of the chains in [0, 180)."),
+    f("chain_orientation_order", F64, "1", "|⟨exp(2iθ)⟩| of the chain orientations: 1 all parallel, 0 isotropic."),
+];
+
+/// One row per force chain per frame.
+pub const ANALYSIS_CHAINS: &[FieldSpec] = &[
+    STEP,
+    TIME,
+    GAMMA,
+    f("chain", U32, "", "Chain index within the frame (ordered by the smallest member id)."),
+    f("particle_count", U32, "", "Members."),
+    f("length_m", F64, "m", "Summed branch lengths of the chain's links."),
+    f("orientation_deg", F64, "deg", "Principal axis of the members' centres in [0, 180)."),
+    f("mean_major_stress_pa", F64, "Pa", "Mean major principal stress of the members."),
+    f("first_id", U64, "", "Smallest member id."),
+];
+
+/// The contacts of chosen particles in every frame: the data of a contact-force rose.
+pub const ANALYSIS_ROSE: &[FieldSpec] = &[
+    STEP,
+    TIME,
+    GAMMA,
+    f("particle_id", U64, "", "The chosen particle."),
+    opt("other_id", U64, "", "The other particle; null for a wall."),
+    opt("wall_group", U16, "", "Wall group of a wall contact."),
+    f("angle_deg", F64, "deg", "Direction centre → contact in [0, 360)."),
+    f("normal_force_n", F64, "N", "Normal force."),
+    f("tangential_force_n", F64, "N", "Tangential force on the other body."),
+];
+
+/// Every breakage event with A_f, F_max and σ_t recomputed from its logged contacts.
+pub const ANALYSIS_BREAKAGE_CHECK: &[FieldSpec] = &[
+    EVENT,
+    STEP,
+    TIME,
+    f("parent_id", U64, "", "Id of the particle that broke."),
+    f("anisotropy_logged", F64, "1", "A_f the engine computed."),
+    f("anisotropy_recomputed", F64, "1", "A_f from the event's contact list."),
+    f("f_max_logged_n", F64, "N", "F_max the engine found."),
+    f("f_max_recomputed_n", F64, "N", "Largest normal force in the contact list."),
+    f("tensile_stress_pa", F64, "Pa", "σ_t logged."),
+    f("strength_pa", F64, "Pa", "Strength it was tested against."),
+    f("consistent", Bool, "", "Recomputed A_f and F_max equal the logged ones (to 1e-12 relative)."),
+];
+
+/// `analyze events`: one particle's breakage criterion over the frames before it broke, and at
+/// the breaking step itself (from the event record).
+pub const ANALYSIS_EVENT_HISTORY: &[FieldSpec] = &[
+    STEP,
+    TIME,
+    GAMMA,
+    f("particle_id", U64, "", "The particle that broke."),
+    f("contact_count", U32, "", "Its contacts, walls included."),
+    f("anisotropy", F64, "1", "A_f recomputed from the logged contacts."),
+    f("f_max_n", F64, "N", "Largest normal contact force."),
+    f("tensile_stress_pa", F64, "Pa", "σ_t = F_max / (π r t)."),
+    f("strength_pa", F64, "Pa", "σ_max(r) it is tested against (from the event)."),
+    f("at_break", Bool, "", "True for the row taken from the breakage event (the breaking state)."),
+];
+
+/// The analysis tables: (name, fields), in the order `analyze` reports them; `event_history`
+/// is `analyze events`'s.
+pub fn analysis_tables() -> Vec<(&'static str, &'static [FieldSpec])> {
+    vec![
+        ("breakage_index", ANALYSIS_BREAKAGE_INDEX),
+        ("psd", ANALYSIS_PSD),
+        ("psd_sieves", ANALYSIS_PSD_SIEVES),
+        ("contact_forces", ANALYSIS_CONTACT_FORCES),
+        ("particle_states", ANALYSIS_PARTICLE_STATES),
+        ("fabric", ANALYSIS_FABRIC),
+        ("force_chains", ANALYSIS_FORCE_CHAINS),
+        ("chains", ANALYSIS_CHAINS),
+        ("rose", ANALYSIS_ROSE),
+        ("breakage_check", ANALYSIS_BREAKAGE_CHECK),
+        ("event_history", ANALYSIS_EVENT_HISTORY),
+    ]
+}
+
 /// The run table: one row of run metadata (what `crushdem.run` and `crushdem.run_end` hold).
 pub const RUN: &[FieldSpec] = &[
     f("run_id", Utf8, "", "First 16 hex digits of SHA-256 of the effective scene text (seed included)."),
@@ -504,6 +696,9 @@ pub fn contract_files() -> Vec<(String, String)> {
     for name in crate::tables::TABLES {
         let fields = crate::tables::table_fields(name).expect("known table");
         out.push((format!("parquet/{name}.json"), pretty(&field_table_json(name, "parquet", &fields))));
+    }
+    for (name, fields) in analysis_tables() {
+        out.push((format!("parquet/analysis/{name}.json"), pretty(&field_table_json(name, "parquet", fields))));
     }
     out
 }

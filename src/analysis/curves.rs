@@ -165,3 +165,48 @@ pub fn summarize(c: &ShearCurves) -> Option<ShearSummary> {
         max_inertial_number: c.points.iter().map(|p| p.inertial_number).fold(0.0, f64::max),
     })
 }
+
+/// Per-frame charts of one or more analysed runs against γ (or simulated time for a run without
+/// shear): the study's Figure 13 (mean normal force of all particles, light, and of the
+/// candidates), contact and force anisotropy, and the share of particles in force chains.
+pub fn frame_charts(runs: &[(&str, &crate::analysis::pass::Analysis)]) -> Vec<(&'static str, Chart)> {
+    use crate::analysis::pass::FrameRow;
+    let sheared = runs.iter().any(|(_, a)| a.rows.iter().any(|r| r.shear_strain.is_some()));
+    let x_of = move |r: &FrameRow| if sheared { r.shear_strain } else { Some(r.sim_time_s) };
+    let x_label = if sheared { "shear strain γ" } else { "simulated time (s)" };
+    let series = |name: String,
+                  group: usize,
+                  light: bool,
+                  a: &crate::analysis::pass::Analysis,
+                  f: &dyn Fn(&FrameRow) -> Option<f64>| Series {
+        name,
+        points: a.rows.iter().filter_map(|r| Some((x_of(r)?, f(r)?))).collect(),
+        light,
+        group,
+    };
+    let chart = |title: &str, y: &str, s: Vec<Series>| Chart {
+        title: title.into(),
+        x_label: x_label.into(),
+        y_label: y.into(),
+        log_x: false,
+        series: s,
+    };
+    let mut forces = Vec::new();
+    let mut aniso = Vec::new();
+    let mut chains = Vec::new();
+    for (k, (name, a)) in runs.iter().enumerate() {
+        let thr = a.anisotropy_threshold;
+        forces.push(series(format!("{name} (all)"), k, true, a, &|r| r.forces.map(|f| f.mean_normal_force_n)));
+        forces.push(series(format!("{name} (A_f > {thr})"), k, false, a, &|r| {
+            r.forces.map(|f| f.mean_normal_force_candidates_n)
+        }));
+        aniso.push(series(format!("{name} (contacts)"), k, false, a, &|r| r.networks.map(|n| n.contacts.anisotropy)));
+        aniso.push(series(format!("{name} (forces)"), k, true, a, &|r| r.networks.map(|n| n.forces.anisotropy)));
+        chains.push(series(name.to_string(), k, false, a, &|r| r.forces.map(|_| r.chain_particle_fraction)));
+    }
+    vec![
+        ("normal_force", chart("Average normal contact force: all particles and candidates", "mean f_n (N)", forces)),
+        ("anisotropy", chart("Fabric anisotropy", "a (2(λ1 − λ2)/(λ1 + λ2))", aniso)),
+        ("force_chains", chart("Particles in force chains (Peters et al. 2005)", "fraction", chains)),
+    ]
+}

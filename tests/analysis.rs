@@ -1,0 +1,218 @@
+//! The analysis from a real log against the engine that wrote it: a small simple shear with weak
+//! grains (they crush within the first 1 % of shear), logged with particles and contacts every
+//! 1 000 steps. Hardin's B_r per frame equals the engine's own, A_f recomputed from the logged
+//! contacts equals the engine's A_f to the bit, every breakage event is consistent with its
+//! contact list, one breakage replays, and damaged or truncated logs give what they hold.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use arrow_array::{Array, BooleanArray, Float64Array, UInt64Array};
+use common::{read_parquet, scratch};
+use crushdem::analysis::event::{replay_event, EventError, Which};
+use crushdem::analysis::pass::{self, Analysis, Options};
+use crushdem::replay::Ending;
+use crushdem::scene::Scene;
+use crushdem::sink::NullSink;
+use crushdem::world::World;
+
+fn examples() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("examples")
+}
+
+/// The small specimen, prepared once and saved as a real specimen file.
+fn specimen_file() -> &'static PathBuf {
+    static FILE: OnceLock<PathBuf> = OnceLock::new();
+    FILE.get_or_init(|| {
+        let scene = Scene::from_file(&examples().join("shear_small_specimen.toml"), &[]).unwrap();
+        let mut w = scene.world;
+        crushdem::stages::run(&mut w, &scene.stages, &mut NullSink).unwrap();
+        let path = scratch("analysis-specimen").join("specimen.parquet");
+        let provenance = serde_json::json!({ "spec": scene.specimen.unwrap().spec.describe() });
+        crushdem::specimen_file::write(&path, &w, &provenance).unwrap();
+        path
+    })
+}
+
+struct Run {
+    dir: PathBuf,
+    world: World,
+    analysis: Analysis,
+}
+
+/// The crushing run, logged and analysed once (tables into `dir/analysis`).
+fn crushing() -> &'static Run {
+    static RUN: OnceLock<Run> = OnceLock::new();
+    RUN.get_or_init(|| {
+        let dir = scratch("analysis-run");
+        let text = std::fs::read_to_string(examples().join("shear_small.toml")).unwrap();
+        let specimen = format!("particles.specimen = \"{}\"", specimen_file().display());
+        let overrides = [
+            specimen.as_str(),
+            "breakage = { strength_1mm_pa = 5e5, d_min_break_m = 0.010 }",
+            "simple_shear.consolidation.breakage = false",
+            "simple_shear.target_shear_strain = 0.01",
+            "output.particles.interval_steps = 1000",
+            "output.contacts.interval_steps = 1000",
+            "output.macro.interval_steps = 500",
+        ];
+        let (scene, r) = common::run_logged(&text, &overrides, &dir, false);
+        r.unwrap();
+        crushdem::tables::write_tables(&dir, &dir.join("analysis")).unwrap();
+        let analysis = pass::analyze(&dir, Some(&dir.join("analysis")), &Options::default()).unwrap();
+        Run { dir, world: scene.world, analysis }
+    })
+}
+
+fn f64s<'a>(b: &'a arrow_array::RecordBatch, name: &str) -> &'a Float64Array {
+    b.column_by_name(name).unwrap().as_any().downcast_ref().unwrap()
+}
+
+fn u64s<'a>(b: &'a arrow_array::RecordBatch, name: &str) -> &'a UInt64Array {
+    b.column_by_name(name).unwrap().as_any().downcast_ref().unwrap()
+}
+
+#[test]
+fn hardin_per_frame_equals_the_engines_and_mass_is_conserved() {
+    let run = crushing();
+    let a = &run.analysis;
+    assert!(a.rows.len() > 5, "{} frames", a.rows.len());
+    let macro_ = read_parquet(&run.dir.join("analysis").join("macro.parquet"));
+    let (steps, br) = (u64s(&macro_, "step"), f64s(&macro_, "relative_breakage"));
+    let mut compared = 0;
+    for row in &a.rows {
+        if let Some(k) = (0..macro_.num_rows()).find(|&k| steps.value(k) == row.step && !br.is_null(k)) {
+            assert!((row.relative_breakage - br.value(k)).abs() < 1e-12, "step {}", row.step);
+            compared += 1;
+        }
+    }
+    assert!(compared > 5, "{compared} frames compared");
+    let last = a.rows.last().unwrap();
+    assert!(last.relative_breakage > 0.0 && last.grading.fragment_count > 0, "nothing broke");
+    let m0 = a.rows[0].grading.total_mass_kg;
+    for r in &a.rows {
+        assert!((r.grading.total_mass_kg / m0 - 1.0).abs() < 1e-12, "mass changes at step {}", r.step);
+    }
+    // The tables: the exact curve ends at 1 in every frame, sieves never decrease.
+    let dir = run.dir.join("analysis");
+    let psd = read_parquet(&dir.join("psd.parquet"));
+    let total: usize = a.rows.iter().map(|r| r.grading.particle_count).sum();
+    assert_eq!(psd.num_rows(), total);
+    let (st, at) = (u64s(&psd, "step"), f64s(&psd, "mass_passing"));
+    for k in 0..psd.num_rows() {
+        let end_of_frame = k + 1 == psd.num_rows() || st.value(k + 1) != st.value(k);
+        if end_of_frame {
+            assert!((at.value(k) - 1.0).abs() < 1e-12);
+        }
+    }
+    let sieves = read_parquet(&dir.join("psd_sieves.parquet"));
+    let (st, at) = (u64s(&sieves, "step"), f64s(&sieves, "mass_passing"));
+    for k in 1..sieves.num_rows() {
+        if st.value(k) == st.value(k - 1) {
+            assert!(at.value(k) >= at.value(k - 1));
+        }
+    }
+}
+
+#[test]
+fn anisotropy_from_the_logged_contacts_equals_the_engines() {
+    let run = crushing();
+    let w = &run.world;
+    // The engine's A_f, as `breakage::find` computes it, of every particle at the end.
+    let engine: std::collections::HashMap<u64, f64> = (0..w.particles.len())
+        .map(|k| {
+            let a = crushdem::breakage::anisotropy(w.contacts.contacts_of(k).map(|v| (v.normal, v.normal_n)));
+            (w.particles.id[k], a)
+        })
+        .collect();
+    let states = read_parquet(&run.dir.join("analysis").join("particle_states.parquet"));
+    let (st, id, af) = (u64s(&states, "step"), u64s(&states, "id"), f64s(&states, "anisotropy"));
+    let mut n = 0;
+    for k in 0..states.num_rows() {
+        if st.value(k) == w.step {
+            assert_eq!(af.value(k).to_bits(), engine[&id.value(k)].to_bits(), "particle {}", id.value(k));
+            n += 1;
+        }
+    }
+    assert_eq!(n, w.particles.len(), "the last frame is the final state");
+    let cand: &BooleanArray = states.column_by_name("candidate").unwrap().as_any().downcast_ref().unwrap();
+    assert!((0..states.num_rows()).all(|k| cand.value(k) == (af.value(k) > 0.33)));
+}
+
+#[test]
+fn every_breakage_event_agrees_with_its_contacts_and_one_replays() {
+    let run = crushing();
+    let a = &run.analysis;
+    assert!(a.events_checked > 0);
+    assert_eq!(a.events_inconsistent, 0);
+    let out = run.dir.join("event0");
+    let r = replay_event(&run.dir, Which::Event(0), Some(&out)).unwrap();
+    let last = r.history.last().unwrap();
+    assert!(last.at_break);
+    assert_eq!(last.anisotropy, r.event.anisotropy);
+    assert!(last.anisotropy > 0.33 && r.event.tensile_stress_pa >= r.event.strength_pa);
+    assert!(r.history.len() >= 2, "no frame before the break");
+    assert!(r.history[..r.history.len() - 1].iter().all(|h| h.step <= r.event.step && !h.at_break));
+    assert!(r.neighbourhood.discs.len() > 9, "neighbours, the parent and eight fragments");
+    let by_particle = replay_event(&run.dir, Which::Particle(r.event.parent_id), None).unwrap();
+    assert_eq!(by_particle.index, 0);
+    for f in ["event_history.parquet", "event_history.png", "event_history.svg", "neighbourhood.png"] {
+        assert!(out.join(f).is_file(), "{f}");
+    }
+    assert_eq!(read_parquet(&out.join("event_history.parquet")).num_rows(), r.history.len());
+    let none = replay_event(&run.dir, Which::Event(100_000), None).unwrap_err();
+    assert!(matches!(none, EventError::NoEvent { k: 100_000, .. }), "{none}");
+    assert!(none.to_string().contains("no event 100000"), "{none}");
+    let never = replay_event(&run.dir, Which::Particle(u64::MAX), None).unwrap_err();
+    assert!(never.to_string().contains("never broke"), "{never}");
+}
+
+/// The contact forces, fabric and chain tables hold one row per frame with contacts, and the
+/// candidates' mean force is bracketed as a part of the whole.
+#[test]
+fn per_frame_tables_are_consistent() {
+    let run = crushing();
+    let dir = run.dir.join("analysis");
+    let frames = run.analysis.rows.iter().filter(|r| r.forces.is_some()).count();
+    for t in ["contact_forces", "fabric", "force_chains"] {
+        assert_eq!(read_parquet(&dir.join(format!("{t}.parquet"))).num_rows(), frames, "{t}");
+    }
+    for r in &run.analysis.rows {
+        let f = r.forces.unwrap();
+        let (c, o) = (f.mean_normal_force_candidates_n, f.mean_normal_force_others_n);
+        if c.is_finite() && o.is_finite() {
+            let (lo, hi) = (c.min(o), c.max(o));
+            assert!(f.mean_normal_force_n >= lo - 1e-9 && f.mean_normal_force_n <= hi + 1e-9);
+        }
+        let n = r.networks.unwrap();
+        assert!((n.contacts.tensor.xx + n.contacts.tensor.yy - 1.0).abs() < 1e-12);
+        assert!(n.strong_fraction > 0.0 && n.strong_fraction < 1.0);
+        assert!(n.strong_stress_share > n.strong_fraction, "the strong network carries more than its share");
+    }
+    let chains = read_parquet(&dir.join("chains.parquet"));
+    let sizes: &arrow_array::UInt32Array =
+        chains.column_by_name("particle_count").unwrap().as_any().downcast_ref().unwrap();
+    assert!(chains.num_rows() > 0 && (0..chains.num_rows()).all(|k| sizes.value(k) >= 3));
+    assert!(!run.analysis.rose_particles.is_empty() && !run.analysis.roses.is_empty());
+    assert!(!run.analysis.snapshots.is_empty());
+}
+
+/// A log cut in the middle (a killed run) is analysed up to the cut; garbage is an error, never
+/// a panic.
+#[test]
+fn a_truncated_log_gives_the_frames_before_the_cut() {
+    let run = crushing();
+    let bytes = std::fs::read(run.dir.join("run.mcap")).unwrap();
+    let dir = scratch("analysis-cut");
+    std::fs::write(dir.join("run.mcap"), &bytes[..bytes.len() / 2]).unwrap();
+    let a = pass::analyze(&dir, Some(&dir.join("analysis")), &Options::default()).unwrap();
+    assert!(matches!(a.ending, Ending::Truncated { .. }), "{:?}", a.ending);
+    assert!(!a.rows.is_empty() && a.rows.len() < run.analysis.rows.len());
+    for (x, y) in a.rows.iter().zip(&run.analysis.rows) {
+        assert_eq!(x.relative_breakage, y.relative_breakage);
+    }
+    std::fs::write(dir.join("run.mcap"), b"not a log at all").unwrap();
+    assert!(pass::analyze(&dir, None, &Options::default()).is_err());
+}
