@@ -109,7 +109,16 @@ where
         .x_desc(&chart.x_label)
         .y_desc(&chart.y_label)
         .x_label_formatter(&x_fmt)
-        .y_label_formatter(&|v| format!("{v:.3}"))
+        .y_label_formatter(&|v| {
+            let digits = if v.abs() >= 100.0 {
+                0
+            } else if v.abs() >= 1.0 {
+                2
+            } else {
+                3
+            };
+            format!("{v:.digits$}")
+        })
         .label_style(("sans-serif", 15))
         .axis_desc_style(("sans-serif", 17))
         .light_line_style(WHITE.mix(0.0))

@@ -53,6 +53,22 @@ fn default_scene_runs_and_summarises() {
     let (ok, stdout, _) = analyze(&["inspect", o]);
     assert!(ok, "{stdout}");
     assert!(stdout.contains("state      complete") && stdout.contains("/frame/particles"), "{stdout}");
+    // The analysis tables and figures of a run without shear or breakage: snapshots of its
+    // first and last frames; bad options and absent breakages are clear errors.
+    let (ok, stdout, stderr) = analyze(&[o, "--plots"]);
+    assert!(ok, "{stderr}");
+    assert!(stdout.contains("breakage_index") && stdout.contains("figures in"), "{stdout}");
+    let snapshots = std::fs::read_dir(out.join("analysis/figures"))
+        .unwrap()
+        .filter(|e| e.as_ref().unwrap().file_name().to_string_lossy().starts_with("snapshot_step_"))
+        .count();
+    assert_eq!(snapshots, 4, "first and last frame, PNG and SVG");
+    let (ok, _, stderr) = analyze(&["events", o, "--event", "0"]);
+    assert!(!ok && stderr.contains("the log has 0 breakage events"), "{stderr}");
+    let (ok, _, stderr) = analyze(&["events", o]);
+    assert!(!ok && stderr.contains("--event"), "{stderr}");
+    let (ok, _, stderr) = analyze(&[o, "--chain-angle-deg", "120"]);
+    assert!(!ok && stderr.contains("--chain-angle-deg 120"), "{stderr}");
 }
 
 #[test]

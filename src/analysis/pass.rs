@@ -176,11 +176,13 @@ impl Pass<'_> {
             chain_count: 0,
             chain_particle_fraction: f64::NAN,
         };
+        // Without a contacts frame every particle is contact-free: the pictures still show the
+        // discs, the contact products are left out.
+        let states = forces::particle_states(&s);
+        let ch = chains::find(&s, &states, self.opts.chain_angle_deg.to_radians());
         if s.has_contacts() {
-            let states = forces::particle_states(&s);
             let summary = forces::summarize(&s, &states, self.threshold);
             let nets = fabric::networks(&s);
-            let ch = chains::find(&s, &states, self.opts.chain_angle_deg.to_radians());
             self.contact_tables(&s, &states, &summary, &nets, &ch)?;
             self.roses(&s)?;
             let in_chains = ch.chain_of.iter().filter(|c| c.is_some()).count();
@@ -188,8 +190,8 @@ impl Pass<'_> {
             row.networks = Some(nets);
             row.chain_count = ch.chains.len();
             row.chain_particle_fraction = in_chains as f64 / s.len().max(1) as f64;
-            self.keep_pictures(&s, &states, &ch);
         }
+        self.keep_pictures(&s, &states, &ch);
         self.out.rows.push(row);
         Ok(())
     }
