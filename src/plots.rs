@@ -48,6 +48,18 @@ fn significant(v: f64) -> String {
     format!("{v:.digits$}")
 }
 
+/// Axis labels: no decimals from 100 up, two from 1 up, three below.
+fn plain(v: f64) -> String {
+    let digits = if v.abs() >= 100.0 {
+        0
+    } else if v.abs() >= 1.0 {
+        2
+    } else {
+        3
+    };
+    format!("{v:.digits$}")
+}
+
 fn register_font() {
     static ONCE: std::sync::Once = std::sync::Once::new();
     ONCE.call_once(|| {
@@ -104,21 +116,12 @@ where
         .build_cartesian_2d(x0..x1, y0..y1)
         .map_err(e)?;
     let log_x = chart.log_x;
-    let x_fmt = move |v: &f64| if log_x { significant(10f64.powf(*v)) } else { format!("{v:.3}") };
+    let x_fmt = move |v: &f64| if log_x { significant(10f64.powf(*v)) } else { plain(*v) };
     c.configure_mesh()
         .x_desc(&chart.x_label)
         .y_desc(&chart.y_label)
         .x_label_formatter(&x_fmt)
-        .y_label_formatter(&|v| {
-            let digits = if v.abs() >= 100.0 {
-                0
-            } else if v.abs() >= 1.0 {
-                2
-            } else {
-                3
-            };
-            format!("{v:.digits$}")
-        })
+        .y_label_formatter(&|v| plain(*v))
         .label_style(("sans-serif", 15))
         .axis_desc_style(("sans-serif", 17))
         .light_line_style(WHITE.mix(0.0))

@@ -89,4 +89,17 @@ fn replay_memory_is_bounded_by_a_frame_not_the_log() {
     // fraction of the log.
     assert!(peak < 12 * frame as usize, "peak {peak} B for frames of {frame} B");
     assert!(peak < rep.payload_bytes as usize / 5);
+
+    // The analysis pass over the same log (tables, pictures of the first and last frame and
+    // of the current one, per-frame summaries): bounded by a few frames too.
+    let base = NOW.load(Ordering::Relaxed);
+    PEAK.store(base, Ordering::Relaxed);
+    let opts = crushdem::analysis::pass::Options::default();
+    let a = crushdem::analysis::pass::analyze(&dir, Some(&dir.join("analysis")), &opts).unwrap();
+    let peak = PEAK.load(Ordering::Relaxed) - base;
+    eprintln!("analysis peak {} MB", peak >> 20);
+    assert_eq!(a.rows.len(), 61);
+    assert_eq!(a.snapshots.len(), 2);
+    assert!(peak < 20 * frame as usize, "peak {peak} B for frames of {frame} B");
+    assert!(peak < rep.payload_bytes as usize / 3);
 }

@@ -210,3 +210,50 @@ pub fn frame_charts(runs: &[(&str, &crate::analysis::pass::Analysis)]) -> Vec<(&
         ("force_chains", chart("Particles in force chains (Peters et al. 2005)", "fraction", chains)),
     ]
 }
+
+/// One run's charts at its kept frames (the chosen strains): the exact mass PSD (PSD evolution)
+/// and the complementary distribution of force-chain lengths, P(a chain has ≥ n particles).
+pub fn kept_charts(name: &str, a: &crate::analysis::pass::Analysis) -> Vec<(&'static str, Chart)> {
+    let label = |k: &crate::analysis::pass::Kept| match k.shear_strain {
+        Some(g) => format!("γ = {g:.3}"),
+        None => format!("step {}", k.step),
+    };
+    let psd = Chart {
+        title: format!("{name}: mass PSD at the chosen strains"),
+        x_label: "diameter D (mm)".into(),
+        y_label: "mass passing".into(),
+        log_x: true,
+        series: a
+            .snapshots
+            .iter()
+            .enumerate()
+            .map(|(i, k)| Series {
+                name: label(k),
+                points: k.psd_curve.iter().map(|&(d, p)| (1e3 * d, p)).collect(),
+                light: false,
+                group: i,
+            })
+            .collect(),
+    };
+    let lengths = Chart {
+        title: format!("{name}: force-chain lengths"),
+        x_label: "particles in the chain n".into(),
+        y_label: "fraction of chains with ≥ n particles".into(),
+        log_x: false,
+        series: a
+            .snapshots
+            .iter()
+            .enumerate()
+            .filter(|(_, k)| !k.chain_sizes.is_empty())
+            .map(|(i, k)| {
+                let max = k.chain_sizes.iter().copied().max().unwrap_or(3);
+                let total = k.chain_sizes.len() as f64;
+                let points = (3..=max)
+                    .map(|n| (n as f64, k.chain_sizes.iter().filter(|&&s| s >= n).count() as f64 / total))
+                    .collect();
+                Series { name: label(k), points, light: false, group: i }
+            })
+            .collect(),
+    };
+    vec![("psd_evolution", psd), ("chain_lengths", lengths)]
+}

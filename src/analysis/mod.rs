@@ -12,4 +12,6 @@ pub mod granulometry;
 pub mod pass;
 pub mod snapshot;
 
-pub use curves::{frame_charts, shear_charts, shear_curves, summarize, ShearCurves, ShearPoint, ShearSummary};
+pub use curves::{
+    frame_charts, kept_charts, shear_charts, shear_curves, summarize, ShearCurves, ShearPoint, ShearSummary,
+};

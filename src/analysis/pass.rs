@@ -45,7 +45,8 @@ impl Default for Options {
     }
 }
 
-/// The per-frame numbers a figure needs (the tables hold everything).
+/// The per-frame numbers a figure needs (the tables hold everything; `grading.curve` is left
+/// empty here, so memory does not grow with frames × particles).
 #[derive(Clone, Debug)]
 pub struct FrameRow {
     pub step: u64,
@@ -68,13 +69,16 @@ pub struct RoseFrame {
     pub contacts: Vec<(Vec2, f64)>,
 }
 
-/// A snapshot picture kept for a chosen strain (or the first / last frame of a run without shear).
+/// A frame kept for a chosen strain (or the first / last frame of a run without shear): its
+/// picture, exact mass PSD and chain sizes, for the figures.
 #[derive(Clone, Debug)]
 pub struct Kept {
     pub label: String,
     pub step: u64,
     pub shear_strain: Option<f64>,
     pub picture: Picture,
+    pub psd_curve: Vec<(f64, f64)>,
+    pub chain_sizes: Vec<usize>,
 }
 
 #[derive(Debug)]
@@ -140,7 +144,7 @@ impl Pass<'_> {
     fn snapshot(&mut self, mut s: Snapshot) -> Result<(), TableError> {
         s.shear_strain = self.gamma.filter(|(st, _)| *st == s.step).map(|(_, g)| g);
         let (step, t, g) = (s.step, s.sim_time_s, s.shear_strain);
-        let grading = Grading::of(&s.diameters_m(), &s.mass_kg, &s.generation);
+        let mut grading = Grading::of(&s.diameters_m(), &s.mass_kg, &s.generation);
         let b_p0 = *self.b_p0.get_or_insert(grading.breakage_potential);
         let (b_t, b_r) = grading.hardin(b_p0);
         if self.tables.is_some() {
@@ -165,6 +169,7 @@ impl Pass<'_> {
                     "uniformity": grading.d60_m / grading.d10_m}),
             )?;
         }
+        let curve = std::mem::take(&mut grading.curve);
         let mut row = FrameRow {
             step,
             sim_time_s: t,
@@ -191,7 +196,7 @@ impl Pass<'_> {
             row.chain_count = ch.chains.len();
             row.chain_particle_fraction = in_chains as f64 / s.len().max(1) as f64;
         }
-        self.keep_pictures(&s, &states, &ch);
+        self.keep_pictures(&s, &states, &ch, &curve);
         self.out.rows.push(row);
         Ok(())
     }
@@ -291,7 +296,7 @@ impl Pass<'_> {
         Ok(())
     }
 
-    fn keep_pictures(&mut self, s: &Snapshot, states: &[ParticleState], ch: &Chains) {
+    fn keep_pictures(&mut self, s: &Snapshot, states: &[ParticleState], ch: &Chains, curve: &[(f64, f64)]) {
         let label_of = |s: &Snapshot| match s.shear_strain {
             Some(g) => format!("γ = {g:.3} (step {})", s.step),
             None => format!("step {}, t = {:.4} s", s.step, s.sim_time_s),
@@ -301,6 +306,8 @@ impl Pass<'_> {
             label,
             step: s.step,
             shear_strain: s.shear_strain,
+            psd_curve: curve.to_vec(),
+            chain_sizes: ch.chains.iter().map(|c| c.members.len()).collect(),
         };
         if self.first.is_none() {
             self.first = Some(make(label_of(s)));

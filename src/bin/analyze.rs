@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use anyhow::Result;
 use clap::{Parser, Subcommand};
 use crushdem::analysis::pass::{self, rose_picture, Analysis, Kept, Options, RoseFrame};
-use crushdem::analysis::{frame_charts, shear_charts, shear_curves, summarize, ShearCurves};
+use crushdem::analysis::{frame_charts, kept_charts, shear_charts, shear_curves, summarize, ShearCurves};
 use crushdem::log::{META_ENVIRONMENT, META_RUN, META_RUN_END};
 use crushdem::replay::{self, Ending};
 use crushdem::tables;
@@ -241,6 +241,10 @@ fn draw(dir: &Path, runs: &[(String, ShearCurves, Analysis)]) -> Result<usize> {
     }
     let prefix = |name: &str| if runs.len() > 1 { format!("{name}_") } else { String::new() };
     for (name, _, a) in runs {
+        for (stem, chart) in kept_charts(name, a) {
+            write(&chart, &dir.join(format!("{}{stem}", prefix(name)))).map_err(fail)?;
+            n += 1;
+        }
         for k in &a.snapshots {
             let tag = match k.shear_strain {
                 // No dot in a stem: `with_extension` would cut at it.
