@@ -2,8 +2,8 @@
 //!
 //! - `log_cost/{none,every_100}/N`: 100 steps of a dense packing without a log, and with
 //!   particle + contact frames and the macro series every 100 steps written to MCAP.
-//! - `replay/{read,tables}`: streaming a log of 20 000-disc frames, alone and into Parquet,
-//!   as bytes of uncompressed frame data per second.
+//! - `replay/{read,tables,analysis}`: streaming a log of 20 000-disc frames, alone, into Parquet,
+//!   and through every analysis product, as bytes of uncompressed frame data per second.
 
 mod common;
 
@@ -132,6 +132,12 @@ fn replay(c: &mut Criterion) {
         })
     });
     g.bench_function("tables", |b| b.iter(|| crushdem::tables::write_tables(&dir, &dir.join("analysis")).unwrap()));
+    // Every analysis table of the same 31 frames of 20 000 discs (PSD, Hardin, A_f, fabric,
+    // chains, rose, pictures kept): the per-frame analysis against the plain replay above.
+    let opts = crushdem::analysis::pass::Options::default();
+    g.bench_function("analysis", |b| {
+        b.iter(|| crushdem::analysis::pass::analyze(&dir, Some(&dir.join("analysis")), &opts).unwrap())
+    });
     g.finish();
 }
 

@@ -31,4 +31,5 @@ pub mod specimen_file;
 pub mod stages;
 pub mod stepper;
 pub mod tables;
+pub mod vtk;
 pub mod world;

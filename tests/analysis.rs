@@ -216,3 +216,26 @@ fn a_truncated_log_gives_the_frames_before_the_cut() {
     std::fs::write(dir.join("run.mcap"), b"not a log at all").unwrap();
     assert!(pass::analyze(&dir, None, &Options::default()).is_err());
 }
+
+/// The ParaView export: one discs file per particles frame and one contacts file where the
+/// contacts channel has the frame, both series listed in step order; a cut log exports what it
+/// holds.
+#[test]
+fn vtk_export_writes_every_frame_and_a_series() {
+    let run = crushing();
+    let out = run.dir.join("vtk");
+    let e = crushdem::vtk::export(&run.dir, &out, 1, None).unwrap();
+    assert_eq!(e.frames.len(), run.analysis.rows.len());
+    assert!(e.frames.iter().all(|f| f.2.is_file() && f.3.as_ref().is_some_and(|c| c.is_file())));
+    assert!(e.frames.windows(2).all(|w| w[0].0 < w[1].0));
+    let pvd = std::fs::read_to_string(out.join("discs.pvd")).unwrap();
+    assert_eq!(pvd.matches("<DataSet ").count(), e.frames.len());
+    let every3 = crushdem::vtk::export(&run.dir, &run.dir.join("vtk3"), 3, None).unwrap();
+    assert_eq!(every3.frames.len(), e.frames.len().div_ceil(3));
+    let bytes = std::fs::read(run.dir.join("run.mcap")).unwrap();
+    let cut = scratch("vtk-cut");
+    std::fs::write(cut.join("run.mcap"), &bytes[..bytes.len() / 2]).unwrap();
+    let part = crushdem::vtk::export(&cut, &cut.join("vtk"), 1, None).unwrap();
+    assert!(matches!(part.ending, Ending::Truncated { .. }));
+    assert!(!part.frames.is_empty() && part.frames.len() < e.frames.len());
+}

@@ -97,7 +97,7 @@ pub struct Analysis {
 }
 
 /// The run's A_f threshold from the logged scene text.
-fn threshold_of(run: &BTreeMap<String, String>) -> Option<f64> {
+pub(crate) fn threshold_of(run: &BTreeMap<String, String>) -> Option<f64> {
     let scene: toml::Value = toml::from_str(run.get("scene_toml")?).ok()?;
     scene.get("breakage")?.get("anisotropy_threshold")?.as_float()
 }

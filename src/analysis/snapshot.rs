@@ -51,6 +51,9 @@ pub struct Snapshot {
     pub x_m: Vec<Vec2>,
     pub radius_m: Vec<f64>,
     pub mass_kg: Vec<f64>,
+    pub parent_id: Vec<Option<u64>>,
+    pub v_m_s: Vec<Vec2>,
+    pub omega_rad_s: Vec<f64>,
     /// `None` when the contacts channel had no frame at this step.
     pub contacts: Option<Vec<ContactRow>>,
     start: Vec<usize>,
@@ -75,6 +78,9 @@ impl Snapshot {
             s.x_m.push(x);
             s.radius_m.push(r);
             s.mass_kg.push(m);
+            s.parent_id.push(None);
+            s.v_m_s.push(Vec2::ZERO);
+            s.omega_rad_s.push(0.0);
         }
         s.index();
         s
@@ -90,6 +96,9 @@ impl Snapshot {
         let (x, y) = (column::<Float64Array>(particles, "x_m")?, column::<Float64Array>(particles, "y_m")?);
         let r = column::<Float64Array>(particles, "radius_m")?;
         let m = column::<Float64Array>(particles, "mass_kg")?;
+        let parent = column::<UInt64Array>(particles, "parent_id")?;
+        let (vx, vy) = (column::<Float64Array>(particles, "vx_m_s")?, column::<Float64Array>(particles, "vy_m_s")?);
+        let omega = column::<Float64Array>(particles, "omega_rad_s")?;
         let n = ids.len();
         let mut s = Snapshot {
             step: if n > 0 { step.value(0) } else { 0 },
@@ -99,6 +108,9 @@ impl Snapshot {
             x_m: (0..n).map(|k| Vec2::new(x.value(k), y.value(k))).collect(),
             radius_m: r.values().to_vec(),
             mass_kg: m.values().to_vec(),
+            parent_id: (0..n).map(|k| (!parent.is_null(k)).then(|| parent.value(k))).collect(),
+            v_m_s: (0..n).map(|k| Vec2::new(vx.value(k), vy.value(k))).collect(),
+            omega_rad_s: omega.values().to_vec(),
             ..Default::default()
         };
         if let Some(c) = contacts {

@@ -2,6 +2,7 @@
 //! channels, then the analysis products per frame), no re-run.
 //! `analyze figures RUN...` — the study's figures, several runs overlaid.
 //! `analyze events RUN (--event K | --particle ID)` — one breakage replayed.
+//! `analyze export-vtk RUN` — ParaView series of the discs and contacts.
 //! `analyze inspect LOG` — what a log holds, and whether it is complete.
 
 use std::path::{Path, PathBuf};
@@ -93,6 +94,21 @@ enum Command {
         #[command(flatten)]
         products: Products,
     },
+    /// ParaView files: a `.vtp` of the discs and one of the contacts per particles frame, and
+    /// the `discs.pvd` / `contacts.pvd` time series.
+    ExportVtk {
+        /// Run directory or log file.
+        run: PathBuf,
+        /// Output directory. Default: <run directory>/vtk.
+        #[arg(short, long, value_name = "OUT_DIR")]
+        out: Option<PathBuf>,
+        /// Export every N-th particles frame.
+        #[arg(long, value_name = "N", default_value_t = 1)]
+        every: usize,
+        /// A_f threshold of the `candidate` flag. Default: the run's own, else 0.33.
+        #[arg(long, value_name = "A_F")]
+        anisotropy_threshold: Option<f64>,
+    },
     /// One breakage replayed: the particle's A_f, F_max and σ_t against its strength over the
     /// frames before it broke, and its neighbourhood at the breaking step.
     Events {
@@ -126,6 +142,9 @@ fn real_main() -> Result<i32> {
         Some(Command::Inspect { log, scene }) => inspect(&log, scene),
         Some(Command::Figures { runs, out, products }) => figures(&runs, &out, &products.options()?),
         Some(Command::Events { run, event, particle, out }) => events(&run, event, particle, out),
+        Some(Command::ExportVtk { run, out, every, anisotropy_threshold }) => {
+            export_vtk(&run, out, every, anisotropy_threshold)
+        }
         None => {
             let Some(run) = args.run else {
                 anyhow::bail!("no run given: `analyze RUN_DIR [-o OUT_DIR]` or `analyze inspect LOG` (see --help)");
@@ -281,6 +300,31 @@ fn pick_rose_frames<'a>(frames: &[&'a RoseFrame], kept: &[Kept]) -> Vec<&'a Rose
         v.push(l);
     }
     v
+}
+
+fn export_vtk(run: &Path, out: Option<PathBuf>, every: usize, threshold: Option<f64>) -> Result<i32> {
+    anyhow::ensure!(every >= 1, "--every {every}: expected a positive number of frames");
+    if let Some(a) = threshold {
+        anyhow::ensure!((0.0..1.0).contains(&a), "--anisotropy-threshold {a}: expected a number in [0, 1)");
+    }
+    let out = out.unwrap_or_else(|| run_dir_of(run).join("vtk"));
+    let e = crushdem::vtk::export(run, &out, every, threshold)?;
+    let with_contacts = e.frames.iter().filter(|f| f.3.is_some()).count();
+    println!(
+        "{} frames ({} with contacts) in {}: open discs.pvd{} in ParaView",
+        e.frames.len(),
+        with_contacts,
+        out.display(),
+        if with_contacts > 0 { " and contacts.pvd" } else { "" }
+    );
+    if !matches!(e.ending, Ending::Complete) {
+        eprintln!("warning: log {}; the series ends at its last whole frame", describe(&e.ending));
+    }
+    if let Some(err) = &e.error {
+        eprintln!("error: {err}");
+        return Ok(2);
+    }
+    Ok(0)
 }
 
 fn events(run: &Path, event: Option<u64>, particle: Option<u64>, out: Option<PathBuf>) -> Result<i32> {
