@@ -124,3 +124,21 @@ fn breakage_events_serialise_with_the_schema_fields() {
     fw.sort();
     assert_eq!(fk, fw);
 }
+
+/// `docs/tables/` is generated from the same field lists (bless as above).
+#[test]
+fn table_pages_match_the_code() {
+    let dir = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/docs/tables"));
+    let bless = std::env::var_os("CRUSHDEM_BLESS_SCHEMAS").is_some();
+    let mut stale = Vec::new();
+    for (file, text) in schema::table_pages() {
+        let p = dir.join(&file);
+        if bless {
+            std::fs::create_dir_all(dir).unwrap();
+            std::fs::write(&p, &text).unwrap();
+        } else if std::fs::read_to_string(&p).ok().as_deref() != Some(text.as_str()) {
+            stale.push(file);
+        }
+    }
+    assert!(stale.is_empty(), "docs/tables disagrees with the code for {stale:?}; bless (see this file's doc)");
+}

@@ -702,3 +702,90 @@ pub fn contract_files() -> Vec<(String, String)> {
     }
     out
 }
+
+/// What each Parquet table holds, one line, and what one row is.
+pub fn table_summary(name: &str) -> (&'static str, &'static str) {
+    match name {
+        "run" => ("The run: scene, seed, versions, how it ended.", "the run"),
+        "stages" => ("Stage starts and ends, with why each ended.", "a stage event"),
+        "macro" => ("The macro series: time step, energies, contacts, and the simple-shear measurements.", "a sample"),
+        "particles" => ("Every particle of every particles frame.", "a particle at a frame"),
+        "contacts" => ("Every active contact of every contacts frame.", "a contact at a frame"),
+        "walls" => ("Every wall group of every walls frame: motion, displacement, force.", "a wall group at a frame"),
+        "breakage_events" => ("Every breakage: the parent, why it broke.", "a breakage event"),
+        "breakage_fragments" => ("The fragments of every breakage.", "a fragment"),
+        "breakage_contacts" => ("The parent's contacts at the moment it broke.", "a contact of a breaking parent"),
+        "breakage_index" => ("Hardin's B_p, B_t, B_r and the characteristic sizes per frame.", "a frame"),
+        "psd" => ("The exact mass PSD of every frame.", "a particle at a frame (ascending size)"),
+        "psd_sieves" => ("The mass PSD on the sieve series 2^(k/4) mm.", "a sieve at a frame"),
+        "contact_forces" => ("Mean normal contact force of all particles and of the breakage candidates.", "a frame"),
+        "particle_states" => {
+            ("A_f, F_max, σ_t, principal stress, candidate flag and chain of every particle.", "a particle at a frame")
+        }
+        "fabric" => ("Contact and force fabric, strong and weak networks.", "a frame"),
+        "force_chains" => ("Force-chain statistics (Peters et al. 2005).", "a frame"),
+        "chains" => ("Every force chain.", "a chain at a frame"),
+        "rose" => ("The contacts of the rose particles.", "a contact of a rose particle at a frame"),
+        "breakage_check" => {
+            ("Every breakage event's A_f and F_max recomputed from its contact list.", "a breakage event")
+        }
+        "event_history" => {
+            ("`analyze events`: one particle's breakage criterion before it broke.", "a frame (and the break)")
+        }
+        _ => ("", ""),
+    }
+}
+
+/// Every table page of `docs/tables/` as the code defines it: (file name, Markdown).
+pub fn table_pages() -> Vec<(String, String)> {
+    let mut all: Vec<(String, Vec<FieldSpec>, bool)> = crate::tables::TABLES
+        .iter()
+        .map(|n| (n.to_string(), crate::tables::table_fields(n).expect("known table"), false))
+        .collect();
+    all.extend(analysis_tables().into_iter().map(|(n, f)| (n.to_string(), f.to_vec(), true)));
+    let mut index = String::from(
+        "# Parquet tables\n\nGenerated from `src/log/schema.rs` (`CRUSHDEM_BLESS_SCHEMAS=1 cargo test --test schemas` \
+         regenerates; a test keeps them equal to the code). `analyze RUN_DIR` writes all of them into \
+         `RUN_DIR/analysis/`; units are in the column names and in each column's field metadata (`unit`).\n\n\
+         | table | one row is | holds |\n|---|---|---|\n",
+    );
+    let mut pages = Vec::new();
+    for (name, fields, derived) in &all {
+        let (what, row) = table_summary(name);
+        index.push_str(&format!("| [{name}]({name}.md) | {row} | {what} |\n"));
+        let mut p = format!("# `{name}.parquet`\n\n{what} One row is {row}.\n\n");
+        p.push_str(if *derived {
+            "Computed by `analyze` from the log (not in the log itself); methods in [../analysis.md](../analysis.md).\n\n"
+        } else {
+            "A channel of the log, flattened by `analyze` (see [../../schemas/README.md](../../schemas/README.md)).\n\n"
+        });
+        p.push_str("| column | type | unit | null | meaning |\n|---|---|---|---|---|\n");
+        for s in fields {
+            let unit = if s.unit.is_empty() { "" } else { s.unit };
+            let null = if s.nullable { "yes" } else { "" };
+            p.push_str(&format!(
+                "| `{}` | {} | {unit} | {null} | {} |\n",
+                s.name,
+                s.ty.name(),
+                s.doc.replace('|', "\\|")
+            ));
+        }
+        let keys: Vec<&str> =
+            ["event", "step", "sim_time_s", "id"].into_iter().filter(|k| fields.iter().any(|s| s.name == *k)).collect();
+        let dir = if name == "event_history" { "analysis/event_K" } else { "analysis" };
+        p.push_str(&format!(
+            "\n```python\nimport polars as pl, pandas as pd\ndf = pl.read_parquet(\"runs/RUN/{dir}/{name}.parquet\")\n\
+             many = pl.scan_parquet(\"runs/*/{dir}/{name}.parquet\").collect()   # several runs\n\
+             pdf = pd.read_parquet(\"runs/RUN/{dir}/{name}.parquet\")            # nulls as NaN / <NA>\n```\n"
+        ));
+        if !keys.is_empty() {
+            p.push_str(&format!(
+                "\nJoin with the other tables of the run on {}.\n",
+                keys.iter().map(|k| format!("`{k}`")).collect::<Vec<_>>().join(", ")
+            ));
+        }
+        pages.push((format!("{name}.md"), p));
+    }
+    pages.push(("README.md".into(), index));
+    pages
+}
