@@ -1,0 +1,12 @@
+# crushdem workflow settings (override with `--config key=value` or `--configfile`).
+# How to call the binaries: from the checkout through cargo (builds on first use), or an installed
+# path on a cluster, e.g. simulate: /opt/crushdem/bin/simulate.
+simulate: "cargo run --release --quiet --bin simulate --"
+analyze: "cargo run --release --quiet --bin analyze --"
+# Everything the workflow writes goes under this folder.
+results: "results"
+# Threads per simulation (results do not depend on it).
+threads: 1
+# The sweep's parameter table (tab-separated): run, scene, specimen_scene, seed, then any scene
+# keys as columns (each becomes `--set KEY=VALUE` and a Hive partition `KEY=VALUE`).
+sweep_table: "pipelines/sweeps/stress_seed_strength.tsv"

@@ -1,0 +1,25 @@
+# snakemake -s pipelines/Snakefile --profile pipelines/profiles/slurm
+# Needs `pip install snakemake snakemake-executor-plugin-slurm`; adapt the partition and account.
+executor: slurm
+jobs: 200
+latency-wait: 60
+keep-going: true
+printshellcmds: true
+# A job that failed or was pre-empted is submitted again (it restarts its run from the start:
+# the run folder's log is replaced, see pipelines/README.md).
+retries: 2
+default-resources:
+  slurm_partition: "compute"
+  slurm_account: "my_account"
+  runtime: 30
+  mem_mb: 2000
+  cpus_per_task: 1
+set-resources:
+  specimen:
+    runtime: 20
+  shear:
+    runtime: 120
+    mem_mb: 4000
+  sweep_shear:
+    runtime: 120
+    mem_mb: 4000
