@@ -431,3 +431,52 @@ fn breakage_events_round_trip_into_their_tables() {
         );
     }
 }
+
+/// The optional Foxglove channel: Foxglove's schema record, one scene per particles frame with a
+/// cylinder per disc at its logged position, deterministic across thread counts, skipped by the
+/// replay (the tables are those of the same run without it) and by the HDF5 backend.
+#[test]
+fn the_foxglove_channel_draws_every_particles_frame_and_changes_no_table() {
+    let mut with: Vec<String> = SHORT.iter().map(|s| s.to_string()).collect();
+    with.push("output.foxglove = { interval_steps = 1000 }".into());
+    let with: Vec<&str> = with.iter().map(String::as_str).collect();
+    let mut logs = Vec::new();
+    for threads in [1, 2] {
+        let dir = scratch(&format!("foxglove{threads}"));
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        let (_, r) = pool.install(|| run_logged(DEPOSITION, &with, &dir, true));
+        r.unwrap();
+        logs.push((dir.clone(), messages(&dir.join("run.mcap"))));
+    }
+    assert!(logs[0].1 == logs[1].1, "messages differ between 1 and 2 threads");
+    let (dir, msgs) = &logs[0];
+    let bytes = std::fs::read(dir.join("run.mcap")).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().expect("summary");
+    let ch = summary.channels.values().find(|c| c.topic == "/foxglove/scene").expect("the channel");
+    let sch = ch.schema.as_ref().unwrap();
+    assert_eq!(
+        (sch.name.as_str(), sch.encoding.as_str(), ch.message_encoding.as_str()),
+        ("foxglove.SceneUpdate", "jsonschema", "json")
+    );
+    assert!(&sch.data[..] == crushdem::log::foxglove::SCENE_UPDATE_SCHEMA.as_bytes(), "not Foxglove's schema verbatim");
+    let scenes: Vec<&(String, u64, Vec<u8>)> = msgs.iter().filter(|m| m.0 == "/foxglove/scene").collect();
+    let frames: Vec<&(String, u64, Vec<u8>)> = msgs.iter().filter(|m| m.0 == "/frame/particles").collect();
+    assert_eq!(scenes.len(), frames.len());
+    let last: serde_json::Value = serde_json::from_slice(&scenes.last().unwrap().2).unwrap();
+    let discs = &last["entities"][0];
+    assert_eq!(discs["id"], "discs");
+    let tables = write_tables(&dir.join("run.mcap"), &dir.join("analysis")).unwrap();
+    let particles = read_parquet(&dir.join("analysis/particles.parquet"));
+    let n_last = discs["cylinders"].as_array().unwrap().len();
+    let xs = f64s(&particles, "x_m");
+    assert_eq!(discs["cylinders"][n_last - 1]["pose"]["position"]["x"].as_f64().unwrap(), xs[xs.len() - 1]);
+    // The same run without the channel replays into the same tables, row for row.
+    let plain = scratch("foxglove-off");
+    run_logged(DEPOSITION, SHORT, &plain, false).1.unwrap();
+    let other = write_tables(&plain.join("run.mcap"), &plain.join("analysis")).unwrap();
+    let rows = |t: &crushdem::tables::TablesReport| t.tables.iter().map(|x| (x.0.clone(), x.2)).collect::<Vec<_>>();
+    assert_eq!(rows(&tables), rows(&other));
+    if cfg!(feature = "hdf5") {
+        assert!(dir.join("run.h5").is_file());
+    }
+}

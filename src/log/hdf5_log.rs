@@ -186,6 +186,7 @@ impl Backend for Hdf5Log {
 
     fn record(&mut self, c: Channel, _sim_time_s: f64, value: &Value) -> SinkResult {
         match c {
+            Channel::Scene => Ok(()),
             Channel::Macro => self.push_row("macro", value.clone()),
             Channel::Stage => self.push_row("stages", value.clone()),
             Channel::Breakage => {

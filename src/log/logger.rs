@@ -24,6 +24,8 @@ pub enum Channel {
     Macro,
     Stage,
     Breakage,
+    /// `foxglove.SceneUpdate` (MCAP only; HDF5 has no such table).
+    Scene,
 }
 
 impl Channel {
@@ -36,6 +38,7 @@ impl Channel {
             Channel::Macro => MACRO,
             Channel::Stage => STAGE,
             Channel::Breakage => BREAKAGE,
+            Channel::Scene => SCENE,
         }
     }
     /// Channels a backend must be ready for under these settings.
@@ -48,6 +51,7 @@ impl Channel {
             (Channel::Macro, settings.macro_series.is_some()),
             (Channel::Stage, true),
             (Channel::Breakage, settings.breakage),
+            (Channel::Scene, settings.foxglove.is_some()),
         ] {
             if on {
                 v.push(c);
@@ -77,13 +81,13 @@ pub struct LogStats {
     pub breakage_events: u64,
 }
 
-const PERIODIC: [Channel; 4] = [Channel::Particles, Channel::Contacts, Channel::Walls, Channel::Macro];
+const PERIODIC: [Channel; 5] = [Channel::Particles, Channel::Contacts, Channel::Walls, Channel::Macro, Channel::Scene];
 
 pub struct Logger {
     backends: Vec<Box<dyn Backend>>,
     settings: LogSettings,
     info: RunInfo,
-    last_written: [Option<u64>; 4],
+    last_written: [Option<u64>; 5],
     stage: (u32, String),
     last_flush_step: u64,
     finished: bool,
@@ -100,7 +104,7 @@ impl Logger {
             backends,
             settings,
             info,
-            last_written: [None; 4],
+            last_written: [None; 5],
             stage: (0, String::new()),
             last_flush_step: 0,
             finished: false,
@@ -114,6 +118,7 @@ impl Logger {
             Channel::Contacts => self.settings.contacts,
             Channel::Walls => self.settings.walls,
             Channel::Macro => self.settings.macro_series,
+            Channel::Scene => self.settings.foxglove,
             Channel::Stage | Channel::Breakage => None,
         }
     }
@@ -136,7 +141,7 @@ impl Logger {
     }
 
     fn write_periodic(&mut self, w: &World, c: Channel) -> SinkResult {
-        let k = c as usize;
+        let Some(k) = PERIODIC.iter().position(|&p| p == c) else { return Ok(()) };
         if self.channel_settings(c).is_none() || self.last_written[k] == Some(w.step) {
             return Ok(());
         }
@@ -155,6 +160,7 @@ impl Logger {
                 let v = serde_json::to_value(macro_sample(w, self.stage.0, &self.stage.1)).map_err(err)?;
                 self.record(c, w.time_s, &v)
             }
+            Channel::Scene => self.record(c, w.time_s, &super::foxglove::scene_update(w)),
             Channel::Stage | Channel::Breakage => Ok(()),
         }
     }

@@ -29,7 +29,7 @@ pub struct McapLog {
     /// The writer thread's first error, reported by the next call.
     failed: Arc<Mutex<Option<String>>>,
     /// Channel id by `Channel as usize`; `None` where the scene did not ask for the channel.
-    ids: [Option<u16>; 6],
+    ids: [Option<u16>; 7],
     /// Buffers coming back from the writer thread, reused for the next messages.
     spare: Receiver<Vec<u8>>,
 }
@@ -76,6 +76,7 @@ pub fn json_channel_schema(c: Channel) -> Value {
         Channel::Macro => json_schema("crushdem.macro", schema::MACRO),
         Channel::Stage => json_schema("crushdem.stage", schema::STAGES),
         Channel::Breakage => schema::breakage_json_schema(),
+        Channel::Scene => serde_json::from_str(super::foxglove::SCENE_UPDATE_SCHEMA).expect("shipped schema is JSON"),
         _ => Value::Null,
     }
 }
@@ -105,7 +106,7 @@ impl McapLog {
             format!("cannot write the log {}: {}", path.display(), chain(&e)).into()
         };
         let mut out = opts.create(BufWriter::with_capacity(1 << 20, f)).map_err(werr)?;
-        let mut ids = [None; 6];
+        let mut ids = [None; 7];
         for c in Channel::enabled(settings) {
             let t = c.topic();
             let id = if let Some(fields) = bulk_fields(c) {
@@ -113,6 +114,11 @@ impl McapLog {
                 let desc = field_table_json(&name, ARROW_ENCODING, fields).to_string();
                 let sid = out.add_schema(&name, ARROW_SCHEMA_ENCODING, desc.as_bytes()).map_err(werr)?;
                 out.add_channel(sid, t, ARROW_ENCODING, &BTreeMap::new()).map_err(werr)?
+            } else if c == Channel::Scene {
+                // Foxglove's own schema, byte for byte.
+                let sch = super::foxglove::SCENE_UPDATE_SCHEMA.as_bytes();
+                let sid = out.add_schema("foxglove.SceneUpdate", "jsonschema", sch).map_err(werr)?;
+                out.add_channel(sid, t, "json", &BTreeMap::new()).map_err(werr)?
             } else {
                 let s = json_channel_schema(c);
                 let name = s["title"].as_str().unwrap_or(t).to_string();

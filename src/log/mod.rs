@@ -2,6 +2,7 @@
 //! feature), the schema constants they share, and the run's metadata. The engine above
 //! knows nothing of this module.
 
+pub mod foxglove;
 pub mod frames;
 #[cfg(feature = "hdf5")]
 pub mod hdf5_log;
@@ -28,6 +29,7 @@ pub mod topic {
     pub const MACRO: &str = "/series/macro";
     pub const STAGE: &str = "/run/stage";
     pub const BREAKAGE: &str = "/events/breakage";
+    pub const SCENE: &str = "/foxglove/scene";
 }
 
 /// Message encoding of the bulk channels: each message is a complete Arrow IPC stream
@@ -59,6 +61,8 @@ pub struct LogSettings {
     pub contacts: Option<ChannelSettings>,
     pub walls: Option<ChannelSettings>,
     pub macro_series: Option<ChannelSettings>,
+    /// The `foxglove.SceneUpdate` channel (MCAP only), off unless asked for.
+    pub foxglove: Option<ChannelSettings>,
     /// Breakage events are written when they happen (there is nothing to compute).
     pub breakage: bool,
     /// The open chunk is closed and the file flushed at least this often (and at every stage
@@ -73,6 +77,7 @@ impl Default for LogSettings {
             contacts: None,
             walls: None,
             macro_series: None,
+            foxglove: None,
             breakage: true,
             flush_interval_steps: 10_000,
         }
@@ -90,6 +95,7 @@ impl LogSettings {
             "contacts": ch(&self.contacts),
             "walls": ch(&self.walls),
             "macro": ch(&self.macro_series),
+            "foxglove": ch(&self.foxglove),
             "breakage": self.breakage,
             "flush_interval_steps": self.flush_interval_steps,
         })

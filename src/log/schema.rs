@@ -606,6 +606,7 @@ pub fn hdf5_group(c: Channel) -> &'static str {
         Channel::Macro => "macro",
         Channel::Stage => "stages",
         Channel::Breakage => "breakage",
+        Channel::Scene => "foxglove",
     }
 }
 
@@ -623,6 +624,8 @@ pub fn hdf5_tables(c: Channel) -> Vec<(String, Vec<FieldSpec>)> {
             ("breakage/fragments".into(), breakage_fragments_table()),
             ("breakage/contacts".into(), breakage_contacts_table()),
         ],
+        // A drawing for Foxglove, not data: the HDF5 log leaves it out.
+        Channel::Scene => vec![],
     }
 }
 
@@ -674,8 +677,15 @@ fn hdf5_table_json(path: &str, fields: &[FieldSpec]) -> Value {
 pub fn contract_files() -> Vec<(String, String)> {
     let pretty = |v: &Value| serde_json::to_string_pretty(v).expect("json") + "\n";
     let mut out = Vec::new();
-    let channels =
-        [Channel::Particles, Channel::Contacts, Channel::Walls, Channel::Macro, Channel::Stage, Channel::Breakage];
+    let channels = [
+        Channel::Particles,
+        Channel::Contacts,
+        Channel::Walls,
+        Channel::Macro,
+        Channel::Stage,
+        Channel::Breakage,
+        Channel::Scene,
+    ];
     for c in channels {
         let t = c.topic();
         let file = format!("mcap/{}.json", t.trim_start_matches('/').replace('/', "."));
@@ -686,6 +696,9 @@ pub fn contract_files() -> Vec<(String, String)> {
             None => super::mcap_log::json_channel_schema(c),
         };
         out.push((file, pretty(&v)));
+        if c == Channel::Scene {
+            continue;
+        }
         let mut tables: Vec<Value> = hdf5_tables(c).iter().map(|(p, f)| hdf5_table_json(p, f)).collect();
         if matches!(c, Channel::Particles | Channel::Contacts | Channel::Walls) {
             tables.push(hdf5_table_json(&format!("{}/frame_index", hdf5_group(c)), HDF5_FRAME_INDEX));

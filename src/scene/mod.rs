@@ -286,6 +286,7 @@ struct RawOutput {
     walls: Option<RawChannel>,
     #[serde(rename = "macro")]
     macro_series: Option<RawChannel>,
+    foxglove: Option<RawChannel>,
     breakage: Option<bool>,
     specimen: Option<bool>,
 }
@@ -873,6 +874,7 @@ fn output_settings(c: &Ctx, o: &RawOutput, prepares_specimen: bool) -> Result<Ou
             contacts: channel("contacts", &o.contacts)?,
             walls: channel("walls", &o.walls)?,
             macro_series: channel("macro", &o.macro_series)?,
+            foxglove: channel("foxglove", &o.foxglove)?,
             breakage: o.breakage.unwrap_or(true),
             flush_interval_steps: positive("output.flush_interval_steps", o.flush_interval_steps, 10_000)?,
         },
