@@ -278,7 +278,7 @@ fn the_shear_examples_load() {
     for entry in std::fs::read_dir(examples()).unwrap() {
         let path = entry.unwrap().path();
         let name = path.file_name().unwrap().to_string_lossy().into_owned();
-        if !name.starts_with("shear_") || name.ends_with("_specimen.toml") {
+        if !(name.starts_with("shear_") || name == "tutorial.toml") || name.ends_with("_specimen.toml") {
             continue;
         }
         let mut o = vec![set.clone()];
