@@ -7,6 +7,9 @@ analyze: "cargo run --release --quiet --bin analyze --"
 results: "results"
 # Threads per simulation (results do not depend on it).
 threads: 1
+# Every run writes a checkpoint this often (the newest two are kept), so a pre-empted job that
+# is submitted again resumes where it was (`simulate --resume`) and logs what it would have.
+checkpoint_interval_steps: 200000
 # The sweep's parameter table (tab-separated): run, scene, specimen_scene, seed, then any scene
 # keys as columns (each becomes `--set KEY=VALUE` and a Hive partition `KEY=VALUE`).
 sweep_table: "pipelines/sweeps/stress_seed_strength.tsv"

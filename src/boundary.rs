@@ -5,7 +5,7 @@
 
 use crate::math::Vec2;
 
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(serde::Serialize, serde::Deserialize, Clone, Copy, Debug, PartialEq)]
 pub enum WallMotion {
     Fixed,
     /// Prescribed constant velocity.
@@ -66,7 +66,7 @@ pub enum WallMotion {
     },
 }
 
-#[derive(Clone, Debug)]
+#[derive(serde::Serialize, serde::Deserialize, Clone, Debug)]
 pub struct WallGroup {
     pub name: String,
     pub motion: WallMotion,
@@ -87,14 +87,14 @@ pub struct WallGroup {
     pub stretch_m: f64,
 }
 
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(serde::Serialize, serde::Deserialize, Clone, Copy, Debug, PartialEq)]
 pub struct Segment {
     pub a: Vec2,
     pub b: Vec2,
     pub group: u16,
 }
 
-#[derive(Clone, Debug, Default)]
+#[derive(serde::Serialize, serde::Deserialize, Clone, Debug, Default)]
 pub struct Walls {
     pub groups: Vec<WallGroup>,
     pub segments: Vec<Segment>,

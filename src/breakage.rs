@@ -19,7 +19,7 @@ pub const FRAGMENT_SCALE: f64 = 1.095_445_115_010_332_2;
 const STRENGTH_STREAM: u64 = 0x57E6_1417;
 
 /// What the study calls the crushing model, as scene parameters.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(serde::Serialize, serde::Deserialize, Clone, Debug, PartialEq)]
 pub struct BreakageSettings {
     /// σ_max,1mm: tensile strength of a disc of radius 1 mm (Pa).
     pub strength_1mm_pa: f64,

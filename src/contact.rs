@@ -6,7 +6,7 @@
 //! and on i its negative; the torque on each disc is `−R·tangential_n`.
 
 /// How dashpot coefficients are obtained.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(serde::Serialize, serde::Deserialize, Clone, Copy, Debug, PartialEq)]
 pub enum Damping {
     /// One constant coefficient for every contact (the study: η = 2√(k m̄)).
     Constant { normal_n_s_m: f64, tangential_n_s_m: f64 },
@@ -15,7 +15,7 @@ pub enum Damping {
 }
 
 /// The linear spring–dashpot law with Coulomb friction between two materials.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(serde::Serialize, serde::Deserialize, Clone, Copy, Debug, PartialEq)]
 pub struct ContactLaw {
     pub normal_stiffness_n_m: f64,
     pub tangential_stiffness_n_m: f64,

@@ -21,7 +21,7 @@ use crate::particles::Particles;
 pub const CHUNK: usize = 1024;
 
 /// What the force on a pair does to its two bodies (hot: read by the gather).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(serde::Serialize, serde::Deserialize, Clone, Copy, Debug, Default, PartialEq)]
 pub struct PairForce {
     /// Force on body 2 (j, or the wall); body 1 gets the opposite.
     pub on_j: Vec2,
@@ -30,7 +30,7 @@ pub struct PairForce {
 }
 
 /// The contact as the log and the measurements see it (cold).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(serde::Serialize, serde::Deserialize, Clone, Copy, Debug, Default, PartialEq)]
 pub struct PairRecord {
     pub normal_n: f64,
     pub tangential_n: f64,
@@ -48,7 +48,7 @@ pub struct PairRecord {
 }
 
 /// Sums over one force evaluation, reduced in a fixed order.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(serde::Serialize, serde::Deserialize, Clone, Copy, Debug, Default, PartialEq)]
 pub struct ForceSummary {
     pub dissipated_normal_j: f64,
     pub dissipated_tangential_j: f64,
@@ -74,7 +74,7 @@ impl ForceSummary {
 }
 
 /// Material tables the force loop needs, resolved once per stage.
-#[derive(Clone, Debug)]
+#[derive(serde::Serialize, serde::Deserialize, Clone, Debug)]
 pub struct LawTable {
     pub n_materials: usize,
     /// `n × n` particle–particle laws, then `n × n_wall_materials` particle–wall laws.
@@ -110,7 +110,7 @@ pub struct ContactView {
     pub wall_segment: Option<u32>,
 }
 
-#[derive(Clone, Debug, Default)]
+#[derive(serde::Serialize, serde::Deserialize, Clone, Debug, Default)]
 pub struct ContactStore {
     /// Disc–disc candidates, oriented so that `id[i] < id[j]`, sorted by (i, j).
     pub i: Vec<u32>,

@@ -24,7 +24,7 @@ pub fn mode_limit_s(stiffness_n_m: f64, damping_n_s_m: f64, mass_kg: f64) -> f64
 }
 
 /// Which contact mode sets the limit, for reports.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(serde::Serialize, serde::Deserialize, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum LimitingMode {
     DiscDiscNormal,
     DiscDiscTangential,
@@ -38,7 +38,7 @@ pub enum LimitingMode {
     None,
 }
 
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(serde::Serialize, serde::Deserialize, Clone, Copy, Debug, PartialEq)]
 pub struct StepLimit {
     pub dt_s: f64,
     pub mode: LimitingMode,

@@ -8,7 +8,7 @@ use std::ops::{Add, AddAssign, Mul, Neg, Sub, SubAssign};
 /// Out-of-plane thickness of every disc (SPEC §1): forces are per metre of thickness.
 pub const THICKNESS_M: f64 = 1.0;
 
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(serde::Serialize, serde::Deserialize, Clone, Copy, Debug, Default, PartialEq)]
 pub struct Vec2 {
     pub x: f64,
     pub y: f64,
@@ -98,7 +98,7 @@ impl SubAssign for Vec2 {
 }
 
 /// A general 2×2 tensor, row-major: `[[xx, xy], [yx, yy]]`.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(serde::Serialize, serde::Deserialize, Clone, Copy, Debug, Default, PartialEq)]
 pub struct Mat2 {
     pub xx: f64,
     pub xy: f64,

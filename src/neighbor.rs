@@ -11,7 +11,7 @@ use crate::geometry::segment_distance;
 use crate::math::Vec2;
 
 /// Reusable buffers of the grid, so a rebuild allocates nothing in steady state.
-#[derive(Clone, Debug, Default)]
+#[derive(serde::Serialize, serde::Deserialize, Clone, Debug, Default)]
 pub struct Grid {
     cell_start: Vec<u32>,
     items: Vec<u32>,
@@ -145,7 +145,7 @@ pub fn wall_candidates(x: &[Vec2], r: &[f64], walls: &Walls, margin_m: f64, out:
 
 /// Decides when the Verlet list is stale: a pair can only come into contact after the
 /// two discs together moved more than the skin (and a wall contact after disc plus wall).
-#[derive(Clone, Debug, Default)]
+#[derive(serde::Serialize, serde::Deserialize, Clone, Debug, Default)]
 pub struct VerletTracker {
     pub skin_m: f64,
     x_ref: Vec<Vec2>,

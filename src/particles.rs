@@ -28,7 +28,7 @@ impl NewParticle {
     }
 }
 
-#[derive(Clone, Debug, Default)]
+#[derive(serde::Serialize, serde::Deserialize, Clone, Debug, Default)]
 pub struct Particles {
     pub id: Vec<u64>,
     pub parent: Vec<u64>,

@@ -113,7 +113,7 @@ impl ShearBoxSpec {
 }
 
 /// Where the apparatus's groups are and what the measurements count from.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(serde::Serialize, serde::Deserialize, Clone, Debug, PartialEq)]
 pub struct ShearBox {
     pub base_floor: usize,
     pub base_ring: usize,

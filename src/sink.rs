@@ -3,7 +3,7 @@
 //! names a file format.
 
 use crate::events::BreakageEvent;
-use crate::stages::{Stage, StageOutcome};
+use crate::stages::{Cursor, Stage, StageOutcome};
 use crate::world::{EngineError, World};
 
 pub type SinkError = Box<dyn std::error::Error + Send + Sync>;
@@ -18,6 +18,11 @@ pub trait EventSink {
     }
     /// After every step; the sink decides what it wants at which interval.
     fn step_done(&mut self, _world: &World) -> SinkResult {
+        Ok(())
+    }
+    /// Between two steps of a stage, where `world` and `at` are everything a run needs to go
+    /// on exactly as it would have (a checkpoint may be taken here).
+    fn between_steps(&mut self, _world: &World, _at: &Cursor) -> SinkResult {
         Ok(())
     }
     fn stage_ended(&mut self, _world: &World, _index: usize, _stage: &Stage, _outcome: &StageOutcome) -> SinkResult {
@@ -57,6 +62,9 @@ impl EventSink for Tee<'_> {
     }
     fn step_done(&mut self, w: &World) -> SinkResult {
         self.0.iter_mut().try_for_each(|s| s.step_done(w))
+    }
+    fn between_steps(&mut self, w: &World, at: &Cursor) -> SinkResult {
+        self.0.iter_mut().try_for_each(|s| s.between_steps(w, at))
     }
     fn stage_ended(&mut self, w: &World, i: usize, st: &Stage, o: &StageOutcome) -> SinkResult {
         self.0.iter_mut().try_for_each(|s| s.stage_ended(w, i, st, o))

@@ -238,20 +238,52 @@ fn start_ledger(w: &mut World) {
 }
 
 /// Runs one stage to its end.
+/// Where a run is between two steps of a stage: with the world, all it needs to go on exactly
+/// as it would have (the stage's own clock excludes relaxation, so that is kept too).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Cursor {
+    pub stage: usize,
+    /// Step and time at which the stage started.
+    pub step0: u64,
+    pub t0_s: f64,
+    /// Steps and time spent relaxing after breakages so far in this stage.
+    pub paused_steps: u64,
+    pub paused_s: f64,
+}
+
 pub fn run_stage(
     w: &mut World,
     index: usize,
     stage: &Stage,
     sink: &mut dyn EventSink,
 ) -> Result<StageOutcome, EngineError> {
-    stage.apply(w)?;
+    run_stage_from(w, index, stage, sink, None)
+}
+
+/// A stage from its start, or (`resume`) from a cursor a checkpoint saved: then the stage's
+/// actions are already in the world and its start was already reported.
+fn run_stage_from(
+    w: &mut World,
+    index: usize,
+    stage: &Stage,
+    sink: &mut dyn EventSink,
+    resume: Option<Cursor>,
+) -> Result<StageOutcome, EngineError> {
     let sink_err = |w: &World, e: crate::sink::SinkError| EngineError::Sink { step: w.step, message: e.to_string() };
-    sink.stage_started(w, index, stage).map_err(|e| sink_err(w, e))?;
-    let (step0, t0) = (w.step, w.time_s);
-    // Relaxation after breakage pauses the stage: its steps and time do not count.
-    let (mut paused_steps, mut paused_s) = (0u64, 0.0f64);
+    let mut at = match resume {
+        Some(c) => c,
+        None => {
+            stage.apply(w)?;
+            sink.stage_started(w, index, stage).map_err(|e| sink_err(w, e))?;
+            Cursor { stage: index, step0: w.step, t0_s: w.time_s, paused_steps: 0, paused_s: 0.0 }
+        }
+    };
+    let (step0, t0) = (at.step0, at.t0_s);
     let interval = stage.check_interval_steps.max(1);
     let reason = loop {
+        sink.between_steps(w, &at).map_err(|e| sink_err(w, e))?;
+        // Relaxation after breakage pauses the stage: its steps and time do not count.
+        let (paused_steps, paused_s) = (at.paused_steps, at.paused_s);
         let steps = w.step - step0 - paused_steps;
         let elapsed = w.time_s - t0 - paused_s;
         if stage.max_steps.is_some_and(|n| steps >= n) {
@@ -273,8 +305,8 @@ pub fn run_stage(
         if broke {
             let (s0, t) = (w.step, w.time_s);
             relax(w, sink)?;
-            paused_steps += w.step - s0;
-            paused_s += w.time_s - t;
+            at.paused_steps += w.step - s0;
+            at.paused_s += w.time_s - t;
         }
     };
     w.growth = None;
@@ -287,14 +319,34 @@ pub fn run_stage(
 
 /// Runs all stages in order. The sink's `run_ended` is called whatever happens.
 pub fn run(w: &mut World, stages: &[Stage], sink: &mut dyn EventSink) -> Result<Vec<StageOutcome>, EngineError> {
+    run_from(w, stages, sink, None)
+}
+
+/// `run`, or (`resume`) its continuation from a checkpoint's world and cursor: bit for bit what
+/// the uninterrupted run would have done from there. Outcomes are those of the stages run here.
+pub fn run_from(
+    w: &mut World,
+    stages: &[Stage],
+    sink: &mut dyn EventSink,
+    resume: Option<Cursor>,
+) -> Result<Vec<StageOutcome>, EngineError> {
     let result = (|| {
-        w.refresh_time_step()?;
-        ensure_forces(w)?;
-        start_ledger(w);
-        sink.run_started(w).map_err(|e| EngineError::Sink { step: w.step, message: e.to_string() })?;
+        if resume.is_none() {
+            w.refresh_time_step()?;
+            ensure_forces(w)?;
+            start_ledger(w);
+            sink.run_started(w).map_err(|e| EngineError::Sink { step: w.step, message: e.to_string() })?;
+        }
+        let first = resume.map_or(0, |c| c.stage);
+        if resume.is_some() && first >= stages.len() {
+            return Err(EngineError::Resume(format!(
+                "the checkpoint is in stage {first}, the scene has {} stages",
+                stages.len()
+            )));
+        }
         let mut outcomes = Vec::new();
-        for (i, s) in stages.iter().enumerate() {
-            outcomes.push(run_stage(w, i, s, sink)?);
+        for (i, s) in stages.iter().enumerate().skip(first) {
+            outcomes.push(run_stage_from(w, i, s, sink, resume.filter(|_| i == first))?);
         }
         Ok(outcomes)
     })();

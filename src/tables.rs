@@ -291,7 +291,7 @@ pub fn write_tables(log: &Path, out_dir: &Path) -> Result<TablesReport, TableErr
                 last_time_s = Some(sim_time_s);
                 set.frame(&frame)?;
             }
-            Ok(Entry::Unknown { .. }) => {}
+            Ok(Entry::Unknown { .. } | Entry::Raw { .. }) => {}
             Err(e @ ReplayError::Decode { .. }) => {
                 error = Some(e.to_string());
                 break;

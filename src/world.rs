@@ -9,7 +9,7 @@ use crate::math::Vec2;
 use crate::neighbor::VerletTracker;
 use crate::particles::{NewParticle, Particles};
 
-#[derive(Clone, Debug, PartialEq)]
+#[derive(serde::Serialize, serde::Deserialize, Clone, Debug, PartialEq)]
 pub struct Material {
     pub name: String,
     pub density_kg_m3: f64,
@@ -17,7 +17,7 @@ pub struct Material {
 }
 
 /// How Δt is chosen: a safety factor on the derived limit, or a fixed value that must pass it.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(serde::Serialize, serde::Deserialize, Clone, Copy, Debug, PartialEq)]
 pub struct TimeStepPolicy {
     pub safety_factor: f64,
     pub fixed_dt_s: Option<f64>,
@@ -33,7 +33,7 @@ impl Default for TimeStepPolicy {
 }
 
 /// Thresholds of the instability guard.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(serde::Serialize, serde::Deserialize, Clone, Copy, Debug, PartialEq)]
 pub struct GuardSettings {
     /// Stop when an overlap exceeds this fraction of the smaller radius.
     pub max_overlap_ratio: f64,
@@ -48,7 +48,7 @@ impl Default for GuardSettings {
 }
 
 /// Running energy account since the start of the run (J).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(serde::Serialize, serde::Deserialize, Clone, Copy, Debug, Default, PartialEq)]
 pub struct EnergyLedger {
     pub initial_kinetic_j: f64,
     pub initial_stored_j: f64,
@@ -104,9 +104,11 @@ pub enum EngineError {
     Sink { step: u64, message: String },
     #[error("interrupted at step {step} (t = {time_s:.6e} s)")]
     Interrupted { step: u64, time_s: f64 },
+    #[error("cannot resume: {0}")]
+    Resume(String),
 }
 
-#[derive(Clone, Debug)]
+#[derive(serde::Serialize, serde::Deserialize, Clone, Debug)]
 pub struct World {
     pub particles: Particles,
     pub walls: Walls,
@@ -145,7 +147,7 @@ pub struct World {
 
 /// Radius growth at fixed density: `r = r₀ · factor^min(1, t/T)`, evaluated from the start
 /// radii at every step so the end radii carry no accumulated rounding.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(serde::Serialize, serde::Deserialize, Clone, Debug, PartialEq)]
 pub struct RadiusGrowth {
     pub factor: f64,
     pub duration_s: f64,

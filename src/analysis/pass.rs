@@ -481,7 +481,7 @@ pub fn analyze(log: &Path, out_dir: Option<&Path>, opts: &Options) -> Result<Ana
                 }
                 continue;
             }
-            Ok(Entry::Unknown { .. }) => continue,
+            Ok(Entry::Unknown { .. } | Entry::Raw { .. }) => continue,
             Err(e @ ReplayError::Decode { .. }) => {
                 pass.out.error = Some(e.to_string());
                 break;

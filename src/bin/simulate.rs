@@ -1,4 +1,5 @@
 //! `simulate [SCENE.toml] [-o RUN_DIR] [--format mcap|hdf5|both] [--seed N] [--threads N] [--set key=value ...]`
+//! `simulate --resume RUN_DIR` — continue a run from its newest checkpoint.
 //!
 //! Thin: parse arguments, load the scene, open the log, run the stages, print a summary.
 //! SIGINT/SIGTERM stop the run cleanly (the log is finalised); a second SIGINT exits at once.
@@ -57,6 +58,26 @@ struct Args {
     /// No progress on stderr.
     #[arg(long, short)]
     quiet: bool,
+    /// Continue the run in RUN_DIR from its newest checkpoint (`output.checkpoint_interval_steps`):
+    /// the log is rebuilt up to the checkpoint and goes on exactly as the uninterrupted run's.
+    #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["scene", "out", "set", "seed", "force", "format"])]
+    resume: Option<PathBuf>,
+    /// Stop cleanly after step N (the log is finalised, exit code 75): a run split into jobs of a
+    /// known length, each resumed by the next with `--resume`.
+    #[arg(long, value_name = "N")]
+    stop_at_step: Option<u64>,
+}
+
+/// A run ready to go: the scene (whose world may come from a checkpoint), its folder and log.
+struct Setup {
+    scene: Scene,
+    run_dir: PathBuf,
+    names: Vec<&'static str>,
+    logger: Logger,
+    run_id: String,
+    scene_sha: String,
+    scene_dir: Option<PathBuf>,
+    resume: Option<crushdem::stages::Cursor>,
 }
 
 /// Stage lines on stderr, and a progress bar when stderr is a terminal.
@@ -71,6 +92,9 @@ struct Progress {
     sigterm: Arc<AtomicBool>,
     /// Without a terminal, a status line every this many steps (`output.progress_interval_steps`).
     interval_steps: u64,
+    /// `--stop-at-step`, and the last step seen.
+    stop_at: Option<u64>,
+    step: u64,
 }
 
 impl Progress {
@@ -107,6 +131,7 @@ impl EventSink for Progress {
         Ok(())
     }
     fn step_done(&mut self, w: &World) -> SinkResult {
+        self.step = w.step;
         if !self.bar.is_hidden() && w.step % 128 == 0 {
             let name = self.stage.as_ref().map_or("", |s| s.name.as_str());
             let rate = (w.step - self.stage_step0) as f64 / self.stage_started.elapsed().as_secs_f64().max(1e-9);
@@ -155,7 +180,9 @@ impl EventSink for Progress {
         Ok(())
     }
     fn interrupted(&self) -> bool {
-        self.sigint.load(Ordering::Relaxed) || self.sigterm.load(Ordering::Relaxed)
+        self.sigint.load(Ordering::Relaxed)
+            || self.sigterm.load(Ordering::Relaxed)
+            || self.stop_at.is_some_and(|s| self.step >= s)
     }
 }
 
@@ -205,16 +232,12 @@ fn free_bytes(dir: &Path) -> Option<u64> {
     (rc == 0).then(|| s.f_bavail as u64 * s.f_frsize as u64)
 }
 
-fn real_main() -> Result<i32> {
-    let args = Args::parse();
-    if let Some(n) = args.threads {
-        rayon::ThreadPoolBuilder::new().num_threads(n).build_global().context("--threads")?;
-    }
+fn fresh(args: &Args) -> Result<Setup> {
     let mut overrides = args.set.clone();
     if let Some(seed) = args.seed {
         overrides.insert(0, format!("seed={seed}"));
     }
-    let mut scene = match &args.scene {
+    let scene = match &args.scene {
         Some(p) => Scene::from_file(p, &overrides)?,
         None => Scene::from_str(DEFAULT_SCENE, "<embedded deposition.toml>", None, &overrides)?,
     };
@@ -232,6 +255,17 @@ fn real_main() -> Result<i32> {
         names.push("run.h5");
     }
     prepare_run_dir(&run_dir, &names, args.force)?;
+    // Checkpoints of an earlier run here must not be resumed into this one.
+    let ck_dir = crushdem::log::checkpoint::dir_of(&run_dir);
+    if ck_dir.exists() {
+        if !args.force {
+            bail!(
+                "{} holds checkpoints of an earlier run; --resume it, or pass --force to start over",
+                ck_dir.display()
+            );
+        }
+        std::fs::remove_dir_all(&ck_dir).with_context(|| format!("cannot remove {}", ck_dir.display()))?;
+    }
 
     let info = RunInfo::of_scene(&scene, &overrides);
     let (info_run_id, info_scene_sha) = (info.run_id(), info.scene_sha256());
@@ -246,7 +280,96 @@ fn real_main() -> Result<i32> {
         let h5 = crushdem::log::hdf5_log::Hdf5Log::create(&run_dir.join("run.h5"), &log_settings).map_err(sink_err)?;
         backends.push(Box::new(h5));
     }
-    let mut logger = Logger::new(backends, log_settings, info);
+    let logger = Logger::new(backends, log_settings, info);
+    let scene_dir =
+        args.scene.as_ref().and_then(|p| p.canonicalize().ok()).and_then(|p| p.parent().map(Path::to_path_buf));
+    Ok(Setup { scene, run_dir, names, logger, run_id: info_run_id, scene_sha: info_scene_sha, scene_dir, resume: None })
+}
+
+/// The newest checkpoint of `run_dir`, its scene re-read, and the log rebuilt up to it.
+fn resume(run_dir: &Path) -> Result<Setup> {
+    use crushdem::log::checkpoint;
+    let (path, ck, skipped) = checkpoint::newest(&checkpoint::dir_of(run_dir))?;
+    for s in skipped {
+        eprintln!("warning: skipped a newer checkpoint: {s}");
+    }
+    if run_dir.join("run.h5").exists() {
+        bail!("{}: the run has an HDF5 log; --resume continues MCAP logs only", run_dir.display());
+    }
+    let mut scene = Scene::from_str(&ck.scene_toml, &ck.scene_file, ck.scene_dir.as_deref(), &[])
+        .context("re-reading the checkpoint's scene")?;
+    scene.world = ck.world;
+    let info = RunInfo {
+        scene_name: scene.name.clone(),
+        scene_file: ck.scene_file.clone(),
+        scene_toml: ck.scene_toml.clone(),
+        overrides: ck.overrides.clone(),
+        seed: ck.seed,
+        threads: rayon::current_num_threads() as u32,
+        specimen_source: None,
+    };
+    let (run_id, scene_sha) = (info.run_id(), info.scene_sha256());
+    // The log so far moves aside; the new one starts with its first messages up to the checkpoint.
+    let (log, partial) = (run_dir.join("run.mcap"), run_dir.join("run.mcap.partial"));
+    if log.exists() {
+        std::fs::rename(&log, &partial).with_context(|| format!("cannot move {} aside", log.display()))?;
+    } else if !partial.exists() {
+        bail!("{}: no log to resume (neither run.mcap nor run.mcap.partial)", run_dir.display());
+    }
+    let settings = scene.output.log.clone();
+    let sink_err = |e: crushdem::sink::SinkError| anyhow::anyhow!("{e}");
+    let mut mcap = McapLog::create(&log, &settings).map_err(sink_err)?;
+    mcap.copy_prefix(&partial, ck.logger.stats.messages).map_err(sink_err)?;
+    let mut logger = Logger::new(vec![Box::new(mcap)], settings, info);
+    logger.restore(ck.logger);
+    eprintln!(
+        "resuming {} from {} (step {}, stage {}), log rebuilt up to it",
+        run_dir.display(),
+        path.display(),
+        scene.world.step,
+        ck.cursor.stage
+    );
+    Ok(Setup {
+        scene,
+        run_dir: run_dir.to_path_buf(),
+        names: vec!["run.mcap"],
+        logger,
+        run_id,
+        scene_sha,
+        scene_dir: ck.scene_dir,
+        resume: Some(ck.cursor),
+    })
+}
+
+fn real_main() -> Result<i32> {
+    let args = Args::parse();
+    if let Some(n) = args.threads {
+        rayon::ThreadPoolBuilder::new().num_threads(n).build_global().context("--threads")?;
+    }
+    let setup = match &args.resume {
+        Some(dir) => resume(dir)?,
+        None => fresh(&args)?,
+    };
+    let Setup {
+        mut scene,
+        run_dir,
+        names,
+        mut logger,
+        run_id: info_run_id,
+        scene_sha: info_scene_sha,
+        scene_dir,
+        resume,
+    } = setup;
+    let resumed = resume.is_some();
+    if let Some(n) = scene.output.checkpoint_interval_steps {
+        logger.checkpoint_into(crushdem::log::logger::CheckpointPlan {
+            dir: crushdem::log::checkpoint::dir_of(&run_dir),
+            interval_steps: n,
+            keep: scene.output.checkpoints_kept,
+            scene_dir,
+            last_step: None,
+        });
+    }
 
     let sigint = Arc::new(AtomicBool::new(false));
     let sigterm = Arc::new(AtomicBool::new(false));
@@ -277,6 +400,8 @@ fn real_main() -> Result<i32> {
         sigint: sigint.clone(),
         sigterm: sigterm.clone(),
         interval_steps: scene.output.progress_interval_steps,
+        stop_at: args.stop_at_step,
+        step: scene.world.step,
     };
 
     let mut capture = scene.specimen.as_ref().map(|p| SpecimenCapture {
@@ -292,8 +417,12 @@ fn real_main() -> Result<i32> {
         if let Some(c) = capture.as_mut() {
             sinks.0.push(c);
         }
-        crushdem::stages::run(&mut scene.world, &scene.stages, &mut sinks)
+        crushdem::stages::run_from(&mut scene.world, &scene.stages, &mut sinks, resume)
     };
+    if resumed {
+        // The log is whole again; the part it was rebuilt from can go.
+        let _ = std::fs::remove_file(run_dir.join("run.mcap.partial"));
+    }
     let wall = t0.elapsed().as_secs_f64();
     summary(&scene, wall, &run_dir, &names, &logger.stats);
     write_timing(&run_dir, &scene, wall);
@@ -336,7 +465,16 @@ fn real_main() -> Result<i32> {
         Ok(_) => Ok(0),
         Err(e @ EngineError::Interrupted { .. }) => {
             eprintln!("{e}; the log is complete up to that step");
-            Ok(if sigterm.load(Ordering::Relaxed) { 143 } else { 130 })
+            if scene.output.checkpoint_interval_steps.is_some() {
+                eprintln!("continue it with: simulate --resume {}", run_dir.display());
+            }
+            Ok(if sigterm.load(Ordering::Relaxed) {
+                143
+            } else if sigint.load(Ordering::Relaxed) {
+                130
+            } else {
+                75
+            })
         }
         Err(e) => {
             eprintln!("error: scene {} failed: {e}", scene.file);

@@ -41,6 +41,10 @@ impl Channel {
             Channel::Scene => SCENE,
         }
     }
+    pub fn of_topic(topic: &str) -> Option<Channel> {
+        use Channel::*;
+        [Particles, Contacts, Walls, Macro, Stage, Breakage, Scene].into_iter().find(|c| c.topic() == topic)
+    }
     /// Channels a backend must be ready for under these settings.
     pub fn enabled(settings: &LogSettings) -> Vec<Channel> {
         let mut v = Vec::new();
@@ -73,7 +77,7 @@ pub trait Backend {
 }
 
 /// Counts for the end-of-run summary.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct LogStats {
     pub messages: u64,
     pub particle_frames: u64,
@@ -92,6 +96,27 @@ pub struct Logger {
     last_flush_step: u64,
     finished: bool,
     pub stats: LogStats,
+    checkpoints: Option<CheckpointPlan>,
+}
+
+/// What the logger must remember across a resume (everything that decides what it writes next).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct LoggerState {
+    last_written: [Option<u64>; 5],
+    stage: (u32, String),
+    last_flush_step: u64,
+    pub stats: LogStats,
+}
+
+/// Where and how often the logger writes checkpoints.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CheckpointPlan {
+    pub dir: std::path::PathBuf,
+    pub interval_steps: u64,
+    pub keep: usize,
+    /// The folder the scene's relative paths start in (a resumed run re-reads the scene there).
+    pub scene_dir: Option<std::path::PathBuf>,
+    pub last_step: Option<u64>,
 }
 
 fn err(e: impl std::error::Error + Send + Sync + 'static) -> SinkError {
@@ -109,7 +134,30 @@ impl Logger {
             last_flush_step: 0,
             finished: false,
             stats: LogStats::default(),
+            checkpoints: None,
         }
+    }
+
+    /// Writes a checkpoint every `plan.interval_steps` steps (between two steps of a stage).
+    pub fn checkpoint_into(&mut self, plan: CheckpointPlan) {
+        self.checkpoints = Some(plan);
+    }
+
+    pub fn state(&self) -> LoggerState {
+        LoggerState {
+            last_written: self.last_written,
+            stage: self.stage.clone(),
+            last_flush_step: self.last_flush_step,
+            stats: self.stats.clone(),
+        }
+    }
+
+    /// Continues a run's log: the backends already hold everything up to the checkpoint.
+    pub fn restore(&mut self, s: LoggerState) {
+        self.last_written = s.last_written;
+        self.stage = s.stage;
+        self.last_flush_step = s.last_flush_step;
+        self.stats = s.stats;
     }
 
     fn channel_settings(&self, c: Channel) -> Option<ChannelSettings> {
@@ -222,6 +270,36 @@ impl EventSink for Logger {
         }
         if w.step.saturating_sub(self.last_flush_step) >= self.settings.flush_interval_steps {
             self.flush(w.step)?;
+        }
+        Ok(())
+    }
+
+    fn between_steps(&mut self, w: &World, at: &crate::stages::Cursor) -> SinkResult {
+        let Some(plan) = &self.checkpoints else { return Ok(()) };
+        if w.step == 0 || w.step % plan.interval_steps != 0 || plan.last_step == Some(w.step) {
+            return Ok(());
+        }
+        let plan = plan.clone();
+        // Everything logged so far must be durable before a checkpoint says it is there. The
+        // flush does not move `last_flush_step`: the log's content stays what it is without
+        // checkpoints.
+        self.each(|b| b.flush())?;
+        let state = self.state();
+        let ck = super::checkpoint::CheckpointRef {
+            format: super::checkpoint::CHECKPOINT_FORMAT,
+            crate_version: env!("CARGO_PKG_VERSION"),
+            scene_toml: &self.info.scene_toml,
+            scene_file: &self.info.scene_file,
+            scene_dir: &plan.scene_dir,
+            overrides: &self.info.overrides,
+            seed: self.info.seed,
+            cursor: at,
+            logger: &state,
+            world: w,
+        };
+        super::checkpoint::write(&plan.dir, &ck, plan.keep).map_err(err)?;
+        if let Some(p) = self.checkpoints.as_mut() {
+            p.last_step = Some(w.step);
         }
         Ok(())
     }

@@ -158,6 +158,36 @@ impl McapLog {
         b
     }
 
+    /// Starts a resumed log: the metadata records and the first `messages` messages of `old` (a
+    /// log written with the same settings), in order, then a flush. The writer numbers them as
+    /// the original did, so the resumed log's messages equal an uninterrupted run's.
+    pub fn copy_prefix(&mut self, old: &Path, messages: u64) -> SinkResult {
+        use crate::replay::Entry;
+        let mut n = 0u64;
+        for e in crate::replay::McapReader::open_raw(old)? {
+            if n >= messages {
+                break;
+            }
+            match e? {
+                Entry::Metadata { name, values } => self.send(Cmd::Metadata(Metadata { name, metadata: values }))?,
+                Entry::Raw { topic, log_time, data, .. } => {
+                    let c =
+                        Channel::of_topic(&topic).ok_or_else(|| format!("{}: unknown topic {topic}", old.display()))?;
+                    let channel_id = self.channel_id(c)?;
+                    self.send(Cmd::Message { channel_id, log_time, data })?;
+                    n += 1;
+                }
+                _ => {}
+            }
+        }
+        if n < messages {
+            return Err(
+                format!("{} holds {n} messages; the checkpoint needs the first {messages}", old.display()).into()
+            );
+        }
+        self.send(Cmd::Flush)
+    }
+
     fn channel_id(&self, c: Channel) -> Result<u16, SinkError> {
         self.ids[c as usize].ok_or_else(|| format!("channel {} was not declared", c.topic()).into())
     }

@@ -2,6 +2,7 @@
 //! feature), the schema constants they share, and the run's metadata. The engine above
 //! knows nothing of this module.
 
+pub mod checkpoint;
 pub mod foxglove;
 pub mod frames;
 #[cfg(feature = "hdf5")]

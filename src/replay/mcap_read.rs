@@ -36,6 +36,8 @@ pub struct McapReader {
     pending_at: usize,
     /// Largest record or chunk accepted, from the file size.
     limit: usize,
+    /// Messages come out undecoded, as `Entry::Raw` (for copying a log).
+    raw: bool,
 }
 
 enum Step {
@@ -72,7 +74,13 @@ impl McapReader {
             pending: Vec::new(),
             pending_at: 0,
             limit,
+            raw: false,
         })
+    }
+
+    /// A reader that yields every message undecoded (`Entry::Raw`), with its header.
+    pub fn open_raw(path: &Path) -> Result<Self, ReplayError> {
+        Ok(McapReader { raw: true, ..Self::open(path)? })
     }
 
     fn next_entry(&mut self) -> Result<Option<Entry>, ReplayError> {
@@ -176,6 +184,18 @@ impl McapReader {
                     return Ok(self.damaged(&format!("a message names channel {channel_id}, which was never declared")));
                 };
                 self.payload_bytes += payload.len() as u64;
+                if self.raw {
+                    let mut c = Bytes(data);
+                    let (_, sequence, log_time, publish_time) =
+                        (c.u16().unwrap_or(0), c.u32().unwrap_or(0), c.u64().unwrap_or(0), c.u64().unwrap_or(0));
+                    return Ok(Step::Yield(Entry::Raw {
+                        topic,
+                        sequence,
+                        log_time,
+                        publish_time,
+                        data: payload.to_vec(),
+                    }));
+                }
                 match decode(&topic, payload) {
                     Ok(Some(frame)) => {
                         let (step, sim_time_s) = stamp(&frame);
@@ -242,6 +262,9 @@ impl<'a> Bytes<'a> {
     }
     fn u32(&mut self) -> Option<u32> {
         Some(u32::from_le_bytes(self.take(4)?.try_into().ok()?))
+    }
+    fn u64(&mut self) -> Option<u64> {
+        Some(u64::from_le_bytes(self.take(8)?.try_into().ok()?))
     }
     fn string(&mut self) -> Option<String> {
         let n = self.u32()? as usize;

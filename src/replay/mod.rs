@@ -58,6 +58,14 @@ pub enum Entry {
         topic: String,
         bytes: usize,
     },
+    /// A message as stored, from a reader opened with `McapReader::open_raw` (log copying).
+    Raw {
+        topic: String,
+        sequence: u32,
+        log_time: u64,
+        publish_time: u64,
+        data: Vec<u8>,
+    },
 }
 
 /// How the log ended.
@@ -210,7 +218,9 @@ pub fn inspect(path: &Path) -> Result<Inspection, ReplayError> {
                 c.last_step = step;
                 c.last_time_s = sim_time_s;
             }
-            Ok(Entry::Unknown { topic, .. }) => channels.entry(topic).or_default().messages += 1,
+            Ok(Entry::Unknown { topic, .. } | Entry::Raw { topic, .. }) => {
+                channels.entry(topic).or_default().messages += 1
+            }
             Err(e @ ReplayError::Decode { .. }) => {
                 error = Some(e.to_string());
                 break;

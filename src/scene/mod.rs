@@ -287,6 +287,8 @@ struct RawOutput {
     #[serde(rename = "macro")]
     macro_series: Option<RawChannel>,
     foxglove: Option<RawChannel>,
+    checkpoint_interval_steps: Option<u64>,
+    checkpoints_kept: Option<u64>,
     breakage: Option<bool>,
     specimen: Option<bool>,
 }
@@ -313,6 +315,10 @@ pub struct OutputSettings {
     pub log: LogSettings,
     /// Save the prepared specimen (`specimen.parquet`) when the scene prepares one.
     pub save_specimen: bool,
+    /// Write a checkpoint every this many steps (`simulate --resume` continues from the newest).
+    pub checkpoint_interval_steps: Option<u64>,
+    /// How many checkpoints to keep.
+    pub checkpoints_kept: usize,
 }
 
 /// A specimen this scene prepares: its spec, the draw, and where its box and stages are.
@@ -879,6 +885,17 @@ fn output_settings(c: &Ctx, o: &RawOutput, prepares_specimen: bool) -> Result<Ou
             flush_interval_steps: positive("output.flush_interval_steps", o.flush_interval_steps, 10_000)?,
         },
         save_specimen: o.specimen.unwrap_or(prepares_specimen),
+        checkpoint_interval_steps: match o.checkpoint_interval_steps {
+            None => None,
+            Some(n) => Some(positive("output.checkpoint_interval_steps", Some(n), 1)?),
+        },
+        checkpoints_kept: match o.checkpoints_kept {
+            Some(n) if n < 2 => {
+                return Err(c.invalid("output.checkpoints_kept", n, "at least 2 (one may be cut by a kill)"))
+            }
+            Some(n) => n as usize,
+            None => 2,
+        },
     })
 }
 
