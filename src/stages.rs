@@ -237,7 +237,6 @@ fn start_ledger(w: &mut World) {
     }
 }
 
-/// Runs one stage to its end.
 /// Where a run is between two steps of a stage: with the world, all it needs to go on exactly
 /// as it would have (the stage's own clock excludes relaxation, so that is kept too).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -251,6 +250,7 @@ pub struct Cursor {
     pub paused_s: f64,
 }
 
+/// Runs one stage to its end.
 pub fn run_stage(
     w: &mut World,
     index: usize,
