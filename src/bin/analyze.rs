@@ -213,6 +213,7 @@ fn analyze(run: &Path, out: Option<PathBuf>, plots: bool, opts: &Options) -> Res
         );
         return Ok(2);
     }
+    let analysis_error = a.error.clone();
     if plots {
         let name = run_dir_of(run).file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
         let curves = crushdem::analysis::shear_curves(run, &name)?;
@@ -234,6 +235,10 @@ fn analyze(run: &Path, out: Option<PathBuf>, plots: bool, opts: &Options) -> Res
     }
     if let Some(e) = &rep.error {
         eprintln!("error: {e}");
+        return Ok(2);
+    }
+    if let Some(e) = analysis_error {
+        eprintln!("error: the analysis stopped early: {e} (its tables hold every frame before that)");
         return Ok(2);
     }
     Ok(if matches!(rep.ending, Ending::Damaged { .. }) { 2 } else { 0 })
