@@ -11,8 +11,8 @@ use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
 use crate::analysis::forces;
-use crate::analysis::snapshot::Snapshot;
-use crate::replay::{self, Ending, Entry, Frame, ReplayError};
+use crate::analysis::snapshot::{Replay, Replayed, Snapshot};
+use crate::replay::{Ending, ReplayError};
 
 #[derive(Debug, thiserror::Error)]
 pub enum VtkError {
@@ -20,8 +20,6 @@ pub enum VtkError {
     Replay(#[from] ReplayError),
     #[error("{path}: {source}")]
     Io { path: PathBuf, source: std::io::Error },
-    #[error("frame at step {step}: {reason}")]
-    Frame { step: u64, reason: String },
 }
 
 /// What an export wrote.
@@ -139,25 +137,27 @@ fn write_file(path: &Path, text: &str) -> Result<(), VtkError> {
 /// `threshold`: the A_f of a candidate; `None` takes the run's own (else 0.33).
 pub fn export(log: &Path, out_dir: &Path, every: usize, threshold: Option<f64>) -> Result<Export, VtkError> {
     std::fs::create_dir_all(out_dir).map_err(|e| VtkError::Io { path: out_dir.to_path_buf(), source: e })?;
-    let mut reader = replay::open(log)?;
+    let mut reader = Replay::open(log)?;
     let mut done = Export { frames: Vec::new(), ending: Ending::Complete, error: None };
     let (mut discs, mut contacts) = (Vec::new(), Vec::new());
-    let mut seen = 0usize;
     let mut threshold = threshold;
-    let mut pending: Option<(u64, arrow_array::RecordBatch, Option<arrow_array::RecordBatch>)> = None;
-    let mut flush = |pending: &mut Option<(u64, arrow_array::RecordBatch, Option<arrow_array::RecordBatch>)>,
-                     done: &mut Export,
-                     threshold: f64|
-     -> Result<(), VtkError> {
-        let Some((step, p, c)) = pending.take() else { return Ok(()) };
+    let mut seen = 0usize;
+    for item in reader.by_ref() {
+        let s = match item? {
+            Replayed::Run(values) => {
+                threshold = threshold.or_else(|| crate::analysis::pass::threshold_of(&values));
+                continue;
+            }
+            Replayed::Breakage(_) => continue,
+            Replayed::Snapshot(s) => *s,
+        };
         seen += 1;
         if (seen - 1) % every.max(1) != 0 {
-            return Ok(());
+            continue;
         }
-        let s = Snapshot::from_batches(&p, c.as_ref()).map_err(|reason| VtkError::Frame { step, reason })?;
-        let t = s.sim_time_s;
+        let (step, t) = (s.step, s.sim_time_s);
         let name = format!("discs_{step:012}.vtp");
-        write_file(&out_dir.join(&name), &discs_vtp(&s, threshold))?;
+        write_file(&out_dir.join(&name), &discs_vtp(&s, threshold.unwrap_or(0.33)))?;
         discs.push((t, name.clone()));
         let mut cpath = None;
         if s.has_contacts() {
@@ -167,38 +167,8 @@ pub fn export(log: &Path, out_dir: &Path, every: usize, threshold: Option<f64>) 
             cpath = Some(out_dir.join(cname));
         }
         done.frames.push((step, t, out_dir.join(name), cpath));
-        Ok(())
-    };
-    for entry in reader.by_ref() {
-        let (step, frame) = match entry {
-            Ok(Entry::Frame { step, frame, .. }) => (step, frame),
-            Ok(Entry::Metadata { name, values }) => {
-                if name == crate::log::META_RUN && threshold.is_none() {
-                    threshold = crate::analysis::pass::threshold_of(&values);
-                }
-                continue;
-            }
-            Ok(_) => continue,
-            Err(e @ ReplayError::Decode { .. }) => {
-                done.error = Some(e.to_string());
-                break;
-            }
-            Err(e) => return Err(e.into()),
-        };
-        if pending.as_ref().is_some_and(|p| p.0 != step) {
-            flush(&mut pending, &mut done, threshold.unwrap_or(0.33))?;
-        }
-        match frame {
-            Frame::Particles(b) => pending = Some((step, b, None)),
-            Frame::Contacts(b) => {
-                if let Some(p) = pending.as_mut().filter(|p| p.0 == step) {
-                    p.2 = Some(b);
-                }
-            }
-            _ => {}
-        }
     }
-    flush(&mut pending, &mut done, threshold.unwrap_or(0.33))?;
+    done.error = reader.error.take();
     write_file(&out_dir.join("discs.pvd"), &pvd(&discs))?;
     if !contacts.is_empty() {
         write_file(&out_dir.join("contacts.pvd"), &pvd(&contacts))?;

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use serde_json::json;
 
-use super::snapshot::Snapshot;
+use super::snapshot::{Replay, Replayed, Snapshot};
 use crate::breakage;
 use crate::events::BreakageEvent;
 use crate::math::{Vec2, THICKNESS_M};
@@ -95,53 +95,24 @@ pub fn replay_event(log: &Path, which: Which, out_dir: Option<&Path>) -> Result<
     let (index, e) = find_event(log, which)?;
     let mut history = Vec::new();
     let mut last: Option<Snapshot> = None;
-    let mut pending: Option<(u64, arrow_array::RecordBatch, Option<arrow_array::RecordBatch>)> = None;
-    let mut gamma: Option<(u64, f64)> = None;
-    let take = |pending: &mut Option<(u64, arrow_array::RecordBatch, Option<arrow_array::RecordBatch>)>,
-                gamma: Option<(u64, f64)>,
-                history: &mut Vec<HistoryPoint>,
-                last: &mut Option<Snapshot>| {
-        if let Some((step, p, c)) = pending.take() {
-            if let Ok(mut s) = Snapshot::from_batches(&p, c.as_ref()) {
-                s.shear_strain = gamma.filter(|g| g.0 == step).map(|g| g.1);
-                if let Some(k) = s.id.iter().position(|&i| i == e.parent_id) {
-                    if s.has_contacts() {
-                        history.push(point_of(&s, k));
-                    }
-                    *last = Some(s);
-                }
-            }
-        }
-    };
-    for entry in replay::open(log)? {
-        let Entry::Frame { step, frame, .. } = entry? else { continue };
-        if step > e.step {
+    for item in Replay::open(log)? {
+        let Replayed::Snapshot(s) = item? else { continue };
+        if s.step > e.step {
             break;
         }
-        if pending.as_ref().is_some_and(|p| p.0 != step) {
-            take(&mut pending, gamma, &mut history, &mut last);
-        }
-        match frame {
-            Frame::Particles(b) => pending = Some((step, b, None)),
-            Frame::Contacts(b) => {
-                if let Some(p) = pending.as_mut() {
-                    p.2 = Some(b);
-                }
+        if let Some(k) = s.id.iter().position(|&i| i == e.parent_id) {
+            if s.has_contacts() {
+                history.push(point_of(&s, k));
             }
-            Frame::Macro(m) => {
-                if let Some(g) = m.shear_strain {
-                    gamma = Some((step, g));
-                }
-            }
-            _ => {}
+            last = Some(*s);
         }
     }
-    take(&mut pending, gamma, &mut history, &mut last);
     let f_max = e.contacts.iter().fold(0.0f64, |a, c| a.max(c.normal_force_n));
     history.push(HistoryPoint {
         step: e.step,
         sim_time_s: e.sim_time_s,
-        shear_strain: gamma.map(|g| g.1),
+        // γ of the last frame before the break (the macro series has it to its own interval).
+        shear_strain: last.as_ref().and_then(|s| s.shear_strain),
         contact_count: e.contacts.len(),
         anisotropy: breakage::anisotropy(e.contacts.iter().map(|c| (Vec2::new(c.nx, c.ny), c.normal_force_n))),
         f_max_n: f_max,

@@ -11,13 +11,12 @@ use super::chains::{self, Chains};
 use super::fabric::{self, Networks};
 use super::forces::{self, ForceSummary, ParticleState};
 use super::granulometry::Grading;
-use super::snapshot::Snapshot;
+use super::snapshot::{Replay, Replayed, Snapshot};
 use crate::breakage::{self, ANISOTROPY_BINS};
 use crate::events::BreakageEvent;
-use crate::log::META_RUN;
 use crate::math::Vec2;
 use crate::plots::{Disc, Ink, Line, Picture};
-use crate::replay::{self, Ending, Entry, Frame, ReplayError};
+use crate::replay::Ending;
 use crate::tables::{TableError, TableSet};
 
 #[derive(Clone, Debug)]
@@ -107,7 +106,6 @@ struct Pass<'a> {
     threshold: f64,
     tables: Option<TableSet>,
     b_p0: Option<f64>,
-    gamma: Option<(u64, f64)>,
     out: Analysis,
     best: Vec<Option<(f64, Kept)>>,
     first: Option<Kept>,
@@ -141,8 +139,7 @@ impl Pass<'_> {
         )
     }
 
-    fn snapshot(&mut self, mut s: Snapshot) -> Result<(), TableError> {
-        s.shear_strain = self.gamma.filter(|(st, _)| *st == s.step).map(|(_, g)| g);
+    fn snapshot(&mut self, s: Snapshot) -> Result<(), TableError> {
         let (step, t, g) = (s.step, s.sim_time_s, s.shear_strain);
         let mut grading = Grading::of(&s.diameters_m(), &s.mass_kg, &s.generation);
         let b_p0 = *self.b_p0.get_or_insert(grading.breakage_potential);
@@ -438,13 +435,12 @@ pub fn rose_picture(id: u64, frames: &[&RoseFrame]) -> Picture {
 /// Replays `log` through every per-frame product; with `out_dir`, writes the analysis tables
 /// there (see `log::schema::analysis_tables`).
 pub fn analyze(log: &Path, out_dir: Option<&Path>, opts: &Options) -> Result<Analysis, TableError> {
-    let mut reader = replay::open(log)?;
+    let mut reader = Replay::open(log)?;
     let mut pass = Pass {
         opts,
         threshold: opts.anisotropy_threshold.unwrap_or(0.33),
         tables: out_dir.map(TableSet::for_analysis).transpose()?,
         b_p0: None,
-        gamma: None,
         out: Analysis {
             anisotropy_threshold: 0.33,
             rows: Vec::new(),
@@ -462,52 +458,18 @@ pub fn analyze(log: &Path, out_dir: Option<&Path>, opts: &Options) -> Result<Ana
         last: None,
         event: 0,
     };
-    let mut pending: Option<(u64, arrow_array::RecordBatch, Option<arrow_array::RecordBatch>)> = None;
-    let flush = |pass: &mut Pass, pending: &mut Option<(u64, _, Option<_>)>| -> Result<(), TableError> {
-        if let Some((step, p, c)) = pending.take() {
-            match Snapshot::from_batches(&p, c.as_ref()) {
-                Ok(s) => pass.snapshot(s)?,
-                Err(e) => pass.out.error = Some(format!("frame at step {step}: {e}")),
-            }
-        }
-        Ok(())
-    };
-    for entry in reader.by_ref() {
-        let (step, frame) = match entry {
-            Ok(Entry::Frame { step, frame, .. }) => (step, frame),
-            Ok(Entry::Metadata { name, values }) => {
-                if name == META_RUN && opts.anisotropy_threshold.is_none() {
+    for item in reader.by_ref() {
+        match item? {
+            Replayed::Run(values) => {
+                if opts.anisotropy_threshold.is_none() {
                     pass.threshold = threshold_of(&values).unwrap_or(0.33);
                 }
-                continue;
             }
-            Ok(Entry::Unknown { .. } | Entry::Raw { .. }) => continue,
-            Err(e @ ReplayError::Decode { .. }) => {
-                pass.out.error = Some(e.to_string());
-                break;
-            }
-            Err(e) => return Err(e.into()),
-        };
-        if pending.as_ref().is_some_and(|(s, _, _)| *s != step) {
-            flush(&mut pass, &mut pending)?;
-        }
-        match frame {
-            Frame::Particles(b) => pending = Some((step, b, None)),
-            Frame::Contacts(b) => {
-                if let Some(p) = pending.as_mut() {
-                    p.2 = Some(b);
-                }
-            }
-            Frame::Macro(m) => {
-                if let Some(g) = m.shear_strain {
-                    pass.gamma = Some((step, g));
-                }
-            }
-            Frame::Breakage(e) => pass.breakage(&e)?,
-            Frame::Walls(_) | Frame::Stage(_) => {}
+            Replayed::Snapshot(s) => pass.snapshot(*s)?,
+            Replayed::Breakage(e) => pass.breakage(&e)?,
         }
     }
-    flush(&mut pass, &mut pending)?;
+    pass.out.error = reader.error.take();
     pass.out.anisotropy_threshold = pass.threshold;
     pass.out.ending = reader.ending();
     let mut kept: Vec<Kept> = pass.best.into_iter().flatten().map(|(_, k)| k).collect();

@@ -239,3 +239,115 @@ impl Snapshot {
         s.scale(-1.0 / v)
     }
 }
+
+/// What a log holds for the analysis, in log order.
+pub enum Replayed {
+    /// The run record (`crushdem.run`).
+    Run(std::collections::BTreeMap<String, String>),
+    /// A particles frame, with the contacts frame of its step when logged and the macro γ of
+    /// its step when there is one.
+    Snapshot(Box<Snapshot>),
+    Breakage(Box<crate::events::BreakageEvent>),
+}
+
+type Pending = (u64, RecordBatch, Option<RecordBatch>);
+
+/// A log streamed as `Replayed` items: the frames of one step are gathered before its snapshot
+/// comes out, so memory is one step's frames. A decoding error or an inconsistent frame ends the
+/// stream; it is kept in `error` and everything before it has come out.
+pub struct Replay {
+    reader: Box<dyn crate::replay::LogReader>,
+    pending: Option<Pending>,
+    gamma: Option<(u64, f64)>,
+    out: std::collections::VecDeque<Replayed>,
+    done: bool,
+    pub error: Option<String>,
+}
+
+impl Replay {
+    pub fn open(log: &std::path::Path) -> Result<Replay, crate::replay::ReplayError> {
+        Ok(Replay {
+            reader: crate::replay::open(log)?,
+            pending: None,
+            gamma: None,
+            out: Default::default(),
+            done: false,
+            error: None,
+        })
+    }
+
+    pub fn ending(&self) -> crate::replay::Ending {
+        self.reader.ending()
+    }
+
+    fn flush(&mut self) {
+        let Some((step, p, c)) = self.pending.take() else { return };
+        match Snapshot::from_batches(&p, c.as_ref()) {
+            Ok(mut s) => {
+                s.shear_strain = self.gamma.filter(|g| g.0 == step).map(|g| g.1);
+                self.out.push_back(Replayed::Snapshot(Box::new(s)));
+            }
+            Err(e) => {
+                self.error = Some(format!("frame at step {step}: {e}"));
+                self.done = true;
+            }
+        }
+    }
+}
+
+impl Iterator for Replay {
+    type Item = Result<Replayed, crate::replay::ReplayError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        use crate::replay::{Entry, Frame, ReplayError};
+        loop {
+            if let Some(x) = self.out.pop_front() {
+                return Some(Ok(x));
+            }
+            if self.done {
+                return None;
+            }
+            match self.reader.next() {
+                None => {
+                    self.flush();
+                    self.done = true;
+                }
+                Some(Err(e @ ReplayError::Decode { .. })) => {
+                    self.error = Some(e.to_string());
+                    self.flush();
+                    self.done = true;
+                }
+                Some(Err(e)) => {
+                    self.done = true;
+                    return Some(Err(e));
+                }
+                Some(Ok(Entry::Metadata { name, values })) => {
+                    if name == crate::log::META_RUN {
+                        self.out.push_back(Replayed::Run(values));
+                    }
+                }
+                Some(Ok(Entry::Frame { step, frame, .. })) => {
+                    if self.pending.as_ref().is_some_and(|p| p.0 != step) {
+                        self.flush();
+                    }
+                    match frame {
+                        Frame::Particles(b) => self.pending = Some((step, b, None)),
+                        Frame::Contacts(b) => {
+                            if let Some(p) = self.pending.as_mut().filter(|p| p.0 == step) {
+                                p.2 = Some(b);
+                            }
+                        }
+                        Frame::Macro(m) => {
+                            if let Some(g) = m.shear_strain {
+                                self.gamma = Some((step, g));
+                            }
+                        }
+                        Frame::Breakage(e) => self.out.push_back(Replayed::Breakage(e)),
+                        Frame::Walls(_) | Frame::Stage(_) => {}
+                    }
+                }
+                Some(Ok(_)) => {}
+            }
+        }
+    }
+}
