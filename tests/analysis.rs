@@ -14,26 +14,10 @@ use common::{read_parquet, scratch};
 use crushdem::analysis::event::{replay_event, EventError, Which};
 use crushdem::analysis::pass::{self, Analysis, Options};
 use crushdem::replay::Ending;
-use crushdem::scene::Scene;
-use crushdem::sink::NullSink;
 use crushdem::world::World;
 
 fn examples() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("examples")
-}
-
-/// The small specimen, prepared once and saved as a real specimen file.
-fn specimen_file() -> &'static PathBuf {
-    static FILE: OnceLock<PathBuf> = OnceLock::new();
-    FILE.get_or_init(|| {
-        let scene = Scene::from_file(&examples().join("shear_small_specimen.toml"), &[]).unwrap();
-        let mut w = scene.world;
-        crushdem::stages::run(&mut w, &scene.stages, &mut NullSink).unwrap();
-        let path = scratch("analysis-specimen").join("specimen.parquet");
-        let provenance = serde_json::json!({ "spec": scene.specimen.unwrap().spec.describe() });
-        crushdem::specimen_file::write(&path, &w, &provenance).unwrap();
-        path
-    })
 }
 
 struct Run {
@@ -48,7 +32,7 @@ fn crushing() -> &'static Run {
     RUN.get_or_init(|| {
         let dir = scratch("analysis-run");
         let text = std::fs::read_to_string(examples().join("shear_small.toml")).unwrap();
-        let specimen = format!("particles.specimen = \"{}\"", specimen_file().display());
+        let specimen = format!("particles.specimen = \"{}\"", common::small_specimen_file().display());
         let overrides = [
             specimen.as_str(),
             "breakage = { strength_1mm_pa = 5e5, d_min_break_m = 0.010 }",

@@ -88,24 +88,9 @@ fn examples() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("examples")
 }
 
-/// The small specimen, prepared once per test process and saved as a real specimen file.
-fn specimen_file() -> &'static PathBuf {
-    static FILE: OnceLock<PathBuf> = OnceLock::new();
-    FILE.get_or_init(|| {
-        let scene = Scene::from_file(&examples().join("shear_small_specimen.toml"), &[]).unwrap();
-        let mut w = scene.world;
-        run(&mut w, &scene.stages, &mut Quiet).unwrap();
-        let dir = common::scratch("shear-specimen");
-        let path = dir.join("specimen.parquet");
-        let provenance = serde_json::json!({ "spec": scene.specimen.unwrap().spec.describe() });
-        crushdem::specimen_file::write(&path, &w, &provenance).unwrap();
-        path
-    })
-}
-
 /// Runs the small shear scene with `overrides` (the specimen path is set here).
 fn shear(overrides: &[&str]) -> (Scene, World, Recorder) {
-    let mut o = vec![format!("particles.specimen = \"{}\"", specimen_file().display())];
+    let mut o = vec![format!("particles.specimen = \"{}\"", common::small_specimen_file().display())];
     o.extend(overrides.iter().map(|s| s.to_string()));
     let scene = Scene::from_file(&examples().join("shear_small.toml"), &o).unwrap();
     let mut w = scene.world.clone();
@@ -273,7 +258,7 @@ fn ring_stack_follows_the_cap() {
 /// and the study's four ask for what SPEC §5 says.
 #[test]
 fn the_shear_examples_load() {
-    let set = format!("particles.specimen = \"{}\"", specimen_file().display());
+    let set = format!("particles.specimen = \"{}\"", common::small_specimen_file().display());
     let mut study = 0;
     for entry in std::fs::read_dir(examples()).unwrap() {
         let path = entry.unwrap().path();

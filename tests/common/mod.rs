@@ -101,3 +101,19 @@ pub fn read_parquet(path: &std::path::Path) -> arrow_array::RecordBatch {
     });
     arrow_select::concat::concat_batches(&schema, &batches).expect("concat")
 }
+
+/// The small specimen of `examples/shear_small_specimen.toml`, prepared once per test binary and
+/// saved as a real specimen file (what the shear scenes' `particles.specimen` reads).
+pub fn small_specimen_file() -> &'static std::path::PathBuf {
+    static FILE: std::sync::OnceLock<std::path::PathBuf> = std::sync::OnceLock::new();
+    FILE.get_or_init(|| {
+        let examples = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("examples");
+        let scene = crushdem::scene::Scene::from_file(&examples.join("shear_small_specimen.toml"), &[]).unwrap();
+        let mut w = scene.world;
+        crushdem::stages::run(&mut w, &scene.stages, &mut crushdem::sink::NullSink).unwrap();
+        let path = scratch("small-specimen").join("specimen.parquet");
+        let provenance = serde_json::json!({ "spec": scene.specimen.unwrap().spec.describe() });
+        crushdem::specimen_file::write(&path, &w, &provenance).unwrap();
+        path
+    })
+}
