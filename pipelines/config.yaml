@@ -9,7 +9,7 @@ results: "results"
 threads: 1
 # Every run writes a checkpoint this often (the newest two are kept), so a pre-empted job that
 # is submitted again resumes where it was (`simulate --resume`) and logs what it would have.
-checkpoint_interval_steps: 200000
+checkpoint_interval_steps: 20000
 # A pre-emption drill for testing the resubmission (0: off): the first attempt of every run stops
 # at this step like a pre-empted job; run with `--retries 1` and the retry resumes it.
 preemption_drill_step: 0

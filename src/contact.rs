@@ -107,47 +107,55 @@ pub struct KernelOutput {
     /// Non-elastic part of the normal force (dashpot, or the no-tension clip), N. The energy
     /// it removes is booked by the caller with the mid-step rate (see `contacts`).
     pub damping_n: f64,
-    /// Energy removed by the tangential dashpot and by Coulomb sliding this step (J).
-    pub dissipated_tangential_j: f64,
+    /// Change of the tangential spring's stored energy this step (J). The work of the
+    /// tangential force is booked by the caller with the mid-step slip rate (see `contacts`):
+    /// dissipation = −work − this.
+    pub spring_energy_change_j: f64,
+    /// ∂F_n/∂δ̇ and −∂F_t/∂v_t: the dashpots actually acting (zero when the normal force is
+    /// clipped or the contact slides). The semi-implicit update treats these implicitly.
+    pub eta_n_eff: f64,
+    pub eta_s_eff: f64,
 }
 
 /// Linear spring–dashpot normal force, incremental tangential spring with Coulomb sliding.
 ///
-/// Tangential dissipation is the work done against the slip minus the change of stored
-/// spring energy; the normal dashpot's share is left to the caller (`damping_n`).
+/// Dissipation is left to the caller, who books it with mid-step rates (second order in Δt):
+/// normal from `damping_n`, tangential from the force's work less `spring_energy_change_j`.
 #[inline(always)]
 pub fn linear_spring_dashpot(inp: &KernelInput, p: &KernelParams) -> KernelOutput {
     let delta = inp.overlap_m;
     let elastic_n = p.kn * delta;
     let mut normal = elastic_n + p.eta_n * inp.overlap_rate_m_s;
+    let mut eta_n_eff = p.eta_n;
     if !p.allow_tension && normal < 0.0 {
         normal = 0.0;
+        eta_n_eff = 0.0;
     }
     let damping_n = normal - elastic_n;
 
     if p.mu == 0.0 {
-        return KernelOutput { normal_n: normal, damping_n, ..Default::default() };
+        return KernelOutput { normal_n: normal, damping_n, eta_n_eff, ..Default::default() };
     }
 
     let v_t = inp.slip_m_s;
     let mut spring = inp.spring_n - p.ks * v_t * inp.dt_s;
     let limit = p.mu * elastic_n;
-    let (tangential, sliding) = if spring.abs() > limit {
+    let (tangential, sliding, eta_s_eff) = if spring.abs() > limit {
         spring = limit.copysign(spring);
-        (spring, true)
+        (spring, true, 0.0)
     } else {
-        (spring - p.eta_s * v_t, false)
+        (spring - p.eta_s * v_t, false, p.eta_s)
     };
-    // Work done against the slip, less what the spring stored.
-    let stored_change = (spring * spring - inp.spring_n * inp.spring_n) / (2.0 * p.ks);
-    let dissipated_tangential_j = -tangential * v_t * inp.dt_s - stored_change;
+    let spring_energy_change_j = (spring * spring - inp.spring_n * inp.spring_n) / (2.0 * p.ks);
     KernelOutput {
         normal_n: normal,
         tangential_n: tangential,
         spring_n: spring,
         sliding,
         damping_n,
-        dissipated_tangential_j,
+        spring_energy_change_j,
+        eta_n_eff,
+        eta_s_eff,
     }
 }
 
@@ -196,7 +204,8 @@ mod tests {
         let out = linear_spring_dashpot(&input(1e-4, 0.0, 0.01, -80.0), &p);
         assert!(out.sliding);
         assert_eq!(out.tangential_n, -0.5 * 1e6 * 1e-4);
-        assert!(out.dissipated_tangential_j > 0.0);
+        // The spring gave up energy (from 80 N to the 50 N cap): dissipated, with the slip's work.
+        assert!(out.spring_energy_change_j < 0.0);
     }
 
     #[test]

@@ -13,6 +13,7 @@ use rayon::prelude::*;
 use crate::boundary::Walls;
 use crate::contact::{linear_spring_dashpot, ContactLaw, KernelInput};
 use crate::geometry::{disc_disc, disc_segment};
+use crate::integrate::{Dashpot, SelfDamping};
 use crate::math::Vec2;
 use crate::neighbor::{candidate_pairs, wall_candidates, Grid};
 use crate::particles::Particles;
@@ -43,8 +44,27 @@ pub struct PairRecord {
     /// evaluation books its work with the mid-step rate, second order in Δt.
     pub damping_n: f64,
     pub overlap_rate_m_s: f64,
+    /// The lagged slip rate `tangential_n` was computed with, for the same booking.
+    pub slip_m_s: f64,
     pub active: bool,
     pub sliding: bool,
+}
+
+/// The dashpots acting on a contact (the kernel's rate derivatives) and body 2's lever arm:
+/// what the semi-implicit update builds each particle's own dashpot matrix from.
+#[derive(serde::Serialize, serde::Deserialize, Clone, Copy, Debug, Default, PartialEq)]
+pub struct PairDamping {
+    pub eta_n: f64,
+    pub eta_s: f64,
+    pub arm_j_m: f64,
+}
+
+/// The step a force evaluation follows: the drift `dt_s` (the tangential springs' increment)
+/// and the span `kick_s` of the kick before it (the dissipation's booking).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Advance {
+    pub dt_s: f64,
+    pub kick_s: f64,
 }
 
 /// Sums over one force evaluation, reduced in a fixed order.
@@ -128,6 +148,11 @@ pub struct ContactStore {
     pub wspring_n: Vec<f64>,
     pub wforce: Vec<PairForce>,
     pub wrecord: Vec<PairRecord>,
+    /// Acting dashpots per pair and wall pair (written only by the semi-implicit update).
+    pdamp: Vec<PairDamping>,
+    wdamp: Vec<PairDamping>,
+    /// Each particle's own dashpot matrix at the last evaluation (semi-implicit update only).
+    pub self_damping: Vec<SelfDamping>,
     /// CSR: `entries[start[p]..start[p+1]]` are particle p's contacts in pair order; an entry
     /// `e < 2·npairs` is pair `e/2` on side `e%2`, otherwise wall pair `e − 2·npairs`.
     start: Vec<u32>,
@@ -223,6 +248,8 @@ impl ContactStore {
         }
         self.force.clear();
         self.force.resize(n, PairForce::default());
+        self.pdamp.clear();
+        self.pdamp.resize(n, PairDamping::default());
 
         wall_candidates(&p.x, &p.radius_m, walls, skin_m, &mut self.scratch);
         self.wi.clear();
@@ -242,6 +269,8 @@ impl ContactStore {
         let nw = self.wi.len();
         self.wforce.clear();
         self.wforce.resize(nw, PairForce::default());
+        self.wdamp.clear();
+        self.wdamp.resize(nw, PairDamping::default());
 
         // CSR in pair order per particle (counting sort keeps the order).
         let np = p.len();
@@ -281,7 +310,7 @@ impl ContactStore {
     /// equal discs and no friction this is the exact two-body limit; with several contacts it
     /// bounds the collective modes (rotating "gear" modes reach 16 k_s/m at four contacts,
     /// above the two-body 6 k_s/m). Returns (limit, id of the limiting particle).
-    pub fn coordination_limit(&self, p: &Particles, walls: &Walls, laws: &LawTable) -> (f64, u64) {
+    pub fn coordination_limit(&self, p: &Particles, walls: &Walls, laws: &LawTable, dashpot: Dashpot) -> (f64, u64) {
         let npairs2 = 2 * self.i.len() as u32;
         let (start, entries) = (&self.start, &self.entries);
         if start.len() != p.len() + 1 {
@@ -309,10 +338,10 @@ impl ContactStore {
                         let k = law.resolve(reduced);
                         let w = 1.0 / ma + 1.0 / (ma * mb).sqrt();
                         stiff += k.kn * w;
-                        damp += k.eta_n * w;
+                        damp += dashpot.limit_damping(k.eta_n) * w;
                         if k.mu > 0.0 {
                             stiff += 3.0 * k.ks * w;
-                            damp += 3.0 * k.eta_s * w;
+                            damp += 3.0 * dashpot.limit_damping(k.eta_s) * w;
                         }
                     }
                     if stiff > 0.0 {
@@ -329,56 +358,120 @@ impl ContactStore {
         per_chunk.into_iter().fold((f64::INFINITY, 0), |a, b| if b.0 < a.0 { b } else { a })
     }
 
+    /// Each particle's own dashpot matrix from the acting dashpots of the last evaluation, in
+    /// pair order. The gradient of a contact's slip rate in this particle's (v, ω) is ∓(t, R_i)
+    /// on side i and ±(t, −R_j) on side j (only its outer product matters). Each side's share is
+    /// scaled by `(g_i + g_j) / g_side`, g = uᵀM⁻¹u the side's mobility along the rate (1/m for
+    /// the normal, 1/m + R²/I for the slip; a wall's is 0): then the contact's own relative rate
+    /// takes the backward-Euler step `u' = u / (1 + h η (g_i + g_j))` — L-stable, so a stiff
+    /// dashpot stops a pair instead of reversing it (unscaled, the pair would get the trapezoidal
+    /// `(1 − hc)/(1 + hc)`, which rebounds at large hc).
+    fn gather_self_damping(&mut self, p: &Particles) {
+        let npairs2 = 2 * self.i.len() as u32;
+        let (start, entries) = (&self.start, &self.entries);
+        let (record, pdamp, wrecord, wdamp) = (&self.record, &self.pdamp, &self.wrecord, &self.wdamp);
+        let (pi, pj, inv_m, inv_i) = (&self.i, &self.j, &p.inv_mass, &p.inv_inertia);
+        self.self_damping.resize(p.len(), SelfDamping::default());
+        self.self_damping.par_chunks_mut(CHUNK).enumerate().for_each(|(c, out)| {
+            for (q, d) in out.iter_mut().enumerate() {
+                let a = c * CHUNK + q;
+                let mut s = SelfDamping::default();
+                for &e in &entries[start[a] as usize..start[a + 1] as usize] {
+                    let (rec, pd, arm, other) = if e < npairs2 {
+                        let k = (e >> 1) as usize;
+                        let (rec, pd) = (&record[k], &pdamp[k]);
+                        if e & 1 == 0 {
+                            (rec, pd, rec.arm_i_m, Some((pj[k] as usize, pd.arm_j_m)))
+                        } else {
+                            (rec, pd, -pd.arm_j_m, Some((pi[k] as usize, rec.arm_i_m)))
+                        }
+                    } else {
+                        let k = (e - npairs2) as usize;
+                        (&wrecord[k], &wdamp[k], wrecord[k].arm_i_m, None)
+                    };
+                    if !rec.active {
+                        continue;
+                    }
+                    let (gn, gt) = (inv_m[a], inv_m[a] + arm * arm * inv_i[a]);
+                    let (on, ot) = match other {
+                        Some((b, arm_b)) => (inv_m[b], inv_m[b] + arm_b * arm_b * inv_i[b]),
+                        None => (0.0, 0.0),
+                    };
+                    let eta_n = pd.eta_n * (gn + on) / gn;
+                    let eta_s = pd.eta_s * (gt + ot) / gt;
+                    s.add(rec.normal, eta_n, rec.normal.perp(), arm, eta_s);
+                }
+                *d = s;
+            }
+        });
+    }
+
     /// Contact forces at the current positions (with the lagged velocities), summed into
     /// `p.force` / `p.torque` and into the wall groups' `force_n`.
     ///
-    /// With `advance`, the work the previous evaluation's normal damping force did over the
-    /// step just taken is booked as dissipation, with the mean of the rates before and after
-    /// the kick (the discrete energy identity of leapfrog), and the tangential springs take their
-    /// increment. Without it (re-evaluation at an unchanged state, e.g. after a removal) the
+    /// After a step (`advance`), the work the previous evaluation's dashpot and tangential forces did over
+    /// the step just taken is booked, with the mean of the rates before and after the kick over
+    /// the kick's span `kick_s` (the discrete energy identity of leapfrog: the first kick is half
+    /// a step), and the tangential springs take their increment over the drift `dt_s`. Without it (re-evaluation at an unchanged state, e.g. after a removal) the
     /// springs and the ledger stay as they are.
     pub fn compute_forces(
         &mut self,
         p: &mut Particles,
         walls: &mut Walls,
         laws: &LawTable,
-        dt_s: f64,
-        advance: bool,
+        advance: Option<Advance>,
+        dashpot: Dashpot,
     ) -> ForceSummary {
         let (x, v, w, r) = (&p.x, &p.v, &p.omega, &p.radius_m);
         let (inv_m, mat, ids) = (&p.inv_mass, &p.material, &p.id);
         let (pi, pj) = (&self.i, &self.j);
-        let spring_dt = if advance { dt_s } else { 0.0 };
+        let (advance, Advance { dt_s: spring_dt, kick_s }) = match advance {
+            Some(a) => (true, a),
+            None => (false, Advance { dt_s: 0.0, kick_s: 0.0 }),
+        };
+        let implicit = dashpot == Dashpot::SemiImplicit;
 
         let pair_sum = self
             .force
             .par_chunks_mut(CHUNK)
             .zip(self.record.par_chunks_mut(CHUNK))
             .zip(self.spring_n.par_chunks_mut(CHUNK))
+            .zip(self.pdamp.par_chunks_mut(CHUNK))
             .enumerate()
-            .map(|(c, ((force, record), spring))| {
+            .map(|(c, (((force, record), spring), pdamp))| {
                 let mut sum = ForceSummary::default();
                 for q in 0..force.len() {
                     let k = c * CHUNK + q;
                     let (a, b) = (pi[k] as usize, pj[k] as usize);
                     let prev = &record[q];
                     if advance && prev.active {
-                        let rate = -(v[b] - v[a]).dot(prev.normal);
-                        sum.dissipated_normal_j += prev.damping_n * 0.5 * (prev.overlap_rate_m_s + rate) * dt_s;
+                        let dv = v[b] - v[a];
+                        let rate = -dv.dot(prev.normal);
+                        sum.dissipated_normal_j += prev.damping_n * 0.5 * (prev.overlap_rate_m_s + rate) * kick_s;
+                        if prev.tangential_n != 0.0 {
+                            // The last evaluation's geometry: R_j = r_j − δ/2 = r_j − r_i + R_i.
+                            let arm_j = r[b] - r[a] + prev.arm_i_m;
+                            let slip = dv.dot(prev.normal.perp()) - (w[a] * prev.arm_i_m + w[b] * arm_j);
+                            sum.dissipated_tangential_j -= prev.tangential_n * 0.5 * (prev.slip_m_s + slip) * kick_s;
+                        }
                     }
                     let Some(g) = disc_disc(x[a], r[a], x[b], r[b]) else {
                         force[q] = PairForce::default();
                         record[q] = PairRecord::default();
                         spring[q] = 0.0;
+                        if implicit {
+                            pdamp[q] = PairDamping::default();
+                        }
                         continue;
                     };
                     let dv = v[b] - v[a];
                     let t = g.normal.perp();
                     let rate = -dv.dot(g.normal);
+                    let slip = dv.dot(t) - (w[a] * g.arm1_m + w[b] * g.arm2_m);
                     let input = KernelInput {
                         overlap_m: g.overlap_m,
                         overlap_rate_m_s: rate,
-                        slip_m_s: dv.dot(t) - (w[a] * g.arm1_m + w[b] * g.arm2_m),
+                        slip_m_s: slip,
                         spring_n: spring[q],
                         dt_s: spring_dt,
                     };
@@ -398,10 +491,14 @@ impl ContactStore {
                         arm_i_m: g.arm1_m,
                         damping_n: out.damping_n,
                         overlap_rate_m_s: rate,
+                        slip_m_s: slip,
                         active: true,
                         sliding: out.sliding,
                     };
-                    sum.dissipated_tangential_j += out.dissipated_tangential_j;
+                    if implicit {
+                        pdamp[q] = PairDamping { eta_n: out.eta_n_eff, eta_s: out.eta_s_eff, arm_j_m: g.arm2_m };
+                    }
+                    sum.dissipated_tangential_j -= out.spring_energy_change_j;
                     sum.active_pairs += 1;
                     let (small, rs) = if r[a] <= r[b] { (a, r[a]) } else { (b, r[b]) };
                     let ratio = g.overlap_m / rs;
@@ -428,22 +525,27 @@ impl ContactStore {
             let group = &mut walls.groups[seg.group as usize];
             let prev = &self.wrecord[k];
             if advance && prev.active {
-                let rate = -(group.velocity_m_s - v[a]).dot(prev.normal);
-                wall_sum.dissipated_normal_j += prev.damping_n * 0.5 * (prev.overlap_rate_m_s + rate) * dt_s;
+                let dv = group.velocity_m_s - v[a];
+                let rate = -dv.dot(prev.normal);
+                wall_sum.dissipated_normal_j += prev.damping_n * 0.5 * (prev.overlap_rate_m_s + rate) * kick_s;
+                let slip = dv.dot(prev.normal.perp()) - w[a] * prev.arm_i_m;
+                wall_sum.dissipated_tangential_j -= prev.tangential_n * 0.5 * (prev.slip_m_s + slip) * kick_s;
             }
             let Some(g) = disc_segment(x[a], r[a], seg.a, seg.b) else {
                 self.wforce[k] = PairForce::default();
                 self.wrecord[k] = PairRecord::default();
                 self.wspring_n[k] = 0.0;
+                self.wdamp[k] = PairDamping::default();
                 continue;
             };
             let dv = group.velocity_m_s - v[a];
             let t = g.normal.perp();
             let rate = -dv.dot(g.normal);
+            let slip = dv.dot(t) - w[a] * g.arm1_m;
             let input = KernelInput {
                 overlap_m: g.overlap_m,
                 overlap_rate_m_s: rate,
-                slip_m_s: dv.dot(t) - w[a] * g.arm1_m,
+                slip_m_s: slip,
                 spring_n: self.wspring_n[k],
                 dt_s: spring_dt,
             };
@@ -460,14 +562,16 @@ impl ContactStore {
                 arm_i_m: g.arm1_m,
                 damping_n: out.damping_n,
                 overlap_rate_m_s: rate,
+                slip_m_s: slip,
                 active: true,
                 sliding: out.sliding,
             };
+            self.wdamp[k] = PairDamping { eta_n: out.eta_n_eff, eta_s: out.eta_s_eff, arm_j_m: 0.0 };
             group.force_n += on_wall;
             group.contact_stiffness_n_m += params.kn;
             group.contact_damping_n_s_m += params.eta_n;
             group.contact_count += 1;
-            wall_sum.dissipated_tangential_j += out.dissipated_tangential_j;
+            wall_sum.dissipated_tangential_j -= out.spring_energy_change_j;
             wall_sum.active_wall_pairs += 1;
             let ratio = g.overlap_m / r[a];
             if ratio > wall_sum.max_overlap_ratio {
@@ -505,6 +609,11 @@ impl ContactStore {
                 }
             },
         );
+        if implicit {
+            self.gather_self_damping(p);
+        } else {
+            self.self_damping.clear();
+        }
 
         pair_sum.into_iter().fold(ForceSummary::default(), ForceSummary::merge).merge(wall_sum)
     }

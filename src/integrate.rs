@@ -3,6 +3,17 @@
 //! Velocities live at half steps: `v ← v + Δt·a(x, v_lagged)`, then `x ← x + Δt·v`.
 //! The dashpots read the lagged velocity, which makes the restitution error first order in
 //! Δt (SPEC §3); the accuracy benchmark measures it.
+//!
+//! With the study's constant η the smallest discs are over-damped and the explicit dashpot,
+//! not the stiffness, bounds Δt (`Δt ≤ 2m/η`). `Dashpot::SemiImplicit` takes each particle's
+//! own dashpots at the new velocity — `(M + h C_aa) Δq = h F(x, q_lagged)`, C_aa the 3×3
+//! dashpot matrix of its contacts over (v_x, v_y, ω), the other bodies' velocities still lagged,
+//! each contact's share scaled so that its relative rate takes a backward-Euler step (see
+//! `ContactStore::gather_self_damping`). That is L-stable in the damping: stable for `h ≤ 2/ω`
+//! whatever η, and a stiff dashpot stops a pair rather than reversing it. Its price is that
+//! a cluster moving rigidly responds as if its over-damped members were heavier (by about
+//! `h η (1 + m/m_other)`) until relative motion appears; the accuracy benchmark measures what
+//! that does.
 
 use rayon::prelude::*;
 
@@ -21,6 +32,110 @@ pub fn mode_limit_s(stiffness_n_m: f64, damping_n_s_m: f64, mass_kg: f64) -> f64
     } else {
         f64::INFINITY
     }
+}
+
+/// How the dashpots enter the velocity update.
+#[derive(serde::Serialize, serde::Deserialize, Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Dashpot {
+    /// SPEC §3 as written: dashpots read the lagged velocity; damping enters the Δt limit.
+    Explicit,
+    /// Each particle's own dashpots at the new velocity (see the module doc); Δt from stiffness.
+    /// The default: `benches/accuracy.rs` shows the small shear's curves within the seed scatter
+    /// of the explicit reference at a twentieth of its run time.
+    #[default]
+    SemiImplicit,
+}
+
+impl Dashpot {
+    pub fn name(self) -> &'static str {
+        match self {
+            Dashpot::Explicit => "explicit",
+            Dashpot::SemiImplicit => "semi_implicit",
+        }
+    }
+    /// The dashpot coefficient the Δt limit must count (none when the update is implicit in it).
+    #[inline]
+    pub fn limit_damping(self, eta: f64) -> f64 {
+        match self {
+            Dashpot::Explicit => eta,
+            Dashpot::SemiImplicit => 0.0,
+        }
+    }
+}
+
+/// One particle's own dashpot matrix over q = (v_x, v_y, ω) from its active contacts: the
+/// normal part (translation only: xx, xy, yy) and the tangential part (xx, xy, yy, xω, yω, ωω),
+/// kept apart so the energy ledger can book each. Symmetric and positive semi-definite.
+#[derive(serde::Serialize, serde::Deserialize, Clone, Copy, Debug, Default, PartialEq)]
+pub struct SelfDamping {
+    pub normal: [f64; 3],
+    pub tangential: [f64; 6],
+}
+
+impl SelfDamping {
+    /// Adds a contact with normal dashpot `eta_n` along `n`, and tangential dashpot `eta_s`
+    /// along `u = (t_x, t_y, arm)` (the slip rate's gradient in this particle's velocities).
+    #[inline(always)]
+    pub fn add(&mut self, n: Vec2, eta_n: f64, t: Vec2, arm_m: f64, eta_s: f64) {
+        let c = &mut self.normal;
+        c[0] += eta_n * n.x * n.x;
+        c[1] += eta_n * n.x * n.y;
+        c[2] += eta_n * n.y * n.y;
+        let c = &mut self.tangential;
+        c[0] += eta_s * t.x * t.x;
+        c[1] += eta_s * t.x * t.y;
+        c[2] += eta_s * t.y * t.y;
+        c[3] += eta_s * t.x * arm_m;
+        c[4] += eta_s * t.y * arm_m;
+        c[5] += eta_s * arm_m * arm_m;
+    }
+    fn is_zero(&self) -> bool {
+        self.normal == [0.0; 3] && self.tangential == [0.0; 6]
+    }
+}
+
+/// The semi-implicit kick of one particle (mass and moment of inertia; force and torque):
+/// solves `(M + h C) Δq = h f` for Δq = (Δv, Δω) and
+/// returns it with the work the implicit correction `−C Δq` did over the step, normal and
+/// tangential (J, positive when it dissipates). `q_old` is the velocity before the kick.
+#[inline(always)]
+pub fn implicit_kick(
+    c: &SelfDamping,
+    (mass_kg, inertia): (f64, f64),
+    (f, torque): (Vec2, f64),
+    q_old: (Vec2, f64),
+    h: f64,
+    rotation: bool,
+) -> (Vec2, f64, f64, f64) {
+    let (n, t) = (&c.normal, &c.tangential);
+    let (r0, r1, r2) = (f.x * h, f.y * h, torque * h);
+    let a00 = mass_kg + h * (n[0] + t[0]);
+    let a01 = h * (n[1] + t[1]);
+    let a11 = mass_kg + h * (n[2] + t[2]);
+    let (dx, dy, dw) = if rotation {
+        let (a02, a12, a22) = (h * t[3], h * t[4], inertia + h * t[5]);
+        // Cramer's rule on the symmetric positive definite 3×3.
+        let m00 = a11 * a22 - a12 * a12;
+        let m01 = a01 * a22 - a12 * a02;
+        let m02 = a01 * a12 - a11 * a02;
+        let det = a00 * m00 - a01 * m01 + a02 * m02;
+        let inv = 1.0 / det;
+        let dx = (r0 * m00 - a01 * (r1 * a22 - a12 * r2) + a02 * (r1 * a12 - a11 * r2)) * inv;
+        let dy = (a00 * (r1 * a22 - a12 * r2) - r0 * m01 + a02 * (a01 * r2 - r1 * a02)) * inv;
+        let dw = (a00 * (a11 * r2 - r1 * a12) - a01 * (a01 * r2 - r1 * a02) + r0 * m02) * inv;
+        (dx, dy, dw)
+    } else {
+        let det = a00 * a11 - a01 * a01;
+        ((r0 * a11 - a01 * r1) / det, (a00 * r1 - a01 * r0) / det, 0.0)
+    };
+    // Work of −C Δq with the mid-step velocity q_old + Δq/2 (the leapfrog energy identity).
+    let (mx, my, mw) = (q_old.0.x + 0.5 * dx, q_old.0.y + 0.5 * dy, q_old.1 + 0.5 * dw);
+    let cn = ((n[0] * dx + n[1] * dy) * mx + (n[1] * dx + n[2] * dy) * my) * h;
+    let ct = ((t[0] * dx + t[1] * dy + t[3] * dw) * mx
+        + (t[1] * dx + t[2] * dy + t[4] * dw) * my
+        + (t[3] * dx + t[4] * dy + t[5] * dw) * mw)
+        * h;
+    (Vec2::new(dx, dy), dw, cn, ct)
 }
 
 /// Which contact mode sets the limit, for reports.
@@ -51,7 +166,7 @@ pub struct StepLimit {
 /// The limit is increasing in the mass, so these pairs bound every contact that can form.
 /// Tangential modes count only where friction is on. A particle touching several others has a
 /// lower limit still: `ContactStore::coordination_limit` bounds that from the Verlet list.
-pub fn stable_limit(p: &Particles, laws: &LawTable, wall_materials: &[u16]) -> StepLimit {
+pub fn stable_limit(p: &Particles, laws: &LawTable, wall_materials: &[u16], dashpot: Dashpot) -> StepLimit {
     let nm = laws.n_materials;
     // Two smallest masses per material.
     let mut small = vec![[f64::INFINITY; 2]; nm];
@@ -80,10 +195,10 @@ pub fn stable_limit(p: &Particles, laws: &LawTable, wall_materials: &[u16]) -> S
             let law = laws.pair(a as u16, b as u16);
             let reduced = ma * mb / (ma + mb);
             let k = law.resolve(reduced);
-            consider(mode_limit_s(k.kn, k.eta_n, reduced), LimitingMode::DiscDiscNormal);
+            consider(mode_limit_s(k.kn, dashpot.limit_damping(k.eta_n), reduced), LimitingMode::DiscDiscNormal);
             if k.mu > 0.0 {
                 let mt = 1.0 / (3.0 / ma + 3.0 / mb);
-                consider(mode_limit_s(k.ks, k.eta_s, mt), LimitingMode::DiscDiscTangential);
+                consider(mode_limit_s(k.ks, dashpot.limit_damping(k.eta_s), mt), LimitingMode::DiscDiscTangential);
             }
         }
         for &wm in wall_materials {
@@ -92,9 +207,9 @@ pub fn stable_limit(p: &Particles, laws: &LawTable, wall_materials: &[u16]) -> S
                 continue;
             }
             let k = laws.wall(a as u16, wm).resolve(m);
-            consider(mode_limit_s(k.kn, k.eta_n, m), LimitingMode::DiscWallNormal);
+            consider(mode_limit_s(k.kn, dashpot.limit_damping(k.eta_n), m), LimitingMode::DiscWallNormal);
             if k.mu > 0.0 {
-                consider(mode_limit_s(k.ks, k.eta_s, m / 3.0), LimitingMode::DiscWallTangential);
+                consider(mode_limit_s(k.ks, dashpot.limit_damping(k.eta_s), m / 3.0), LimitingMode::DiscWallTangential);
             }
         }
     }
@@ -110,46 +225,98 @@ pub struct StepSummary {
     pub gravity_work_j: f64,
     /// First particle (index) with a non-finite position or velocity.
     pub non_finite: Option<usize>,
+    /// Work of the semi-implicit dashpot correction, normal and tangential (J, dissipated).
+    pub implicit_normal_j: f64,
+    pub implicit_tangential_j: f64,
+    /// Largest squared displacement from the Verlet reference (see `VerletTracker`), m².
+    pub max_drift2_m2: f64,
 }
 
-/// One leapfrog step for every particle: kick with the current forces over `kick_s` (the
-/// mean of the previous and the new Δt), then drift over `dt_s`.
-pub fn leapfrog(p: &mut Particles, gravity: Vec2, kick_s: f64, dt_s: f64, rotation: bool) -> StepSummary {
-    let (force, torque, inv_m, inv_i, mass) = (&p.force, &p.torque, &p.inv_mass, &p.inv_inertia, &p.mass_kg);
+/// What the kick needs besides the particles.
+#[derive(Clone, Copy)]
+pub struct Kick<'a> {
+    pub gravity: Vec2,
+    /// The kick's span (the mean of the previous and the new Δt) and the drift's Δt.
+    pub kick_s: f64,
+    pub dt_s: f64,
+    pub rotation: bool,
+    /// Each particle's own dashpot matrix: the semi-implicit update (`None`: explicit).
+    pub damping: Option<&'a [SelfDamping]>,
+    /// Positions at the last neighbour rebuild: the drift reports the largest displacement.
+    pub verlet_ref: Option<&'a [Vec2]>,
+}
+
+/// One leapfrog step for every particle: kick with the current forces over `kick_s`, then
+/// drift over `dt_s`.
+pub fn leapfrog(p: &mut Particles, k: &Kick) -> StepSummary {
+    let kick = |c: usize, x: &mut [Vec2], v: &mut [Vec2], w: &mut [f64]| {
+        kick_chunk(c * CHUNK, x, v, w, (&p.force, &p.torque, &p.inv_mass, &p.inv_inertia, &p.mass_kg), k)
+    };
     let sums: Vec<StepSummary> =
         p.x.par_chunks_mut(CHUNK)
             .zip(p.v.par_chunks_mut(CHUNK))
             .zip(p.omega.par_chunks_mut(CHUNK))
             .enumerate()
-            .map(|(c, ((x, v), w))| {
-                let mut s = StepSummary::default();
-                for q in 0..x.len() {
-                    let k = c * CHUNK + q;
-                    let vk = v[q] + (force[k] * inv_m[k] + gravity) * kick_s;
-                    let step = vk * dt_s;
-                    v[q] = vk;
-                    x[q] += step;
-                    let m = mass[k];
-                    let mut ke = 0.5 * m * vk.norm2();
-                    if rotation {
-                        let wk = w[q] + torque[k] * inv_i[k] * kick_s;
-                        w[q] = wk;
-                        ke += 0.5 * wk * wk / inv_i[k];
-                    }
-                    s.kinetic_j += ke;
-                    s.gravity_work_j += m * gravity.dot(step);
-                    if s.non_finite.is_none() && !(x[q].is_finite() && vk.is_finite() && w[q].is_finite()) {
-                        s.non_finite = Some(k);
-                    }
-                }
-                s
-            })
+            .map(|(c, ((x, v), w))| kick(c, x, v, w))
             .collect();
     sums.into_iter().fold(StepSummary::default(), |a, b| StepSummary {
         kinetic_j: a.kinetic_j + b.kinetic_j,
         gravity_work_j: a.gravity_work_j + b.gravity_work_j,
         non_finite: a.non_finite.or(b.non_finite),
+        implicit_normal_j: a.implicit_normal_j + b.implicit_normal_j,
+        implicit_tangential_j: a.implicit_tangential_j + b.implicit_tangential_j,
+        max_drift2_m2: a.max_drift2_m2.max(b.max_drift2_m2),
     })
+}
+
+type Bodies<'a> = (&'a [Vec2], &'a [f64], &'a [f64], &'a [f64], &'a [f64]);
+
+#[inline(always)]
+fn kick_chunk(
+    first: usize,
+    x: &mut [Vec2],
+    v: &mut [Vec2],
+    w: &mut [f64],
+    (force, torque, inv_m, inv_i, mass): Bodies,
+    k: &Kick,
+) -> StepSummary {
+    let (gravity, h, dt) = (k.gravity, k.kick_s, k.dt_s);
+    let mut s = StepSummary::default();
+    for q in 0..x.len() {
+        let i = first + q;
+        let m = mass[i];
+        let (vk, wk) = match k.damping.map(|d| &d[i]).filter(|d| !d.is_zero()) {
+            Some(d) => {
+                let body = (m, 1.0 / inv_i[i]);
+                let load = (force[i] + gravity * m, torque[i]);
+                let (dv, dw, en, et) = implicit_kick(d, body, load, (v[q], w[q]), h, k.rotation);
+                s.implicit_normal_j += en;
+                s.implicit_tangential_j += et;
+                (v[q] + dv, w[q] + dw)
+            }
+            None => {
+                let wk = if k.rotation { w[q] + torque[i] * inv_i[i] * h } else { w[q] };
+                (v[q] + (force[i] * inv_m[i] + gravity) * h, wk)
+            }
+        };
+        let step = vk * dt;
+        v[q] = vk;
+        x[q] += step;
+        let mut ke = 0.5 * m * vk.norm2();
+        if k.rotation {
+            w[q] = wk;
+            ke += 0.5 * wk * wk / inv_i[i];
+        }
+        s.kinetic_j += ke;
+        s.gravity_work_j += m * gravity.dot(step);
+        if let Some(r) = k.verlet_ref {
+            s.max_drift2_m2 = s.max_drift2_m2.max((x[q] - r[i]).norm2());
+        }
+        if s.non_finite.is_none() && !(x[q].is_finite() && vk.is_finite() && w[q].is_finite()) {
+            s.non_finite = Some(i);
+        }
+    }
+    s
 }
 
 #[cfg(test)]

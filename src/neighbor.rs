@@ -176,18 +176,28 @@ impl VerletTracker {
         self.valid = false;
     }
 
+    /// The positions of the last rebuild, if they still describe `n` particles.
+    pub fn reference(&self, n: usize) -> Option<&[Vec2]> {
+        (self.valid && self.x_ref.len() == n).then_some(&self.x_ref[..])
+    }
+
     pub fn needs_rebuild(&self, x: &[Vec2], r: &[f64], walls: &Walls) -> bool {
         if !self.valid || x.len() != self.x_ref.len() {
             return true;
         }
-        // Displacement plus radius growth, the worst disc.
-        let mut worst2 = 0.0f64;
-        let mut growth = 0.0f64;
-        for k in 0..x.len() {
-            worst2 = worst2.max((x[k] - self.x_ref[k]).norm2());
-            growth = growth.max(r[k] - self.r_ref[k]);
+        let worst2 = x.iter().zip(&self.x_ref).map(|(a, b)| (*a - *b).norm2()).fold(0.0, f64::max);
+        self.needs_rebuild_moved(worst2, r, true, walls)
+    }
+
+    /// `needs_rebuild` with the largest squared displacement since the rebuild already known
+    /// (the drift measures it); radii are compared only if they may have changed.
+    pub fn needs_rebuild_moved(&self, worst2_m2: f64, r: &[f64], radii_may_change: bool, walls: &Walls) -> bool {
+        if !self.valid || r.len() != self.r_ref.len() {
+            return true;
         }
-        let disc = worst2.sqrt() + growth;
+        let growth =
+            if radii_may_change { r.iter().zip(&self.r_ref).map(|(a, b)| a - b).fold(0.0, f64::max) } else { 0.0 };
+        let disc = worst2_m2.sqrt() + growth;
         if 2.0 * disc >= self.skin_m {
             return true;
         }

@@ -14,6 +14,8 @@ pub struct Series {
     pub points: Vec<(f64, f64)>,
     /// Drawn thinner and lighter — e.g. the "before" of a before/after pair.
     pub light: bool,
+    /// Drawn as unconnected dots (a scatter, e.g. a Pareto plot) instead of a line.
+    pub marker: bool,
     /// Curves with the same group share a colour (a run's before and after).
     pub group: usize,
 }
@@ -136,16 +138,29 @@ where
             .filter(|(x, y)| x.is_finite() && y.is_finite() && (!log_x || *x > 0.0))
             .map(|&(x, y)| (if log_x { x.log10() } else { x }, y))
             .collect();
-        c.draw_series(LineSeries::new(pts, style))
-            .map_err(e)?
-            .label(&s.name)
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 22, y)], style));
+        if s.marker {
+            let dot = color.filled();
+            c.draw_series(pts.into_iter().map(|p| Circle::new(p, 6, dot)))
+                .map_err(e)?
+                .label(&s.name)
+                .legend(move |(x, y)| Circle::new((x + 11, y), 6, dot));
+        } else {
+            c.draw_series(LineSeries::new(pts, style))
+                .map_err(e)?
+                .label(&s.name)
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 22, y)], style));
+        }
     }
     c.configure_series_labels()
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK.mix(0.4))
         .label_font(("sans-serif", 14))
-        .position(SeriesLabelPosition::UpperLeft)
+        // Scatter charts (Pareto plots) have their cheapest points on the left.
+        .position(if chart.series.iter().any(|s| s.marker) {
+            SeriesLabelPosition::UpperRight
+        } else {
+            SeriesLabelPosition::UpperLeft
+        })
         .draw()
         .map_err(e)?;
     root.present().map_err(e)

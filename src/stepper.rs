@@ -1,6 +1,8 @@
 //! One step: kick → walls → drift → (rebuild) → forces → guard. Positions, walls and
 //! contact forces are consistent after every step; velocities lag by half a step.
 
+use crate::contacts::Advance;
+use crate::integrate::{Dashpot, Kick};
 use crate::world::{EngineError, World};
 
 /// Evaluates forces at the current positions if they are stale (start of a run, or after
@@ -12,7 +14,8 @@ pub fn ensure_forces(world: &mut World) -> Result<(), EngineError> {
     if world.verlet.needs_rebuild(&world.particles.x, &world.particles.radius_m, &world.walls) {
         rebuild(world)?;
     }
-    let s = world.contacts.compute_forces(&mut world.particles, &mut world.walls, &world.laws, world.dt_s, false);
+    let dashpot = world.time_step.dashpot;
+    let s = world.contacts.compute_forces(&mut world.particles, &mut world.walls, &world.laws, None, dashpot);
     // No dissipation is booked here: nothing moved since the last evaluation.
     world.max_overlap_ratio = s.max_overlap_ratio;
     world.max_overlap_particle = s.max_overlap_particle;
@@ -62,8 +65,18 @@ pub fn step(world: &mut World) -> Result<(), EngineError> {
 
     // Walls take their new velocities from the forces at this step, then move.
     let wall_work = world.walls.advance(dt);
-    let kick = 0.5 * (world.dt_prev_s + dt);
-    let s = crate::integrate::leapfrog(&mut world.particles, world.gravity_m_s2, kick, dt, world.rotation);
+    let n = world.particles.len();
+    let implicit = world.time_step.dashpot == Dashpot::SemiImplicit && world.contacts.self_damping.len() == n;
+    let kick = Kick {
+        gravity: world.gravity_m_s2,
+        kick_s: 0.5 * (world.dt_prev_s + dt),
+        dt_s: dt,
+        rotation: world.rotation,
+        damping: implicit.then_some(&world.contacts.self_damping[..]),
+        verlet_ref: world.verlet.reference(n),
+    };
+    let s = crate::integrate::leapfrog(&mut world.particles, &kick);
+    let (measured_drift, kick_s) = (kick.verlet_ref.is_some(), kick.kick_s);
     world.dt_prev_s = dt;
     world.step += 1;
     world.time_s += dt;
@@ -73,6 +86,8 @@ pub fn step(world: &mut World) -> Result<(), EngineError> {
     };
 
     let e = &mut world.energy;
+    e.dissipated_normal_j += s.implicit_normal_j;
+    e.dissipated_tangential_j += s.implicit_tangential_j;
     e.gravity_work_j += s.gravity_work_j;
     e.wall_work_j += wall_work;
     e.growth_work_j += growth_work;
@@ -94,10 +109,18 @@ pub fn step(world: &mut World) -> Result<(), EngineError> {
         });
     }
 
-    if world.verlet.needs_rebuild(&world.particles.x, &world.particles.radius_m, &world.walls) {
+    let stale = if measured_drift {
+        let grows = world.growth.is_some();
+        world.verlet.needs_rebuild_moved(s.max_drift2_m2, &world.particles.radius_m, grows, &world.walls)
+    } else {
+        world.verlet.needs_rebuild(&world.particles.x, &world.particles.radius_m, &world.walls)
+    };
+    if stale {
         rebuild(world)?;
     }
-    let f = world.contacts.compute_forces(&mut world.particles, &mut world.walls, &world.laws, dt, true);
+    let dashpot = world.time_step.dashpot;
+    let advance = Some(Advance { dt_s: dt, kick_s });
+    let f = world.contacts.compute_forces(&mut world.particles, &mut world.walls, &world.laws, advance, dashpot);
     world.energy.dissipated_normal_j += f.dissipated_normal_j;
     world.energy.dissipated_tangential_j += f.dissipated_tangential_j;
     world.max_overlap_ratio = f.max_overlap_ratio;

@@ -345,6 +345,11 @@ fn run_row(
         "git_revision": s("git_revision"),
         "schema_version": n(run, "schema_version"),
         "features": s("features"),
+        "dashpot": run
+            .get("numerics")
+            .and_then(|t| serde_json::from_str::<Value>(t).ok())
+            .and_then(|t| t["dashpot"].as_str().map(str::to_string))
+            .unwrap_or_default(),
         "threads": n(env, "threads"),
         "status": status,
         "final_step": last_step.unwrap_or(0),

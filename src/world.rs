@@ -4,7 +4,7 @@
 use crate::boundary::Walls;
 use crate::contact::ContactLaw;
 use crate::contacts::{ContactStore, LawTable};
-use crate::integrate::{stable_limit, StepLimit};
+use crate::integrate::{implicit_kick, stable_limit, Dashpot, StepLimit};
 use crate::math::Vec2;
 use crate::neighbor::VerletTracker;
 use crate::particles::{NewParticle, Particles};
@@ -24,11 +24,13 @@ pub struct TimeStepPolicy {
     /// For stability studies only: accept a fixed Δt or a safety factor beyond the limit
     /// (the instability guard still watches the run).
     pub allow_beyond_limit: bool,
+    /// How the dashpots enter the velocity update (and so whether they bound Δt).
+    pub dashpot: Dashpot,
 }
 
 impl Default for TimeStepPolicy {
     fn default() -> Self {
-        TimeStepPolicy { safety_factor: 0.5, fixed_dt_s: None, allow_beyond_limit: false }
+        TimeStepPolicy { safety_factor: 0.7, fixed_dt_s: None, allow_beyond_limit: false, dashpot: Dashpot::default() }
     }
 }
 
@@ -276,9 +278,10 @@ impl World {
             m.dedup();
             m
         };
-        self.limit = stable_limit(&self.particles, &self.laws, &wall_materials);
+        let dashpot = self.time_step.dashpot;
+        self.limit = stable_limit(&self.particles, &self.laws, &wall_materials, dashpot);
         if self.verlet.valid {
-            let (dt, id) = self.contacts.coordination_limit(&self.particles, &self.walls, &self.laws);
+            let (dt, id) = self.contacts.coordination_limit(&self.particles, &self.walls, &self.laws, dashpot);
             if dt < self.limit.dt_s {
                 self.limit =
                     StepLimit { dt_s: dt, mode: crate::integrate::LimitingMode::Coordination { particle_id: id } };
@@ -309,13 +312,28 @@ impl World {
     /// the next kick a half step. Done before particles are replaced: fragments take the
     /// parent's motion *at* the breaking instant, and their (large) new forces must not be
     /// applied over the half step before it — that would launch them.
+    #[allow(clippy::needless_range_loop)] // one index into several per-particle arrays
     pub fn synchronize_velocities(&mut self) {
         if self.dt_prev_s == 0.0 || !self.forces_current {
             return;
         }
         let half = 0.5 * self.dt_prev_s;
         let p = &mut self.particles;
+        let damping = &self.contacts.self_damping;
+        let implicit = self.time_step.dashpot == Dashpot::SemiImplicit && damping.len() == p.len();
         for k in 0..p.len() {
+            if implicit {
+                let (m, g) = (p.mass_kg[k], self.gravity_m_s2);
+                let q = (p.v[k], p.omega[k]);
+                let inertia = 1.0 / p.inv_inertia[k];
+                let load = (p.force[k] + g * m, p.torque[k]);
+                let (dv, dw, en, et) = implicit_kick(&damping[k], (m, inertia), load, q, half, self.rotation);
+                p.v[k] += dv;
+                p.omega[k] += dw;
+                self.energy.dissipated_normal_j += en;
+                self.energy.dissipated_tangential_j += et;
+                continue;
+            }
             p.v[k] += (p.force[k] * p.inv_mass[k] + self.gravity_m_s2) * half;
             if self.rotation {
                 p.omega[k] += p.torque[k] * p.inv_inertia[k] * half;

@@ -287,11 +287,16 @@ fn the_single_grain_example_logs_its_breakage_and_force_displacement_curve() {
     let first = &events[0];
     assert_eq!((first.parent_id, first.fragments.len(), first.contacts.len()), (0, 8, 2));
     // Up to the breaking step the logged curve rises with the platen's travel to the breaking
-    // force (the walls channel every 10 steps sees it within 10 load increments of ≈ 20 N).
+    // force: the walls channel's last sample before the break lies within one sample's load
+    // increment of it (the increment is k_n/2 · v · 10 Δt, whatever the scheme's Δt).
     // After it, the fragments' insertion overlaps push on the platen, then they scatter.
     let loading: Vec<(f64, f64)> = curve.iter().filter(|c| c.0 < first.step).map(|c| (c.1, c.2)).collect();
     let (d2, f2) = *loading.last().unwrap();
-    assert!(f2 > F_STUDY - 300.0 && f2 < F_STUDY, "last force before breaking {f2} N");
+    let increment = f2 - loading[loading.len() - 2].1;
+    assert!(
+        f2 > F_STUDY - 1.01 * increment && f2 < F_STUDY,
+        "last force before breaking {f2} N (increment {increment} N)"
+    );
     assert!(loading.windows(2).all(|w| w[1].0 >= w[0].0 && w[1].1 >= w[0].1), "a monotone loading branch");
     assert!(curve.last().unwrap().2 < 0.5 * f2, "the force drops after the breakage");
     // Stiffness of the loading branch: two contacts in series, k_n / 2.

@@ -45,17 +45,27 @@ fn deposition(nx: usize, ny: usize, seed: u64, r_min: f64, r_max: f64) -> World 
 }
 
 #[test]
-fn damped_deposition_energy_balance_within_one_percent() {
-    // Kinetic + stored + dissipated = initial + work of gravity and walls. The dashpot work is
-    // booked with mid-step rates (second order); the residual is the tangential spring's
-    // first-order booking and the unbooked last step, well under 1 % at the default Δt.
-    let mut w = deposition(15, 10, 5, 0.25, 0.45);
-    run(&mut w, &[stage("deposit", 0.3)], &mut NullSink).unwrap();
-    let (have, put_in) = energy_balance(&w);
-    assert!(w.energy.dissipated_tangential_j > 0.01 * w.energy.dissipated_normal_j, "friction must take part");
-    assert!(w.energy.gravity_work_j > 0.0);
-    let err = (have - put_in) / put_in;
-    assert!(err.abs() < 0.01, "energy balance error {err:e} (have {have:e}, put in {put_in:e})");
+fn damped_deposition_energy_balance_converges_at_second_order() {
+    // Kinetic + stored + dissipated = initial + work of gravity and walls. Every dashpot's and
+    // the tangential force's work is booked with mid-step rates, the semi-implicit correction with
+    // the mid-step velocity: the residual is second order in Δt. So halving Δt must divide it by
+    // about four (at least three here), and at half the default factor it is under 0.5 % (the
+    // semi-implicit Δt is ≈ 12× the explicit one at equal factor, hence its larger residual).
+    for dashpot in [crushdem::integrate::Dashpot::Explicit, crushdem::integrate::Dashpot::SemiImplicit] {
+        let err = |factor: f64| {
+            let mut w = deposition(15, 10, 5, 0.25, 0.45);
+            w.time_step.dashpot = dashpot;
+            w.time_step.safety_factor = factor;
+            run(&mut w, &[stage("deposit", 0.3)], &mut NullSink).unwrap();
+            assert!(w.energy.dissipated_tangential_j > 0.01 * w.energy.dissipated_normal_j, "friction must take part");
+            assert!(w.energy.gravity_work_j > 0.0);
+            let (have, put_in) = energy_balance(&w);
+            (have - put_in) / put_in
+        };
+        let (coarse, fine) = (err(0.7), err(0.35));
+        assert!(fine.abs() < 5e-3, "{dashpot:?}: energy balance error {fine:e} at factor 0.35");
+        assert!(fine.abs() * 3.0 <= coarse.abs(), "{dashpot:?}: error {coarse:e} → {fine:e} when Δt halves");
+    }
 }
 
 fn bits(w: &World) -> Vec<u64> {

@@ -14,10 +14,10 @@ use crushdem::tables::write_tables;
 
 const SHORT: &[&str] = &[
     "stages.0.max_time_s=0.02",
-    "output.particles.interval_steps=1000",
-    "output.contacts.interval_steps=1000",
-    "output.macro.interval_steps=100",
-    "output.walls.interval_steps=100",
+    "output.particles.interval_steps=100",
+    "output.contacts.interval_steps=100",
+    "output.macro.interval_steps=10",
+    "output.walls.interval_steps=10",
 ];
 
 /// Frames a channel writes over `steps` steps: at the start, every `interval`, at the end.
@@ -45,7 +45,7 @@ fn a_run_replays_into_tables_that_match_the_world() {
     assert_eq!(rep.last_step, Some(w.step));
 
     let p = read_parquet(&dir.join("analysis/particles.parquet"));
-    let frames = expected_frames(w.step, 1000);
+    let frames = expected_frames(w.step, 100);
     assert_eq!(p.num_rows() as u64, frames * n);
     // The last frame is the final world, bit for bit.
     let steps = u64s(&p, "step");
@@ -71,7 +71,7 @@ fn a_run_replays_into_tables_that_match_the_world() {
     }
 
     let m = read_parquet(&dir.join("analysis/macro.parquet"));
-    assert_eq!(m.num_rows() as u64, expected_frames(w.step, 100));
+    assert_eq!(m.num_rows() as u64, expected_frames(w.step, 10));
     let s = read_parquet(&dir.join("analysis/stages.parquet"));
     assert_eq!(s.num_rows(), 2);
     assert_eq!(s.column_by_name("event").unwrap().as_string::<i32>().value(1), "ended");
@@ -114,7 +114,7 @@ fn logged_velocities_are_at_the_logged_time() {
     // step must give exactly v = g t (constant acceleration is integrated exactly).
     let dir = scratch("velocity");
     let (_, r) =
-        run_logged(DEPOSITION, &["stages.0.max_time_s=0.004", "output.particles.interval_steps=200"], &dir, false);
+        run_logged(DEPOSITION, &["stages.0.max_time_s=0.004", "output.particles.interval_steps=20"], &dir, false);
     r.unwrap();
     let mut checked = 0;
     for e in replay::open(&dir).unwrap() {
@@ -438,7 +438,7 @@ fn breakage_events_round_trip_into_their_tables() {
 #[test]
 fn the_foxglove_channel_draws_every_particles_frame_and_changes_no_table() {
     let mut with: Vec<String> = SHORT.iter().map(|s| s.to_string()).collect();
-    with.push("output.foxglove = { interval_steps = 1000 }".into());
+    with.push("output.foxglove = { interval_steps = 100 }".into());
     let with: Vec<&str> = with.iter().map(String::as_str).collect();
     let mut logs = Vec::new();
     for threads in [1, 2] {

@@ -93,16 +93,16 @@ fn check(scene: &str, sets: &[&str], stops: &[u64]) {
 fn a_resumed_deposition_logs_exactly_the_uninterrupted_run() {
     check(
         "deposition.toml",
-        &["stages.0.max_time_s = 0.1", "output.checkpoint_interval_steps = 2000"],
-        &[15_001, 33_333],
+        &["stages.0.max_time_s = 0.1", "output.checkpoint_interval_steps = 300", "output.macro.interval_steps = 50"],
+        &[2_001, 4_444],
     );
 }
 
-/// The disc breaks at step 581 and relaxes; the run stops long after, so the checkpoint it
+/// The disc breaks at step 197 and relaxes; the run stops long after, so the checkpoint it
 /// resumes from holds a stage clock paused by the relaxation and the fragments' new contacts.
 #[test]
 fn a_resumed_run_with_a_breakage_logs_exactly_the_uninterrupted_run() {
-    check("single_grain.toml", &["output.checkpoint_interval_steps = 1000"], &[20_001]);
+    check("single_grain.toml", &["output.checkpoint_interval_steps = 100"], &[2_001]);
 }
 
 #[test]
@@ -110,8 +110,8 @@ fn a_damaged_newest_checkpoint_is_skipped_and_misuse_is_a_clear_error() {
     let dir = scratch("resume-damaged");
     let d = dir.to_str().unwrap();
     let scene = example("single_grain.toml");
-    let sets = ["--set", "output.checkpoint_interval_steps = 1000"];
-    let mut a = vec![scene.as_str(), "--quiet", "-o", d, "--stop-at-step", "5500"];
+    let sets = ["--set", "output.checkpoint_interval_steps = 200"];
+    let mut a = vec![scene.as_str(), "--quiet", "-o", d, "--stop-at-step", "1100"];
     a.extend(sets);
     assert_eq!(simulate(&a).0, 75);
     let mut cks: Vec<_> = std::fs::read_dir(dir.join("checkpoints")).unwrap().map(|e| e.unwrap().path()).collect();
@@ -125,7 +125,7 @@ fn a_damaged_newest_checkpoint_is_skipped_and_misuse_is_a_clear_error() {
     let (code, err) = simulate(&["--quiet", "--resume", d]);
     assert_eq!(code, 0, "{err}");
     assert!(err.contains("skipped a newer checkpoint") && err.contains("checksum"), "{err}");
-    assert!(err.contains("step_000000004000.ckpt"), "resumed from the older one: {err}");
+    assert!(err.contains("step_000000000800.ckpt"), "resumed from the older one: {err}");
     let whole = scratch("resume-damaged-whole");
     let mut a = vec![scene.as_str(), "--quiet", "-o", whole.to_str().unwrap()];
     a.extend(sets);

@@ -94,7 +94,7 @@ fn shear(overrides: &[&str]) -> (Scene, World, Recorder) {
     o.extend(overrides.iter().map(|s| s.to_string()));
     let scene = Scene::from_file(&examples().join("shear_small.toml"), &o).unwrap();
     let mut w = scene.world.clone();
-    let mut rec = Recorder { every: 100, ..Default::default() };
+    let mut rec = Recorder { every: 10, ..Default::default() };
     run(&mut w, &scene.stages, &mut rec).unwrap();
     (scene, w, rec)
 }
@@ -316,4 +316,29 @@ fn a_disc_cannot_leave_through_the_step_between_rings() {
     let x = w.particles.x[0];
     assert!(x.y < junction - 0.5 * r, "the disc left through the step: {x:?}, junction at {junction}");
     assert!(x.x > 0.0 && x.x < 0.03, "{x:?}");
+}
+
+/// The stiffest servo the scene accepts (α = 0.9; at α = 1 the loop would close the force gap in
+/// one step), under either dashpot scheme, still settles at σ_y: the gain counts the dashpots, so
+/// it is not the loop gain of ≈ 75 α that the stiffness alone would give. Above it the scene is
+/// refused with the reason.
+#[test]
+fn the_largest_servo_gain_still_holds_the_vertical_stress() {
+    for dashpot in ["semi_implicit", "explicit"] {
+        let (scene, _, rec) = shear(&[
+            "simple_shear.servo.gain = 0.9",
+            "simple_shear.target_shear_strain = 0.005",
+            &format!("time_step.dashpot = \"{dashpot}\""),
+        ]);
+        let target = scene.shear.as_ref().unwrap().vertical_stress_pa;
+        let end = &rec.stage_end[0];
+        let dev = (end.state.vertical_stress_pa - target).abs() / target;
+        assert!(dev <= 0.02, "{dashpot}: σ_y = {:.1} kPa after consolidation", end.state.vertical_stress_pa / 1e3);
+    }
+    let o = [
+        format!("particles.specimen = \"{}\"", common::small_specimen_file().display()),
+        "simple_shear.servo.gain = 1.0".into(),
+    ];
+    let err = Scene::from_file(&examples().join("shear_small.toml"), &o).unwrap_err().to_string();
+    assert!(err.contains("simple_shear.servo.gain") && err.contains("0.9"), "{err}");
 }

@@ -2,24 +2,46 @@
 
 use crushdem::boundary::{Segment, WallGroup, WallMotion};
 use crushdem::contact::{ContactLaw, Damping};
+use crushdem::integrate::Dashpot;
 use crushdem::math::{Rng, Vec2};
 use crushdem::particles::NewParticle;
 use crushdem::sink::NullSink;
 use crushdem::stages::{Stage, StageActions, StopWhen};
 use crushdem::world::{Material, World};
 
+/// Variations of the bench packing.
+#[derive(Clone, Debug)]
+pub struct Packing {
+    pub friction: bool,
+    pub dashpot: Dashpot,
+    pub fixed_dt_s: Option<f64>,
+}
+
+impl Default for Packing {
+    fn default() -> Self {
+        Packing { friction: true, dashpot: Dashpot::Explicit, fixed_dt_s: None }
+    }
+}
+
 /// A jammed box of `n` discs (radii 1.25–1.45 mm on a 2.6 mm lattice, so neighbours
-/// overlap by ~4 % of r; the study's contact law), relaxed for a
+/// overlap by ~4 % of r; the study's contact law, explicit dashpots), relaxed for a
 /// few hundred steps so contacts, sliding and spin are all present.
 pub fn packing(n: usize) -> World {
+    packing_with(n, &Packing::default())
+}
+
+pub fn packing_with(n: usize, spec: &Packing) -> World {
     let law = ContactLaw {
         normal_stiffness_n_m: 3.5e7,
         tangential_stiffness_n_m: 1.2e7,
         damping: Damping::Constant { normal_n_s_m: 2.7e3, tangential_n_s_m: 1.6e3 },
-        friction: 0.5,
+        friction: if spec.friction { 0.5 } else { 0.0 },
         allow_tension: false,
     };
     let mut w = World::new(vec![Material { name: "grain".into(), density_kg_m3: 1900.0, law }], 0.0005);
+    w.time_step.dashpot = spec.dashpot;
+    w.time_step.fixed_dt_s = spec.fixed_dt_s;
+    w.time_step.allow_beyond_limit = spec.fixed_dt_s.is_some();
     w.gravity_m_s2 = Vec2::new(0.0, -9.81);
     let nx = (n as f64).sqrt().ceil() as usize;
     let ny = n.div_ceil(nx);
@@ -28,8 +50,9 @@ pub fn packing(n: usize) -> World {
     for k in 0..n {
         let (i, j) = (k % nx, k / nx);
         let r = rng.range(1.25e-3, 1.45e-3);
+        let spin = rng.range(-1.0, 1.0);
         w.add_particle(NewParticle {
-            omega: rng.range(-1.0, 1.0),
+            omega: if spec.friction { spin } else { 0.0 },
             ..NewParticle::at(Vec2::new((i as f64 + 0.5) * s, (j as f64 + 0.5) * s), r)
         });
     }

@@ -94,6 +94,7 @@ pub fn shear_charts(runs: &[ShearCurves]) -> Vec<(&'static str, Chart)> {
                 name: r.name.clone(),
                 points: r.points.iter().map(|p| (p.shear_strain, f(p))).collect(),
                 light: false,
+                marker: false,
                 group: i,
             })
             .collect(),
@@ -110,7 +111,7 @@ pub fn shear_charts(runs: &[ShearCurves]) -> Vec<(&'static str, Chart)> {
                 [(&r.initial_diameters_m, true, "specimen"), (&r.final_diameters_m, false, "end")].map(
                     |(d, light, w)| {
                         let points = crate::psd::mass_psd(d).into_iter().map(|(d, p)| (1e3 * d, p)).collect();
-                        Series { name: format!("{} ({w})", r.name), points, light, group: i }
+                        Series { name: format!("{} ({w})", r.name), points, light, marker: false, group: i }
                     },
                 )
             })
@@ -182,6 +183,7 @@ pub fn frame_charts(runs: &[(&str, &crate::analysis::pass::Analysis)]) -> Vec<(&
         name,
         points: a.rows.iter().filter_map(|r| Some((x_of(r)?, f(r)?))).collect(),
         light,
+        marker: false,
         group,
     };
     let chart = |title: &str, y: &str, s: Vec<Series>| Chart {
@@ -231,6 +233,7 @@ pub fn kept_charts(name: &str, a: &crate::analysis::pass::Analysis) -> Vec<(&'st
                 name: label(k),
                 points: k.psd_curve.iter().map(|&(d, p)| (1e3 * d, p)).collect(),
                 light: false,
+                marker: false,
                 group: i,
             })
             .collect(),
@@ -251,7 +254,7 @@ pub fn kept_charts(name: &str, a: &crate::analysis::pass::Analysis) -> Vec<(&'st
                 let points = (3..=max)
                     .map(|n| (n as f64, k.chain_sizes.iter().filter(|&&s| s >= n).count() as f64 / total))
                     .collect();
-                Series { name: label(k), points, light: false, group: i }
+                Series { name: label(k), points, light: false, marker: false, group: i }
             })
             .collect(),
     };

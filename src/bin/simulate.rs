@@ -343,9 +343,13 @@ fn resume(run_dir: &Path) -> Result<Setup> {
 
 fn real_main() -> Result<i32> {
     let args = Args::parse();
-    if let Some(n) = args.threads {
-        rayon::ThreadPoolBuilder::new().num_threads(n).build_global().context("--threads")?;
-    }
+    // The stepping thread is one of the workers: with one thread every step runs inline, and
+    // with more the main thread works instead of waiting for the pool.
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(args.threads.unwrap_or(0))
+        .use_current_thread()
+        .build_global()
+        .context("--threads")?;
     let setup = match &args.resume {
         Some(dir) => resume(dir)?,
         None => fresh(&args)?,

@@ -210,6 +210,14 @@ impl RunInfo {
         put("materials", json!(materials).to_string());
         put("walls", json!(walls).to_string());
         put("channels", settings.json().to_string());
+        let ts = &w.time_step;
+        let numerics = json!({
+            "dashpot": ts.dashpot.name(),
+            "safety_factor": ts.safety_factor,
+            "fixed_dt_s": ts.fixed_dt_s,
+            "verlet_skin_m": w.verlet.skin_m,
+        });
+        put("numerics", numerics.to_string());
         if let Some(s) = &self.specimen_source {
             let provenance: serde_json::Value = serde_json::from_str(&s.provenance).unwrap_or_default();
             put("specimen_source", json!({ "path": s.path, "sha256": s.sha256, "provenance": provenance }).to_string());

@@ -9,7 +9,7 @@ use arrow_schema::{DataType, Field, Schema, SchemaRef};
 use serde_json::{json, Map, Value};
 
 /// Bumped on any change of a field list; `schemas/CHANGELOG.md` says what changed.
-pub const SCHEMA_VERSION: u32 = 2;
+pub const SCHEMA_VERSION: u32 = 3;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum FieldType {
@@ -461,6 +461,13 @@ pub const RUN: &[FieldSpec] = &[
     f("git_revision", Utf8, "", "Source revision, `unknown` when not built from git."),
     f("schema_version", U32, "", "Log schema version."),
     f("features", Utf8, "", "Cargo features of the writer, comma separated."),
+    f(
+        "dashpot",
+        Utf8,
+        "",
+        "How the dashpots entered the velocity update: explicit (SPEC §3 as written) or semi_implicit; empty in logs \
+         older than the field.",
+    ),
     f("threads", U32, "", "Worker threads of the run (results do not depend on it)."),
     f("status", Utf8, "", "completed, failed or interrupted; truncated or damaged when the log lacks its end record."),
     f("final_step", U64, "", "Last step in the log."),

@@ -10,6 +10,7 @@ use serde::Deserialize;
 
 use crate::boundary::{Segment, WallGroup, WallMotion};
 use crate::contact::{ContactLaw, Damping};
+use crate::integrate::Dashpot;
 use crate::log::{ChannelSettings, LogSettings};
 use crate::math::{Rng, Vec2};
 use crate::particles::NewParticle;
@@ -127,6 +128,7 @@ struct RawTimeStep {
     fixed_dt_s: Option<f64>,
     #[serde(default)]
     allow_beyond_limit: bool,
+    dashpot: Option<String>,
 }
 
 #[derive(Deserialize, Debug, Default)]
@@ -228,6 +230,13 @@ enum RawMotion {
 fn default_gain() -> f64 {
     0.5
 }
+
+/// The largest servo gain α a scene may ask for. At α = 1 the loop would close the force gap
+/// in one step; reacting a step late, it overshoots and settles ≈ 10 % off its target (the
+/// small shear consolidates to 181–220 kPa for 200 kPa), while 0.9 holds it within 1 %
+/// (`tests/shear.rs`). SPEC recommends 0.5–0.8.
+pub const MAX_SERVO_GAIN: f64 = 0.9;
+const SERVO_GAIN_EXPECTED: &str = "a number in (0, 0.9] (SPEC: 0.5–0.8; at 1 the loop overshoots a step late)";
 
 #[derive(Deserialize, Debug)]
 #[serde(deny_unknown_fields)]
@@ -788,7 +797,9 @@ fn build(raw: RawScene, file: &str, base_dir: Option<&Path>, toml_text: String) 
     let min_radius = new_particles.iter().map(|p| p.radius_m).fold(f64::INFINITY, f64::min);
     let skin = match raw.contact.verlet_skin_m {
         Some(s) => c.positive("contact.verlet_skin_m", s)?,
-        None if min_radius.is_finite() => 0.5 * min_radius,
+        // A quarter of the smallest radius: the accuracy benchmark's cheapest skin (the Verlet
+        // bound is exact, so the skin changes only the cost).
+        None if min_radius.is_finite() => 0.25 * min_radius,
         None => 1e-3,
     };
     let mut time_step = TimeStepPolicy { allow_beyond_limit: raw.time_step.allow_beyond_limit, ..Default::default() };
@@ -805,6 +816,14 @@ fn build(raw: RawScene, file: &str, base_dir: Option<&Path>, toml_text: String) 
         time_step.safety_factor = f;
     }
     time_step.fixed_dt_s = raw.time_step.fixed_dt_s.map(|d| c.positive("time_step.fixed_dt_s", d)).transpose()?;
+    time_step.dashpot = match raw.time_step.dashpot.as_deref() {
+        None => Dashpot::default(),
+        Some("explicit") => Dashpot::Explicit,
+        Some("semi_implicit") => Dashpot::SemiImplicit,
+        Some(other) => {
+            return Err(c.invalid("time_step.dashpot", format!("{other:?}"), "\"explicit\" or \"semi_implicit\""))
+        }
+    };
     let mut guard = GuardSettings::default();
     if let Some(r) = raw.guard.max_overlap_ratio {
         guard.max_overlap_ratio = c.positive("guard.max_overlap_ratio", r)?;
@@ -993,8 +1012,8 @@ fn motion(c: &Ctx, key: &str, m: &RawMotion, group_length_m: f64) -> Result<Wall
             damping_n_s_m: c.non_negative(&format!("{key}.damping_n_s_m"), damping_n_s_m)?,
         },
         RawMotion::Travel { direction, distance_m, max_speed_m_s, max_stress_pa, length_m, gain } => {
-            if !(gain > 0.0 && gain <= 1.0) {
-                return Err(c.invalid(&format!("{key}.gain"), gain, "a number in (0, 1]"));
+            if !(gain > 0.0 && gain <= MAX_SERVO_GAIN) {
+                return Err(c.invalid(&format!("{key}.gain"), gain, SERVO_GAIN_EXPECTED));
             }
             let length = match length_m {
                 Some(l) => c.positive(&format!("{key}.length_m"), l)?,
@@ -1046,8 +1065,8 @@ fn motion(c: &Ctx, key: &str, m: &RawMotion, group_length_m: f64) -> Result<Wall
                     ))
                 }
             };
-            if !(gain > 0.0 && gain <= 1.0) {
-                return Err(c.invalid(&format!("{key}.gain"), gain, "a number in (0, 1] (SPEC: 0.5–0.8)"));
+            if !(gain > 0.0 && gain <= MAX_SERVO_GAIN) {
+                return Err(c.invalid(&format!("{key}.gain"), gain, SERVO_GAIN_EXPECTED));
             }
             let direction = c.unit(&format!("{key}.direction"), direction)?;
             let drive_m_s = c.vec(&format!("{key}.drive_velocity_m_s"), drive_velocity_m_s)?;

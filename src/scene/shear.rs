@@ -77,8 +77,8 @@ pub(super) fn shear_spec(
     let d = ShearBoxSpec::study(lo, hi, 0.0, 0.0);
     let dc = &d.consolidation;
     let gain = s.servo.gain.unwrap_or(d.servo_gain);
-    if !(gain > 0.0 && gain <= 1.0) {
-        return Err(c.invalid(&k("servo.gain"), gain, "a number in (0, 1] (SPEC: 0.5–0.8)"));
+    if !(gain > 0.0 && gain <= super::MAX_SERVO_GAIN) {
+        return Err(c.invalid(&k("servo.gain"), gain, super::SERVO_GAIN_EXPECTED));
     }
     let tolerance = s.consolidation.stress_tolerance.unwrap_or(dc.stress_tolerance);
     if !(tolerance > 0.0 && tolerance < 1.0) {

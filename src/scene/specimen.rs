@@ -209,8 +209,8 @@ pub(super) fn specimen_spec(
             }
             let speed = c.positive("specimen.compaction.speed_m_s", k.speed_m_s.unwrap_or(0.5))?;
             let gain = k.gain.unwrap_or(0.5);
-            if !(gain > 0.0 && gain <= 1.0) {
-                return Err(c.invalid("specimen.compaction.gain", gain, "a number in (0, 1]"));
+            if !(gain > 0.0 && gain <= super::MAX_SERVO_GAIN) {
+                return Err(c.invalid("specimen.compaction.gain", gain, super::SERVO_GAIN_EXPECTED));
             }
             let travel_s = (h - 1.0) * (b[3] - b[1]) / speed;
             Compaction::WallServo {
