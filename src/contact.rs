@@ -40,12 +40,22 @@ impl ContactLaw {
     /// Coefficients for a contact whose reduced mass is `reduced_mass_kg` (a wall: the disc mass).
     #[inline(always)]
     pub fn resolve(&self, reduced_mass_kg: f64) -> KernelParams {
+        self.resolve_with(|| reduced_mass_kg)
+    }
+
+    /// `resolve` with the reduced mass computed only if the damping model needs it (the hot
+    /// loop's constant dashpots do not: no division per pair).
+    #[inline(always)]
+    pub fn resolve_with(&self, reduced_mass_kg: impl FnOnce() -> f64) -> KernelParams {
         let (eta_n, eta_s) = match self.damping {
             Damping::Constant { normal_n_s_m, tangential_n_s_m } => (normal_n_s_m, tangential_n_s_m),
-            Damping::Ratio { normal, tangential } => (
-                2.0 * normal * (self.normal_stiffness_n_m * reduced_mass_kg).sqrt(),
-                2.0 * tangential * (self.tangential_stiffness_n_m * reduced_mass_kg).sqrt(),
-            ),
+            Damping::Ratio { normal, tangential } => {
+                let m = reduced_mass_kg();
+                (
+                    2.0 * normal * (self.normal_stiffness_n_m * m).sqrt(),
+                    2.0 * tangential * (self.tangential_stiffness_n_m * m).sqrt(),
+                )
+            }
         };
         KernelParams {
             kn: self.normal_stiffness_n_m,

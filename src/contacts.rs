@@ -21,6 +21,11 @@ use crate::particles::Particles;
 /// Work items per parallel task: fixed, so reductions have the same shape for any thread count.
 pub const CHUNK: usize = 1024;
 
+/// The fewest chunks a parallel loop hands to another thread: below it (a few thousand discs)
+/// waking the pool costs more than the loop, and the loop runs on the calling thread. Only the
+/// split changes, never the chunks, so results stay bit-identical.
+pub const MIN_CHUNKS_PER_TASK: usize = 4;
+
 /// What the force on a pair does to its two bodies (hot: read by the gather).
 #[derive(serde::Serialize, serde::Deserialize, Clone, Copy, Debug, Default, PartialEq)]
 pub struct PairForce {
@@ -57,6 +62,18 @@ pub struct PairDamping {
     pub eta_n: f64,
     pub eta_s: f64,
     pub arm_j_m: f64,
+}
+
+/// Empties `v` for `n` new items with a little headroom, giving back a capacity far above it:
+/// the pair buffers are refilled at every rebuild, and doubling growth would otherwise leave
+/// them up to twice the size they need (memory per particle is a target).
+fn refill<T>(v: &mut Vec<T>, n: usize) {
+    v.clear();
+    let want = n + n / 16 + 16;
+    if v.capacity() > want + n / 4 {
+        v.shrink_to(want);
+    }
+    v.reserve_exact(want);
 }
 
 /// The step a force evaluation follows: the drift `dt_s` (the tangential springs' increment)
@@ -209,12 +226,18 @@ impl ContactStore {
     /// Rebuilds the Verlet list with margin `skin_m`, carrying tangential history across
     /// by the pair of ids (pairs that were not in contact have none).
     pub fn rebuild(&mut self, p: &Particles, walls: &Walls, skin_m: f64) {
-        // Only active contacts have history (spring and the record the next step books from).
-        let mut history: HashMap<(u64, u64), (f64, PairRecord)> = HashMap::new();
+        // Only active contacts have history (spring and the record the next step books from),
+        // kept in a vector sorted by id pair: exactly one entry per contact, where a hash map's
+        // power-of-two table would be the rebuild's memory peak.
+        let active = self.record.iter().filter(|r| r.active).count();
+        let mut history: Vec<((u64, u64), f64, PairRecord)> = Vec::with_capacity(active);
         for (k, rec) in self.record.iter().enumerate() {
             if rec.active {
-                history.insert(self.ids[k], (self.spring_n[k], *rec));
+                history.push((self.ids[k], self.spring_n[k], *rec));
             }
+        }
+        if !history.is_sorted_by_key(|h| h.0) {
+            history.sort_unstable_by_key(|h| h.0);
         }
         let mut whistory: HashMap<(u64, u32), (f64, PairRecord)> = HashMap::new();
         for (k, rec) in self.wrecord.iter().enumerate() {
@@ -232,23 +255,34 @@ impl ContactStore {
         }
         self.scratch.sort_unstable();
         let n = self.scratch.len();
-        self.i.clear();
-        self.j.clear();
-        self.ids.clear();
-        self.spring_n.clear();
-        self.record.clear();
+        refill(&mut self.i, n);
+        refill(&mut self.j, n);
+        refill(&mut self.ids, n);
+        refill(&mut self.spring_n, n);
+        refill(&mut self.record, n);
+        // The new pairs come in id order too while ids follow indices (new ids only grow; a
+        // breakage's swap-remove breaks that), so a cursor finds most in O(1), a search the rest.
+        let mut cursor = 0;
         for &(a, b) in &self.scratch {
             let key = (p.id[a as usize], p.id[b as usize]);
-            let (spring, rec) = history.get(&key).copied().unwrap_or_default();
+            while cursor < history.len() && history[cursor].0 < key {
+                cursor += 1;
+            }
+            let found = if cursor < history.len() && history[cursor].0 == key {
+                Some(cursor)
+            } else {
+                history.binary_search_by_key(&key, |h| h.0).ok()
+            };
+            let (spring, rec) = found.map(|k| (history[k].1, history[k].2)).unwrap_or_default();
             self.i.push(a);
             self.j.push(b);
             self.ids.push(key);
             self.spring_n.push(spring);
             self.record.push(rec);
         }
-        self.force.clear();
+        refill(&mut self.force, n);
         self.force.resize(n, PairForce::default());
-        self.pdamp.clear();
+        refill(&mut self.pdamp, n);
         self.pdamp.resize(n, PairDamping::default());
 
         wall_candidates(&p.x, &p.radius_m, walls, skin_m, &mut self.scratch);
@@ -286,7 +320,7 @@ impl ContactStore {
         for q in 0..np {
             self.start[q + 1] += self.start[q];
         }
-        self.entries.clear();
+        refill(&mut self.entries, self.start[np] as usize);
         self.entries.resize(self.start[np] as usize, 0);
         let mut fill: Vec<u32> = self.start[..np].to_vec();
         for k in 0..n {
@@ -319,6 +353,7 @@ impl ContactStore {
         let per_chunk: Vec<(f64, u64)> = p
             .mass_kg
             .par_chunks(CHUNK)
+            .with_min_len(MIN_CHUNKS_PER_TASK)
             .enumerate()
             .map(|(ci, chunk)| {
                 let mut best = (f64::INFINITY, 0u64);
@@ -372,7 +407,7 @@ impl ContactStore {
         let (record, pdamp, wrecord, wdamp) = (&self.record, &self.pdamp, &self.wrecord, &self.wdamp);
         let (pi, pj, inv_m, inv_i) = (&self.i, &self.j, &p.inv_mass, &p.inv_inertia);
         self.self_damping.resize(p.len(), SelfDamping::default());
-        self.self_damping.par_chunks_mut(CHUNK).enumerate().for_each(|(c, out)| {
+        self.self_damping.par_chunks_mut(CHUNK).with_min_len(MIN_CHUNKS_PER_TASK).enumerate().for_each(|(c, out)| {
             for (q, d) in out.iter_mut().enumerate() {
                 let a = c * CHUNK + q;
                 let mut s = SelfDamping::default();
@@ -437,6 +472,7 @@ impl ContactStore {
             .zip(self.record.par_chunks_mut(CHUNK))
             .zip(self.spring_n.par_chunks_mut(CHUNK))
             .zip(self.pdamp.par_chunks_mut(CHUNK))
+            .with_min_len(MIN_CHUNKS_PER_TASK)
             .enumerate()
             .map(|(c, (((force, record), spring), pdamp))| {
                 let mut sum = ForceSummary::default();
@@ -456,10 +492,11 @@ impl ContactStore {
                         }
                     }
                     let Some(g) = disc_disc(x[a], r[a], x[b], r[b]) else {
-                        force[q] = PairForce::default();
-                        record[q] = PairRecord::default();
-                        spring[q] = 0.0;
-                        if implicit {
+                        // A pair that stays apart is already cleared: no writes.
+                        if prev.active {
+                            force[q] = PairForce::default();
+                            record[q] = PairRecord::default();
+                            spring[q] = 0.0;
                             pdamp[q] = PairDamping::default();
                         }
                         continue;
@@ -475,7 +512,7 @@ impl ContactStore {
                         spring_n: spring[q],
                         dt_s: spring_dt,
                     };
-                    let params = laws.pair(mat[a], mat[b]).resolve(1.0 / (inv_m[a] + inv_m[b]));
+                    let params = laws.pair(mat[a], mat[b]).resolve_with(|| 1.0 / (inv_m[a] + inv_m[b]));
                     let out = linear_spring_dashpot(&input, &params);
                     spring[q] = out.spring_n;
                     force[q] = PairForce {
@@ -583,32 +620,31 @@ impl ContactStore {
         // Gather: each particle sums its own contacts in pair order.
         let npairs2 = 2 * self.i.len() as u32;
         let (start, entries, force, wforce) = (&self.start, &self.entries, &self.force, &self.wforce);
-        p.force.par_chunks_mut(CHUNK).zip(p.torque.par_chunks_mut(CHUNK)).enumerate().for_each(
-            |(c, (f_out, t_out))| {
-                for q in 0..f_out.len() {
-                    let a = c * CHUNK + q;
-                    let (mut f, mut tq) = (Vec2::ZERO, 0.0);
-                    for &e in &entries[start[a] as usize..start[a + 1] as usize] {
-                        if e < npairs2 {
-                            let pf = &force[(e >> 1) as usize];
-                            if e & 1 == 0 {
-                                f -= pf.on_j;
-                                tq += pf.torque_i;
-                            } else {
-                                f += pf.on_j;
-                                tq += pf.torque_j;
-                            }
-                        } else {
-                            let pf = &wforce[(e - npairs2) as usize];
+        let chunks = p.force.par_chunks_mut(CHUNK).zip(p.torque.par_chunks_mut(CHUNK));
+        chunks.with_min_len(MIN_CHUNKS_PER_TASK).enumerate().for_each(|(c, (f_out, t_out))| {
+            for q in 0..f_out.len() {
+                let a = c * CHUNK + q;
+                let (mut f, mut tq) = (Vec2::ZERO, 0.0);
+                for &e in &entries[start[a] as usize..start[a + 1] as usize] {
+                    if e < npairs2 {
+                        let pf = &force[(e >> 1) as usize];
+                        if e & 1 == 0 {
                             f -= pf.on_j;
                             tq += pf.torque_i;
+                        } else {
+                            f += pf.on_j;
+                            tq += pf.torque_j;
                         }
+                    } else {
+                        let pf = &wforce[(e - npairs2) as usize];
+                        f -= pf.on_j;
+                        tq += pf.torque_i;
                     }
-                    f_out[q] = f;
-                    t_out[q] = tq;
                 }
-            },
-        );
+                f_out[q] = f;
+                t_out[q] = tq;
+            }
+        });
         if implicit {
             self.gather_self_damping(p);
         } else {

@@ -17,7 +17,7 @@
 
 use rayon::prelude::*;
 
-use crate::contacts::{LawTable, CHUNK};
+use crate::contacts::{LawTable, CHUNK, MIN_CHUNKS_PER_TASK};
 use crate::math::Vec2;
 use crate::particles::Particles;
 
@@ -256,6 +256,7 @@ pub fn leapfrog(p: &mut Particles, k: &Kick) -> StepSummary {
         p.x.par_chunks_mut(CHUNK)
             .zip(p.v.par_chunks_mut(CHUNK))
             .zip(p.omega.par_chunks_mut(CHUNK))
+            .with_min_len(MIN_CHUNKS_PER_TASK)
             .enumerate()
             .map(|(c, ((x, v), w))| kick(c, x, v, w))
             .collect();
