@@ -2,7 +2,7 @@
 //!
 //! `cargo bench --bench accuracy` (about 10 minutes on 2 cores) writes under
 //! `target/accuracy/`: `contacts.md` (single contacts), `shear.md` and `shear.csv` (the small
-//! shear scene), `pareto.png` / `pareto.svg`.
+//! shear scene), `pareto.png` / `pareto.svg` (`-- pareto` redraws it from `shear.csv`).
 //!
 //! - **Single contacts**: the normal restitution of a pair and the oblique impact of a disc on a
 //!   wall (normal restitution, rebound tangential velocity and spin), for a large under-damped and
@@ -287,29 +287,23 @@ fn variants() -> Vec<Variant> {
     let v = |name, o: &[&str]| Variant { name, overrides: o.iter().map(|s| s.to_string()).collect() };
     let ex = "time_step.dashpot = \"explicit\"";
     let si = "time_step.dashpot = \"semi_implicit\"";
+    // Every variant names its skin (in m; the small specimen's smallest radius is 2 mm), so the
+    // table does not depend on the defaults it is used to choose.
+    let (half, quarter, one) =
+        ("contact.verlet_skin_m = 0.001", "contact.verlet_skin_m = 0.0005", "contact.verlet_skin_m = 0.002");
+    let fast = "simple_shear.shear_speed_m_s = 0.135";
     vec![
-        v("reference: explicit, factor 0.35", &[ex, "time_step.safety_factor = 0.35"]),
-        v("explicit, factor 0.7", &[ex, "time_step.safety_factor = 0.7"]),
-        v(
-            "explicit, factor 0.7, 2× speed",
-            &[ex, "time_step.safety_factor = 0.7", "simple_shear.shear_speed_m_s = 0.135"],
-        ),
-        v("semi-implicit, factor 0.35", &[si, "time_step.safety_factor = 0.35"]),
-        v("semi-implicit, factor 0.5", &[si, "time_step.safety_factor = 0.5"]),
-        v("semi-implicit, factor 0.7", &[si, "time_step.safety_factor = 0.7"]),
-        v("semi-implicit, factor 0.9", &[si, "time_step.safety_factor = 0.9"]),
-        v(
-            "semi-implicit, 0.7, skin 0.25 r_min",
-            &[si, "time_step.safety_factor = 0.7", "contact.verlet_skin_m = 0.0005"],
-        ),
-        v(
-            "semi-implicit, 0.7, skin 1.0 r_min",
-            &[si, "time_step.safety_factor = 0.7", "contact.verlet_skin_m = 0.002"],
-        ),
-        v(
-            "semi-implicit, 0.7, 2× speed",
-            &[si, "time_step.safety_factor = 0.7", "simple_shear.shear_speed_m_s = 0.135"],
-        ),
+        v("reference: explicit, factor 0.35", &[ex, "time_step.safety_factor = 0.35", half]),
+        v("explicit, factor 0.7", &[ex, "time_step.safety_factor = 0.7", half]),
+        v("explicit, factor 0.7, skin 0.25 r_min", &[ex, "time_step.safety_factor = 0.7", quarter]),
+        v("explicit, factor 0.7, 2× speed", &[ex, "time_step.safety_factor = 0.7", half, fast]),
+        v("semi-implicit, factor 0.35", &[si, "time_step.safety_factor = 0.35", half]),
+        v("semi-implicit, factor 0.5", &[si, "time_step.safety_factor = 0.5", half]),
+        v("semi-implicit, factor 0.7", &[si, "time_step.safety_factor = 0.7", half]),
+        v("semi-implicit, factor 0.9", &[si, "time_step.safety_factor = 0.9", half]),
+        v("semi-implicit, 0.7, skin 0.25 r_min (the defaults)", &[si, "time_step.safety_factor = 0.7", quarter]),
+        v("semi-implicit, 0.7, skin 1.0 r_min", &[si, "time_step.safety_factor = 0.7", one]),
+        v("semi-implicit, 0.7, skin 0.25 r_min, 2× speed", &[si, "time_step.safety_factor = 0.7", quarter, fast]),
     ]
 }
 
@@ -406,16 +400,23 @@ fn shear_study(out: &Path) -> String {
         }
         csv.push('\n');
         let worst = errs.iter().map(|e| e.1).fold(0.0, f64::max);
-        points.push((v.name, wall, worst));
+        points.push((v.name.to_string(), wall, worst));
     }
     std::fs::write(out.join("shear.md"), &md).expect("write shear.md");
     std::fs::write(out.join("shear.csv"), &csv).expect("write shear.csv");
+    pareto(&points, n, out);
+    md
+}
+
+/// The Pareto plot of (variant, wall time, worst mean-curve change / σ), with the standard error
+/// of a seed-mean difference as a line.
+fn pareto(points: &[(String, f64, f64)], seeds: f64, out: &Path) {
     let mut series: Vec<Series> = points
         .iter()
         .enumerate()
-        .map(|(i, &(name, wall, worst))| Series {
-            name: name.to_string(),
-            points: vec![(wall, worst)],
+        .map(|(i, (name, wall, worst))| Series {
+            name: name.clone(),
+            points: vec![(*wall, *worst)],
             light: false,
             marker: true,
             group: i,
@@ -423,11 +424,11 @@ fn shear_study(out: &Path) -> String {
         .collect();
     let (lo, hi) = points.iter().fold((f64::INFINITY, 0.0f64), |(a, b), p| (a.min(p.1), b.max(p.1)));
     series.push(Series {
-        name: "standard error of a seed-mean curve, √(2/n) σ".into(),
-        points: vec![(lo, (2.0 / n).sqrt()), (hi, (2.0 / n).sqrt())],
+        name: "standard error of a seed-mean difference, √(2/n) σ".into(),
+        points: vec![(lo, (2.0 / seeds).sqrt()), (hi, (2.0 / seeds).sqrt())],
         light: true,
         marker: false,
-        group: 9,
+        group: points.len(),
     });
     let chart = Chart {
         title: "Small shear: wall time against the largest change of a seed-mean curve".into(),
@@ -437,7 +438,21 @@ fn shear_study(out: &Path) -> String {
         series,
     };
     crushdem::plots::write(&chart, &out.join("pareto")).expect("write the Pareto plot");
-    md
+}
+
+/// Redraws the Pareto plot from `shear.csv` (a restyle without rerunning the study).
+fn pareto_from_csv(out: &Path) {
+    let text =
+        std::fs::read_to_string(out.join("shear.csv")).expect("target/accuracy/shear.csv (run the shear part first)");
+    let mut points = Vec::new();
+    for line in text.lines().skip(1) {
+        // "name",dt,wall,speedup,steps,breakages,balance,(paired,mean)×3
+        let (name, rest) = line[1..].split_once("\",").expect("a quoted variant name");
+        let v: Vec<f64> = rest.split(',').map(|x| x.parse().unwrap_or(f64::NAN)).collect();
+        let worst = [v[7], v[9], v[11]].into_iter().fold(0.0, f64::max);
+        points.push((name.to_string(), v[1], worst));
+    }
+    pareto(&points, SEEDS.len() as f64, out);
 }
 
 fn main() {
@@ -451,6 +466,8 @@ fn main() {
     }
     if want("shear") {
         println!("{}", shear_study(&out));
+    } else if filter.as_deref() == Some("pareto") {
+        pareto_from_csv(&out);
     }
     println!("written under {}", out.display());
 }

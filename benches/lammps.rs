@@ -16,6 +16,7 @@ use std::time::Instant;
 const STEPS: u64 = 2000;
 
 fn main() {
+    common::pool();
     let n = 20_000;
     let mut w = common::packing(n);
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("target/lammps");

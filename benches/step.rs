@@ -12,7 +12,7 @@
 
 mod common;
 
-use common::{packing, packing_with, Packing};
+use common::{packing, packing_with, pool, Packing};
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use crushdem::integrate::Dashpot;
 
@@ -29,6 +29,7 @@ fn report(label: &str, w: &crushdem::world::World) {
 }
 
 fn step(c: &mut Criterion) {
+    pool();
     let mut g = c.benchmark_group("step");
     g.sample_size(20);
     for n in [2_000usize, 20_000, 200_000] {
@@ -46,6 +47,7 @@ fn step(c: &mut Criterion) {
 }
 
 fn rebuild_and_check(c: &mut Criterion) {
+    pool();
     let n = 20_000;
     let w = packing(n);
     let mut g = c.benchmark_group("rebuild");
@@ -68,6 +70,7 @@ fn rebuild_and_check(c: &mut Criterion) {
 }
 
 fn skip(c: &mut Criterion) {
+    pool();
     let n = 20_000;
     let mut g = c.benchmark_group("skip");
     g.sample_size(20);
@@ -97,6 +100,7 @@ fn skip(c: &mut Criterion) {
     for (name, spec, check) in cases {
         let mut w = packing_with(n, &spec);
         report(name, &w);
+        let (steps0, rebuilds0) = (w.step, w.verlet.rebuilds);
         g.bench_function(name, |b| {
             b.iter(|| {
                 crushdem::stepper::step(&mut w).unwrap();
@@ -105,6 +109,9 @@ fn skip(c: &mut Criterion) {
                 }
             })
         });
+        // A case whose discs move more rebuilds more often: say so next to its figure.
+        let per_1000 = 1000.0 * (w.verlet.rebuilds - rebuilds0) as f64 / (w.step - steps0).max(1) as f64;
+        eprintln!("{name}: {per_1000:.1} neighbour rebuilds per 1000 steps while measured");
     }
     g.finish();
 }

@@ -31,7 +31,7 @@ pub struct Chart {
     pub series: Vec<Series>,
 }
 
-const PALETTE: [RGBColor; 10] = [
+const PALETTE: [RGBColor; 13] = [
     RGBColor(31, 119, 180),
     RGBColor(214, 39, 40),
     RGBColor(44, 160, 44),
@@ -42,6 +42,9 @@ const PALETTE: [RGBColor; 10] = [
     RGBColor(23, 190, 207),
     RGBColor(188, 189, 34),
     RGBColor(127, 127, 127),
+    RGBColor(0, 0, 0),
+    RGBColor(102, 102, 0),
+    RGBColor(0, 76, 153),
 ];
 
 /// Three significant digits without an exponent (log-axis labels).
@@ -155,9 +158,9 @@ where
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK.mix(0.4))
         .label_font(("sans-serif", 14))
-        // Scatter charts (Pareto plots) have their cheapest points on the left.
+        // Scatter charts (Pareto plots): cheap and accurate is the lower left, rarely populated.
         .position(if chart.series.iter().any(|s| s.marker) {
-            SeriesLabelPosition::UpperRight
+            SeriesLabelPosition::LowerLeft
         } else {
             SeriesLabelPosition::UpperLeft
         })

@@ -73,3 +73,11 @@ pub fn packing_with(n: usize, spec: &Packing) -> World {
     crushdem::stages::run(&mut w, &[settle], &mut NullSink).expect("packing settles");
     w
 }
+
+/// The global pool as `simulate` builds it: the bench's own thread is one of the workers
+/// (`RAYON_NUM_THREADS` sets how many), so one thread runs every step inline.
+#[allow(dead_code)] // not every bench steps a world
+pub fn pool() {
+    // Already built (a second bench group in the same process): keep it.
+    let _ = rayon::ThreadPoolBuilder::new().num_threads(0).use_current_thread().build_global();
+}
