@@ -325,6 +325,48 @@ mod tests {
     use super::*;
 
     #[test]
+    fn implicit_kick_solves_its_system_and_books_the_correction() {
+        // A particle with three contacts (normal and tangential dashpots, lever arms): the
+        // returned Δq solves (M + hC) Δq = h f, and the booked work is that of −CΔq with the
+        // mid-step velocity.
+        let mut c = SelfDamping::default();
+        for (a, eta_n, arm, eta_s) in [(0.3f64, 2e3, 0.004, 1e3), (2.1, 5e3, 0.0039, 0.0), (4.0, 1e2, 0.0041, 7e2)] {
+            let n = Vec2::new(a.cos(), a.sin());
+            c.add(n, eta_n, n.perp(), arm, eta_s);
+        }
+        let (m, inertia, h) = (0.05, 0.05 * 0.004f64.powi(2) / 2.0, 1e-5);
+        let (f, torque, q) = (Vec2::new(3.0, -7.0), 0.02, (Vec2::new(0.1, 0.2), 5.0));
+        let (dv, dw, en, et) = implicit_kick(&c, (m, inertia), (f, torque), q, h, true);
+        let (n, t) = (c.normal, c.tangential);
+        let cq = |d: [f64; 3]| {
+            let cn = [n[0] * d[0] + n[1] * d[1], n[1] * d[0] + n[2] * d[1], 0.0];
+            let ct = [
+                t[0] * d[0] + t[1] * d[1] + t[3] * d[2],
+                t[1] * d[0] + t[2] * d[1] + t[4] * d[2],
+                t[3] * d[0] + t[4] * d[1] + t[5] * d[2],
+            ];
+            (cn, ct)
+        };
+        let d = [dv.x, dv.y, dw];
+        let (cn, ct) = cq(d);
+        let residual = [
+            m * d[0] + h * (cn[0] + ct[0]) - h * f.x,
+            m * d[1] + h * (cn[1] + ct[1]) - h * f.y,
+            inertia * d[2] + h * ct[2] - h * torque,
+        ];
+        let scale = [h * f.x.abs(), h * f.y.abs(), h * torque.abs()];
+        for k in 0..3 {
+            assert!(residual[k].abs() <= 1e-12 * scale[k].max(1e-300), "row {k}: {residual:?}");
+        }
+        let mid = [q.0.x + 0.5 * d[0], q.0.y + 0.5 * d[1], q.1 + 0.5 * d[2]];
+        let work = |c: [f64; 3]| h * (c[0] * mid[0] + c[1] * mid[1] + c[2] * mid[2]);
+        assert!((en - work(cn)).abs() <= 1e-12 * work(cn).abs() && (et - work(ct)).abs() <= 1e-12 * work(ct).abs());
+        // Without rotation the ω row drops out and Δω = 0.
+        let (_, dw, _, _) = implicit_kick(&c, (m, inertia), (f, torque), q, h, false);
+        assert_eq!(dw, 0.0);
+    }
+
+    #[test]
     fn mode_limit_matches_closed_form() {
         let (k, m) = (1e6f64, 0.01f64);
         let omega = (k / m).sqrt();
