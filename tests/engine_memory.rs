@@ -1,37 +1,19 @@
 //! The engine's memory per particle: a dense frictional packing of 20 000 discs (≈ 2 contacts
 //! each, tangential history, the semi-implicit dashpot's per-particle matrices) must hold at most
 //! 1 KiB of heap per particle, live between steps and at the peak of a neighbour rebuild (which
-//! carries the history over in a hash map). A counting allocator measures it.
+//! carries every contact's history over). A counting allocator measures it.
 
 mod common;
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
+#[path = "common/counting.rs"]
+mod counting;
+
+use std::sync::atomic::Ordering;
+
+use counting::{NOW, PEAK};
 
 use crushdem::contact::Damping;
 use crushdem::math::{Rng, Vec2};
-
-struct Counting;
-static NOW: AtomicUsize = AtomicUsize::new(0);
-static PEAK: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        let p = unsafe { System.alloc(l) };
-        if !p.is_null() {
-            let now = NOW.fetch_add(l.size(), Ordering::Relaxed) + l.size();
-            PEAK.fetch_max(now, Ordering::Relaxed);
-        }
-        p
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        unsafe { System.dealloc(p, l) };
-        NOW.fetch_sub(l.size(), Ordering::Relaxed);
-    }
-}
-
-#[global_allocator]
-static A: Counting = Counting;
 
 #[test]
 fn the_engine_holds_under_one_kibibyte_per_particle() {
