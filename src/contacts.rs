@@ -393,54 +393,6 @@ impl ContactStore {
         per_chunk.into_iter().fold((f64::INFINITY, 0), |a, b| if b.0 < a.0 { b } else { a })
     }
 
-    /// Each particle's own dashpot matrix from the acting dashpots of the last evaluation, in
-    /// pair order. The gradient of a contact's slip rate in this particle's (v, ω) is ∓(t, R_i)
-    /// on side i and ±(t, −R_j) on side j (only its outer product matters). Each side's share is
-    /// scaled by `(g_i + g_j) / g_side`, g = uᵀM⁻¹u the side's mobility along the rate (1/m for
-    /// the normal, 1/m + R²/I for the slip; a wall's is 0): then the contact's own relative rate
-    /// takes the backward-Euler step `u' = u / (1 + h η (g_i + g_j))` — L-stable, so a stiff
-    /// dashpot stops a pair instead of reversing it (unscaled, the pair would get the trapezoidal
-    /// `(1 − hc)/(1 + hc)`, which rebounds at large hc).
-    fn gather_self_damping(&mut self, p: &Particles) {
-        let npairs2 = 2 * self.i.len() as u32;
-        let (start, entries) = (&self.start, &self.entries);
-        let (record, pdamp, wrecord, wdamp) = (&self.record, &self.pdamp, &self.wrecord, &self.wdamp);
-        let (pi, pj, inv_m, inv_i) = (&self.i, &self.j, &p.inv_mass, &p.inv_inertia);
-        self.self_damping.resize(p.len(), SelfDamping::default());
-        self.self_damping.par_chunks_mut(CHUNK).with_min_len(MIN_CHUNKS_PER_TASK).enumerate().for_each(|(c, out)| {
-            for (q, d) in out.iter_mut().enumerate() {
-                let a = c * CHUNK + q;
-                let mut s = SelfDamping::default();
-                for &e in &entries[start[a] as usize..start[a + 1] as usize] {
-                    let (rec, pd, arm, other) = if e < npairs2 {
-                        let k = (e >> 1) as usize;
-                        let (rec, pd) = (&record[k], &pdamp[k]);
-                        if e & 1 == 0 {
-                            (rec, pd, rec.arm_i_m, Some((pj[k] as usize, pd.arm_j_m)))
-                        } else {
-                            (rec, pd, -pd.arm_j_m, Some((pi[k] as usize, rec.arm_i_m)))
-                        }
-                    } else {
-                        let k = (e - npairs2) as usize;
-                        (&wrecord[k], &wdamp[k], wrecord[k].arm_i_m, None)
-                    };
-                    if !rec.active {
-                        continue;
-                    }
-                    let (gn, gt) = (inv_m[a], inv_m[a] + arm * arm * inv_i[a]);
-                    let (on, ot) = match other {
-                        Some((b, arm_b)) => (inv_m[b], inv_m[b] + arm_b * arm_b * inv_i[b]),
-                        None => (0.0, 0.0),
-                    };
-                    let eta_n = pd.eta_n * (gn + on) / gn;
-                    let eta_s = pd.eta_s * (gt + ot) / gt;
-                    s.add(rec.normal, eta_n, rec.normal.perp(), arm, eta_s);
-                }
-                *d = s;
-            }
-        });
-    }
-
     /// Contact forces at the current positions (with the lagged velocities), summed into
     /// `p.force` / `p.torque` and into the wall groups' `force_n`.
     ///
@@ -617,38 +569,83 @@ impl ContactStore {
             }
         }
 
-        // Gather: each particle sums its own contacts in pair order.
+        // Gather: each particle sums its own contacts in pair order — forces and, for the
+        // semi-implicit update, its own dashpot matrix in the same pass over its contacts.
         let npairs2 = 2 * self.i.len() as u32;
         let (start, entries, force, wforce) = (&self.start, &self.entries, &self.force, &self.wforce);
-        let chunks = p.force.par_chunks_mut(CHUNK).zip(p.torque.par_chunks_mut(CHUNK));
-        chunks.with_min_len(MIN_CHUNKS_PER_TASK).enumerate().for_each(|(c, (f_out, t_out))| {
-            for q in 0..f_out.len() {
-                let a = c * CHUNK + q;
-                let (mut f, mut tq) = (Vec2::ZERO, 0.0);
-                for &e in &entries[start[a] as usize..start[a + 1] as usize] {
-                    if e < npairs2 {
-                        let pf = &force[(e >> 1) as usize];
-                        if e & 1 == 0 {
-                            f -= pf.on_j;
-                            tq += pf.torque_i;
-                        } else {
-                            f += pf.on_j;
-                            tq += pf.torque_j;
-                        }
-                    } else {
-                        let pf = &wforce[(e - npairs2) as usize];
+        let (record, pdamp, wrecord, wdamp) = (&self.record, &self.pdamp, &self.wrecord, &self.wdamp);
+        let (pi, pj, inv_m, inv_i) = (&self.i, &self.j, &p.inv_mass, &p.inv_inertia);
+        // Each side's dashpot share is scaled by `(g_i + g_j) / g_side`, g = uᵀM⁻¹u the side's
+        // mobility along the contact's rate (1/m for the normal, 1/m + R²/I for the slip; a
+        // wall's is 0): then the contact's own relative rate takes the backward-Euler step
+        // `u' = u / (1 + h η (g_i + g_j))` — L-stable, so a stiff dashpot stops a pair instead of
+        // reversing it (unscaled, the pair would get the trapezoidal `(1 − hc)/(1 + hc)`, which
+        // rebounds at large hc). The slip rate's gradient in this particle's (v, ω) is ∓(t, R_i)
+        // on side i and ±(t, −R_j) on side j; only its outer product matters.
+        let gather = |a: usize, damping: Option<&mut SelfDamping>| {
+            let (mut f, mut tq) = (Vec2::ZERO, 0.0);
+            let mut s = SelfDamping::default();
+            let with_damping = damping.is_some();
+            for &e in &entries[start[a] as usize..start[a + 1] as usize] {
+                if e < npairs2 {
+                    let pf = &force[(e >> 1) as usize];
+                    if e & 1 == 0 {
                         f -= pf.on_j;
                         tq += pf.torque_i;
+                    } else {
+                        f += pf.on_j;
+                        tq += pf.torque_j;
                     }
+                } else {
+                    let pf = &wforce[(e - npairs2) as usize];
+                    f -= pf.on_j;
+                    tq += pf.torque_i;
                 }
-                f_out[q] = f;
-                t_out[q] = tq;
+                if !with_damping {
+                    continue;
+                }
+                let (rec, pd, arm, other) = if e < npairs2 {
+                    let k = (e >> 1) as usize;
+                    let (rec, pd) = (&record[k], &pdamp[k]);
+                    if e & 1 == 0 {
+                        (rec, pd, rec.arm_i_m, Some((pj[k] as usize, pd.arm_j_m)))
+                    } else {
+                        (rec, pd, -pd.arm_j_m, Some((pi[k] as usize, rec.arm_i_m)))
+                    }
+                } else {
+                    let k = (e - npairs2) as usize;
+                    (&wrecord[k], &wdamp[k], wrecord[k].arm_i_m, None)
+                };
+                if rec.active {
+                    let (gn, gt) = (inv_m[a], inv_m[a] + arm * arm * inv_i[a]);
+                    let (on, ot) = match other {
+                        Some((b, arm_b)) => (inv_m[b], inv_m[b] + arm_b * arm_b * inv_i[b]),
+                        None => (0.0, 0.0),
+                    };
+                    s.add(rec.normal, pd.eta_n * (gn + on) / gn, rec.normal.perp(), arm, pd.eta_s * (gt + ot) / gt);
+                }
             }
-        });
+            if let Some(d) = damping {
+                *d = s;
+            }
+            (f, tq)
+        };
+        let chunks = p.force.par_chunks_mut(CHUNK).zip(p.torque.par_chunks_mut(CHUNK));
         if implicit {
-            self.gather_self_damping(p);
+            self.self_damping.resize(inv_m.len(), SelfDamping::default());
+            let chunks = chunks.zip(self.self_damping.par_chunks_mut(CHUNK));
+            chunks.with_min_len(MIN_CHUNKS_PER_TASK).enumerate().for_each(|(c, ((f_out, t_out), d_out))| {
+                for q in 0..f_out.len() {
+                    (f_out[q], t_out[q]) = gather(c * CHUNK + q, Some(&mut d_out[q]));
+                }
+            });
         } else {
             self.self_damping.clear();
+            chunks.with_min_len(MIN_CHUNKS_PER_TASK).enumerate().for_each(|(c, (f_out, t_out))| {
+                for q in 0..f_out.len() {
+                    (f_out[q], t_out[q]) = gather(c * CHUNK + q, None);
+                }
+            });
         }
 
         pair_sum.into_iter().fold(ForceSummary::default(), ForceSummary::merge).merge(wall_sum)

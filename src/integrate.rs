@@ -9,7 +9,7 @@
 //! own dashpots at the new velocity — `(M + h C_aa) Δq = h F(x, q_lagged)`, C_aa the 3×3
 //! dashpot matrix of its contacts over (v_x, v_y, ω), the other bodies' velocities still lagged,
 //! each contact's share scaled so that its relative rate takes a backward-Euler step (see
-//! `ContactStore::gather_self_damping`). That is L-stable in the damping: stable for `h ≤ 2/ω`
+//! the gather in `ContactStore::compute_forces`). That is L-stable in the damping: stable for `h ≤ 2/ω`
 //! whatever η, and a stiff dashpot stops a pair rather than reversing it. Its price is that
 //! a cluster moving rigidly responds as if its over-damped members were heavier (by about
 //! `h η (1 + m/m_other)`) until relative motion appears; the accuracy benchmark measures what
