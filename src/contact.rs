@@ -147,16 +147,17 @@ pub fn linear_spring_dashpot(inp: &KernelInput, p: &KernelParams) -> KernelOutpu
         return KernelOutput { normal_n: normal, damping_n, eta_n_eff, ..Default::default() };
     }
 
-    let v_t = inp.slip_m_s;
-    let mut spring = inp.spring_n - p.ks * v_t * inp.dt_s;
+    let (v_t, s0) = (inp.slip_m_s, inp.spring_n);
+    let trial = s0 - p.ks * v_t * inp.dt_s;
     let limit = p.mu * elastic_n;
-    let (tangential, sliding, eta_s_eff) = if spring.abs() > limit {
-        spring = limit.copysign(spring);
-        (spring, true, 0.0)
+    // The spring's energy change (s² − s0²)/2k_s: while it sticks s − s0 = −k_s v_t Δt, so
+    // the change is −v_t Δt (s + s0)/2 with no division (the hot loop's most expensive op).
+    let (spring, tangential, sliding, eta_s_eff, spring_energy_change_j) = if trial.abs() > limit {
+        let s = limit.copysign(trial);
+        (s, s, true, 0.0, (s * s - s0 * s0) / (2.0 * p.ks))
     } else {
-        (spring - p.eta_s * v_t, false, p.eta_s)
+        (trial, trial - p.eta_s * v_t, false, p.eta_s, -0.5 * v_t * inp.dt_s * (trial + s0))
     };
-    let spring_energy_change_j = (spring * spring - inp.spring_n * inp.spring_n) / (2.0 * p.ks);
     KernelOutput {
         normal_n: normal,
         tangential_n: tangential,
