@@ -3,6 +3,7 @@
 //! replacement of Tsoungui et al. (1999). The relaxation that follows a breakage is a stage
 //! matter (`stages`); this module decides who breaks and replaces them.
 
+use crate::contacts::CHUNK;
 use crate::events::{BreakageEvent, ContactAtBreak, Fragment};
 use crate::math::{Rng, Vec2, THICKNESS_M};
 use crate::particles::NewParticle;
@@ -137,43 +138,56 @@ pub struct Candidate {
 /// any thread count (the contact forces are).
 pub fn find(w: &World, s: &BreakageSettings) -> Vec<Candidate> {
     let p = &w.particles;
-    let c = &w.contacts;
-    let mut found = Vec::new();
-    for k in 0..p.len() {
-        let r = p.radius_m[k];
-        if 2.0 * r < s.d_min_break_m {
-            continue;
-        }
-        // F_max first: cheap, and most discs stop here.
-        let (mut f_max, mut e_f) = (0.0, Vec2::ZERO);
-        for v in c.contacts_of(k) {
-            if v.normal_n > f_max {
-                f_max = v.normal_n;
-                e_f = v.normal;
+    // In parallel by chunks of discs; each disc's verdict is its own, and the list is put in id
+    // order below, so the result does not depend on the thread count.
+    let chunks: Vec<std::ops::Range<usize>> =
+        (0..p.len().div_ceil(CHUNK)).map(|q| q * CHUNK..((q + 1) * CHUNK).min(p.len())).collect();
+    let per_chunk = crate::team::map(chunks, |_, range| {
+        let mut found = Vec::new();
+        for k in range {
+            if let Some(f) = check_one(w, s, k) {
+                found.push(f);
             }
         }
-        if f_max <= 0.0 {
-            continue;
-        }
-        let tensile = f_max / (std::f64::consts::PI * r * THICKNESS_M);
-        let strength = s.strength_pa(p.id[k], r);
-        if tensile < strength {
-            continue;
-        }
-        let a = anisotropy(c.contacts_of(k).map(|v| (v.normal, v.normal_n)));
-        if a > s.anisotropy_threshold {
-            found.push(Candidate {
-                index: k,
-                f_max_n: f_max,
-                e_f,
-                anisotropy: a,
-                tensile_pa: tensile,
-                strength_pa: strength,
-            });
-        }
-    }
+        found
+    });
+    let mut found: Vec<Candidate> = per_chunk.into_iter().flatten().collect();
     found.sort_by_key(|f| w.particles.id[f.index]);
     found
+}
+
+/// The criterion for disc `k`: `Some` if it breaks now.
+fn check_one(w: &World, s: &BreakageSettings, k: usize) -> Option<Candidate> {
+    let (p, c) = (&w.particles, &w.contacts);
+    let r = p.radius_m[k];
+    if 2.0 * r < s.d_min_break_m {
+        return None;
+    }
+    // F_max first: cheap, and most discs stop here.
+    let (mut f_max, mut e_f) = (0.0, Vec2::ZERO);
+    for v in c.contacts_of(k) {
+        if v.normal_n > f_max {
+            f_max = v.normal_n;
+            e_f = v.normal;
+        }
+    }
+    if f_max <= 0.0 {
+        return None;
+    }
+    let tensile = f_max / (std::f64::consts::PI * r * THICKNESS_M);
+    let strength = s.strength_pa(p.id[k], r);
+    if tensile < strength {
+        return None;
+    }
+    let a = anisotropy(c.contacts_of(k).map(|v| (v.normal, v.normal_n)));
+    (a > s.anisotropy_threshold).then_some(Candidate {
+        index: k,
+        f_max_n: f_max,
+        e_f,
+        anisotropy: a,
+        tensile_pa: tensile,
+        strength_pa: strength,
+    })
 }
 
 /// Replaces each found disc by its fragments, in the order found (id order, so new ids do not

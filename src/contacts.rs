@@ -11,8 +11,8 @@ use std::collections::HashMap;
 use rayon::prelude::*;
 
 use crate::boundary::Walls;
-use crate::contact::{linear_spring_dashpot, ContactLaw, KernelInput};
-use crate::geometry::{disc_disc, disc_segment};
+use crate::contact::{linear_spring_dashpot, ContactLaw, KernelInput, KernelOutput};
+use crate::geometry::{disc_disc, disc_segment, ContactGeometry};
 use crate::integrate::{Dashpot, SelfDamping};
 use crate::math::Vec2;
 use crate::neighbor::{candidate_pairs, wall_candidates, Grid};
@@ -21,9 +21,9 @@ use crate::particles::Particles;
 /// Work items per parallel task: fixed, so reductions have the same shape for any thread count.
 pub const CHUNK: usize = 1024;
 
-/// The fewest chunks a parallel loop hands to another thread: below it (a few thousand discs)
-/// waking the pool costs more than the loop, and the loop runs on the calling thread. Only the
-/// split changes, never the chunks, so results stay bit-identical.
+/// The fewest chunks a rayon loop (the coordination bound at a rebuild) hands to another thread:
+/// below it waking rayon's pool costs more than the loop. The per-step loops run on `team`,
+/// whose workers are awake. Only the split changes, never the chunks: results stay bit-identical.
 pub const MIN_CHUNKS_PER_TASK: usize = 4;
 
 /// What the force on a pair does to its two bodies (hot: read by the gather).
@@ -53,6 +53,26 @@ pub struct PairRecord {
     pub slip_m_s: f64,
     pub active: bool,
     pub sliding: bool,
+}
+
+impl PairRecord {
+    /// The record of an active contact from its geometry, the kernel's output and the lagged
+    /// rates the kernel was given.
+    #[inline(always)]
+    fn new(g: &ContactGeometry, out: &KernelOutput, overlap_rate_m_s: f64, slip_m_s: f64) -> PairRecord {
+        PairRecord {
+            normal_n: out.normal_n,
+            tangential_n: out.tangential_n,
+            overlap_m: g.overlap_m,
+            normal: g.normal,
+            arm_i_m: g.arm1_m,
+            damping_n: out.damping_n,
+            overlap_rate_m_s,
+            slip_m_s,
+            active: true,
+            sliding: out.sliding,
+        }
+    }
 }
 
 /// The dashpots acting on a contact (the kernel's rate derivatives) and body 2's lever arm:
@@ -409,8 +429,10 @@ impl ContactStore {
         advance: Option<Advance>,
         dashpot: Dashpot,
     ) -> ForceSummary {
-        let (x, v, w, r) = (&p.x, &p.v, &p.omega, &p.radius_m);
-        let (inv_m, mat, ids) = (&p.inv_mass, &p.material, &p.id);
+        // Every per-particle slice cut to one length: one bounds check per index covers them all.
+        let n = p.len();
+        let (x, v, w, r) = (&p.x[..n], &p.v[..n], &p.omega[..n], &p.radius_m[..n]);
+        let (inv_m, mat, ids) = (&p.inv_mass[..n], &p.material[..n], &p.id[..n]);
         let (pi, pj) = (&self.i, &self.j);
         let (advance, Advance { dt_s: spring_dt, kick_s }) = match advance {
             Some(a) => (true, a),
@@ -418,87 +440,80 @@ impl ContactStore {
         };
         let implicit = dashpot == Dashpot::SemiImplicit;
 
-        let pair_sum = self
+        let chunks: Vec<_> = self
             .force
-            .par_chunks_mut(CHUNK)
-            .zip(self.record.par_chunks_mut(CHUNK))
-            .zip(self.spring_n.par_chunks_mut(CHUNK))
-            .zip(self.pdamp.par_chunks_mut(CHUNK))
-            .with_min_len(MIN_CHUNKS_PER_TASK)
-            .enumerate()
-            .map(|(c, (((force, record), spring), pdamp))| {
-                let mut sum = ForceSummary::default();
-                for q in 0..force.len() {
-                    let k = c * CHUNK + q;
-                    let (a, b) = (pi[k] as usize, pj[k] as usize);
-                    let prev = &record[q];
-                    if advance && prev.active {
-                        let dv = v[b] - v[a];
-                        let rate = -dv.dot(prev.normal);
-                        sum.dissipated_normal_j += prev.damping_n * 0.5 * (prev.overlap_rate_m_s + rate) * kick_s;
-                        if prev.tangential_n != 0.0 {
-                            // The last evaluation's geometry: R_j = r_j − δ/2 = r_j − r_i + R_i.
-                            let arm_j = r[b] - r[a] + prev.arm_i_m;
-                            let slip = dv.dot(prev.normal.perp()) - (w[a] * prev.arm_i_m + w[b] * arm_j);
-                            sum.dissipated_tangential_j -= prev.tangential_n * 0.5 * (prev.slip_m_s + slip) * kick_s;
-                        }
-                    }
-                    let Some(g) = disc_disc(x[a], r[a], x[b], r[b]) else {
-                        // A pair that stays apart is already cleared: no writes.
-                        if prev.active {
-                            force[q] = PairForce::default();
-                            record[q] = PairRecord::default();
-                            spring[q] = 0.0;
-                            pdamp[q] = PairDamping::default();
-                        }
-                        continue;
-                    };
+            .chunks_mut(CHUNK)
+            .zip(self.record.chunks_mut(CHUNK))
+            .zip(self.spring_n.chunks_mut(CHUNK))
+            .zip(self.pdamp.chunks_mut(CHUNK))
+            .collect();
+        let pair_sum = crate::team::map(chunks, |c, (((force, record), spring), pdamp)| {
+            let mut sum = ForceSummary::default();
+            // The chunk's slices cut to one length, as above.
+            let len = force.len();
+            let (record, spring, pdamp) = (&mut record[..len], &mut spring[..len], &mut pdamp[..len]);
+            let (pi, pj) = (&pi[c * CHUNK..][..len], &pj[c * CHUNK..][..len]);
+            for q in 0..len {
+                let (a, b) = (pi[q] as usize, pj[q] as usize);
+                let prev = &record[q];
+                if advance && prev.active {
                     let dv = v[b] - v[a];
-                    let t = g.normal.perp();
-                    let rate = -dv.dot(g.normal);
-                    let slip = dv.dot(t) - (w[a] * g.arm1_m + w[b] * g.arm2_m);
-                    let input = KernelInput {
-                        overlap_m: g.overlap_m,
-                        overlap_rate_m_s: rate,
-                        slip_m_s: slip,
-                        spring_n: spring[q],
-                        dt_s: spring_dt,
-                    };
-                    let params = laws.pair(mat[a], mat[b]).resolve_with(|| 1.0 / (inv_m[a] + inv_m[b]));
-                    let out = linear_spring_dashpot(&input, &params);
-                    spring[q] = out.spring_n;
-                    force[q] = PairForce {
-                        on_j: g.normal * out.normal_n + t * out.tangential_n,
-                        torque_i: -g.arm1_m * out.tangential_n,
-                        torque_j: -g.arm2_m * out.tangential_n,
-                    };
-                    record[q] = PairRecord {
-                        normal_n: out.normal_n,
-                        tangential_n: out.tangential_n,
-                        overlap_m: g.overlap_m,
-                        normal: g.normal,
-                        arm_i_m: g.arm1_m,
-                        damping_n: out.damping_n,
-                        overlap_rate_m_s: rate,
-                        slip_m_s: slip,
-                        active: true,
-                        sliding: out.sliding,
-                    };
-                    if implicit {
-                        pdamp[q] = PairDamping { eta_n: out.eta_n_eff, eta_s: out.eta_s_eff, arm_j_m: g.arm2_m };
+                    let rate = -dv.dot(prev.normal);
+                    sum.dissipated_normal_j += prev.damping_n * 0.5 * (prev.overlap_rate_m_s + rate) * kick_s;
+                    if prev.tangential_n != 0.0 {
+                        // The last evaluation's geometry: R_j = r_j − δ/2 = r_j − r_i + R_i.
+                        let arm_j = r[b] - r[a] + prev.arm_i_m;
+                        let slip = dv.dot(prev.normal.perp()) - (w[a] * prev.arm_i_m + w[b] * arm_j);
+                        sum.dissipated_tangential_j -= prev.tangential_n * 0.5 * (prev.slip_m_s + slip) * kick_s;
                     }
-                    sum.dissipated_tangential_j -= out.spring_energy_change_j;
-                    sum.active_pairs += 1;
-                    let (small, rs) = if r[a] <= r[b] { (a, r[a]) } else { (b, r[b]) };
+                }
+                let Some(g) = disc_disc(x[a], r[a], x[b], r[b]) else {
+                    // A pair that stays apart is already cleared: no writes.
+                    if prev.active {
+                        force[q] = PairForce::default();
+                        record[q] = PairRecord::default();
+                        spring[q] = 0.0;
+                        pdamp[q] = PairDamping::default();
+                    }
+                    continue;
+                };
+                let dv = v[b] - v[a];
+                let t = g.normal.perp();
+                let rate = -dv.dot(g.normal);
+                let slip = dv.dot(t) - (w[a] * g.arm1_m + w[b] * g.arm2_m);
+                let input = KernelInput {
+                    overlap_m: g.overlap_m,
+                    overlap_rate_m_s: rate,
+                    slip_m_s: slip,
+                    spring_n: spring[q],
+                    dt_s: spring_dt,
+                };
+                let params = laws.pair(mat[a], mat[b]).resolve_with(|| 1.0 / (inv_m[a] + inv_m[b]));
+                let out = linear_spring_dashpot(&input, &params);
+                spring[q] = out.spring_n;
+                force[q] = PairForce {
+                    on_j: g.normal * out.normal_n + t * out.tangential_n,
+                    torque_i: -g.arm1_m * out.tangential_n,
+                    torque_j: -g.arm2_m * out.tangential_n,
+                };
+                record[q] = PairRecord::new(&g, &out, rate, slip);
+                if implicit {
+                    pdamp[q] = PairDamping { eta_n: out.eta_n_eff, eta_s: out.eta_s_eff, arm_j_m: g.arm2_m };
+                }
+                sum.dissipated_tangential_j -= out.spring_energy_change_j;
+                sum.active_pairs += 1;
+                let (small, rs) = if r[a] <= r[b] { (a, r[a]) } else { (b, r[b]) };
+                // Divide only for a likely new maximum (the margin covers the product's rounding).
+                if g.overlap_m >= sum.max_overlap_ratio * rs * (1.0 - 1e-12) {
                     let ratio = g.overlap_m / rs;
                     if ratio > sum.max_overlap_ratio {
                         sum.max_overlap_ratio = ratio;
                         sum.max_overlap_particle = ids[small];
                     }
                 }
-                sum
-            })
-            .collect::<Vec<_>>();
+            }
+            sum
+        });
 
         // Wall contacts: few, evaluated serially.
         let mut wall_sum = ForceSummary::default();
@@ -543,18 +558,7 @@ impl ContactStore {
             self.wspring_n[k] = out.spring_n;
             let on_wall = g.normal * out.normal_n + t * out.tangential_n;
             self.wforce[k] = PairForce { on_j: on_wall, torque_i: -g.arm1_m * out.tangential_n, torque_j: 0.0 };
-            self.wrecord[k] = PairRecord {
-                normal_n: out.normal_n,
-                tangential_n: out.tangential_n,
-                overlap_m: g.overlap_m,
-                normal: g.normal,
-                arm_i_m: g.arm1_m,
-                damping_n: out.damping_n,
-                overlap_rate_m_s: rate,
-                slip_m_s: slip,
-                active: true,
-                sliding: out.sliding,
-            };
+            self.wrecord[k] = PairRecord::new(&g, &out, rate, slip);
             self.wdamp[k] = PairDamping { eta_n: out.eta_n_eff, eta_s: out.eta_s_eff, arm_j_m: 0.0 };
             group.force_n += on_wall;
             group.contact_stiffness_n_m += params.kn;
@@ -630,18 +634,18 @@ impl ContactStore {
             }
             (f, tq)
         };
-        let chunks = p.force.par_chunks_mut(CHUNK).zip(p.torque.par_chunks_mut(CHUNK));
+        let chunks = p.force.chunks_mut(CHUNK).zip(p.torque.chunks_mut(CHUNK));
         if implicit {
             self.self_damping.resize(inv_m.len(), SelfDamping::default());
-            let chunks = chunks.zip(self.self_damping.par_chunks_mut(CHUNK));
-            chunks.with_min_len(MIN_CHUNKS_PER_TASK).enumerate().for_each(|(c, ((f_out, t_out), d_out))| {
+            let chunks: Vec<_> = chunks.zip(self.self_damping.chunks_mut(CHUNK)).collect();
+            crate::team::map(chunks, |c, ((f_out, t_out), d_out)| {
                 for q in 0..f_out.len() {
                     (f_out[q], t_out[q]) = gather(c * CHUNK + q, Some(&mut d_out[q]));
                 }
             });
         } else {
             self.self_damping.clear();
-            chunks.with_min_len(MIN_CHUNKS_PER_TASK).enumerate().for_each(|(c, (f_out, t_out))| {
+            crate::team::map(chunks.collect(), |c, (f_out, t_out)| {
                 for q in 0..f_out.len() {
                     (f_out[q], t_out[q]) = gather(c * CHUNK + q, None);
                 }

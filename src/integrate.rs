@@ -15,9 +15,7 @@
 //! `h η (1 + m/m_other)`) until relative motion appears; the accuracy benchmark measures what
 //! that does.
 
-use rayon::prelude::*;
-
-use crate::contacts::{LawTable, CHUNK, MIN_CHUNKS_PER_TASK};
+use crate::contacts::{LawTable, CHUNK};
 use crate::math::Vec2;
 use crate::particles::Particles;
 
@@ -252,14 +250,8 @@ pub fn leapfrog(p: &mut Particles, k: &Kick) -> StepSummary {
     let kick = |c: usize, x: &mut [Vec2], v: &mut [Vec2], w: &mut [f64]| {
         kick_chunk(c * CHUNK, x, v, w, (&p.force, &p.torque, &p.inv_mass, &p.inv_inertia, &p.mass_kg), k)
     };
-    let sums: Vec<StepSummary> =
-        p.x.par_chunks_mut(CHUNK)
-            .zip(p.v.par_chunks_mut(CHUNK))
-            .zip(p.omega.par_chunks_mut(CHUNK))
-            .with_min_len(MIN_CHUNKS_PER_TASK)
-            .enumerate()
-            .map(|(c, ((x, v), w))| kick(c, x, v, w))
-            .collect();
+    let chunks: Vec<_> = p.x.chunks_mut(CHUNK).zip(p.v.chunks_mut(CHUNK)).zip(p.omega.chunks_mut(CHUNK)).collect();
+    let sums = crate::team::map(chunks, |c, ((x, v), w)| kick(c, x, v, w));
     sums.into_iter().fold(StepSummary::default(), |a, b| StepSummary {
         kinetic_j: a.kinetic_j + b.kinetic_j,
         gravity_work_j: a.gravity_work_j + b.gravity_work_j,
@@ -283,21 +275,28 @@ fn kick_chunk(
 ) -> StepSummary {
     let (gravity, h, dt) = (k.gravity, k.kick_s, k.dt_s);
     let mut s = StepSummary::default();
-    for q in 0..x.len() {
+    // Every slice cut to the chunk's length: one bounds check per index covers them all.
+    let len = x.len();
+    let (v, w) = (&mut v[..len], &mut w[..len]);
+    let (force, torque) = (&force[first..][..len], &torque[first..][..len]);
+    let (inv_m, inv_i, mass) = (&inv_m[first..][..len], &inv_i[first..][..len], &mass[first..][..len]);
+    let damping = k.damping.map(|d| &d[first..][..len]);
+    let verlet_ref = k.verlet_ref.map(|r| &r[first..][..len]);
+    for q in 0..len {
         let i = first + q;
-        let m = mass[i];
-        let (vk, wk) = match k.damping.map(|d| &d[i]).filter(|d| !d.is_zero()) {
+        let m = mass[q];
+        let (vk, wk) = match damping.map(|d| &d[q]).filter(|d| !d.is_zero()) {
             Some(d) => {
-                let body = (m, 1.0 / inv_i[i]);
-                let load = (force[i] + gravity * m, torque[i]);
+                let body = (m, 1.0 / inv_i[q]);
+                let load = (force[q] + gravity * m, torque[q]);
                 let (dv, dw, en, et) = implicit_kick(d, body, load, (v[q], w[q]), h, k.rotation);
                 s.implicit_normal_j += en;
                 s.implicit_tangential_j += et;
                 (v[q] + dv, w[q] + dw)
             }
             None => {
-                let wk = if k.rotation { w[q] + torque[i] * inv_i[i] * h } else { w[q] };
-                (v[q] + (force[i] * inv_m[i] + gravity) * h, wk)
+                let wk = if k.rotation { w[q] + torque[q] * inv_i[q] * h } else { w[q] };
+                (v[q] + (force[q] * inv_m[q] + gravity) * h, wk)
             }
         };
         let step = vk * dt;
@@ -306,12 +305,12 @@ fn kick_chunk(
         let mut ke = 0.5 * m * vk.norm2();
         if k.rotation {
             w[q] = wk;
-            ke += 0.5 * wk * wk / inv_i[i];
+            ke += 0.5 * wk * wk / inv_i[q];
         }
         s.kinetic_j += ke;
         s.gravity_work_j += m * gravity.dot(step);
-        if let Some(r) = k.verlet_ref {
-            s.max_drift2_m2 = s.max_drift2_m2.max((x[q] - r[i]).norm2());
+        if let Some(r) = verlet_ref {
+            s.max_drift2_m2 = s.max_drift2_m2.max((x[q] - r[q]).norm2());
         }
         if s.non_finite.is_none() && !(x[q].is_finite() && vk.is_finite() && w[q].is_finite()) {
             s.non_finite = Some(i);

@@ -31,5 +31,6 @@ pub mod specimen_file;
 pub mod stages;
 pub mod stepper;
 pub mod tables;
+pub mod team;
 pub mod vtk;
 pub mod world;
