@@ -11,7 +11,7 @@ use std::collections::HashMap;
 use rayon::prelude::*;
 
 use crate::boundary::Walls;
-use crate::contact::{linear_spring_dashpot, ContactLaw, KernelInput, KernelOutput};
+use crate::contact::{linear_spring_dashpot, ContactLaw, Damping, KernelInput, KernelOutput, KernelParams};
 use crate::geometry::{disc_disc, disc_segment, ContactGeometry};
 use crate::integrate::{Dashpot, SelfDamping};
 use crate::math::Vec2;
@@ -150,6 +150,14 @@ impl LawTable {
     }
     pub fn any_friction(&self) -> bool {
         self.laws.iter().any(|l| l.friction > 0.0)
+    }
+    /// The particle–particle law's coefficients when they do not depend on the pair: one law
+    /// for every material pair, with constant dashpots.
+    pub fn uniform(&self) -> Option<KernelParams> {
+        let pairs = self.laws.get(..self.n_materials * self.n_materials)?;
+        let first = pairs.first()?;
+        let constant = matches!(first.damping, Damping::Constant { .. });
+        (constant && pairs.iter().all(|l| l == first)).then(|| first.resolve(f64::NAN))
     }
 }
 
@@ -447,6 +455,13 @@ impl ContactStore {
             .zip(self.spring_n.chunks_mut(CHUNK))
             .zip(self.pdamp.chunks_mut(CHUNK))
             .collect();
+        // One law with constant dashpots (the study): resolved once, not per pair (the table
+        // lookup and the match on the damping model were ~3 % of a step).
+        let uniform = laws.uniform();
+        let pair_law = |a: usize, b: usize| match uniform {
+            Some(k) => k,
+            None => laws.pair(mat[a], mat[b]).resolve_with(|| 1.0 / (inv_m[a] + inv_m[b])),
+        };
         let pair_sum = crate::team::map(chunks, |c, (((force, record), spring), pdamp)| {
             let mut sum = ForceSummary::default();
             // The chunk's slices cut to one length, as above.
@@ -488,8 +503,7 @@ impl ContactStore {
                     spring_n: spring[q],
                     dt_s: spring_dt,
                 };
-                let params = laws.pair(mat[a], mat[b]).resolve_with(|| 1.0 / (inv_m[a] + inv_m[b]));
-                let out = linear_spring_dashpot(&input, &params);
+                let out = linear_spring_dashpot(&input, &pair_law(a, b));
                 spring[q] = out.spring_n;
                 force[q] = PairForce {
                     on_j: g.normal * out.normal_n + t * out.tangential_n,
@@ -653,5 +667,28 @@ impl ContactStore {
         }
 
         pair_sum.into_iter().fold(ForceSummary::default(), ForceSummary::merge).merge(wall_sum)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn law(friction: f64, damping: Damping) -> ContactLaw {
+        ContactLaw { normal_stiffness_n_m: 1e6, tangential_stiffness_n_m: 4e5, damping, friction, allow_tension: false }
+    }
+
+    #[test]
+    fn a_law_is_uniform_only_when_no_pair_can_differ() {
+        let constant = Damping::Constant { normal_n_s_m: 10.0, tangential_n_s_m: 5.0 };
+        let table = |laws: Vec<ContactLaw>| LawTable { n_materials: (laws.len() as f64).sqrt() as usize, laws };
+        let one = law(0.5, constant);
+        assert_eq!(table(vec![one]).uniform(), Some(one.resolve(1.0)));
+        // Two materials with the same law: still one law.
+        assert_eq!(table(vec![one; 4]).uniform(), Some(one.resolve(1.0)));
+        // A second law, or dashpots that scale with the pair's reduced mass: per pair.
+        assert_eq!(table(vec![one, law(0.3, constant), law(0.3, constant), one]).uniform(), None);
+        assert_eq!(table(vec![law(0.5, Damping::Ratio { normal: 0.3, tangential: 0.1 })]).uniform(), None);
+        assert_eq!(table(vec![]).uniform(), None);
     }
 }
