@@ -587,6 +587,31 @@ impl ContactStore {
             }
         }
 
+        let sum = pair_sum.into_iter().fold(ForceSummary::default(), ForceSummary::merge).merge(wall_sum);
+        if !implicit && crate::team::runs_inline(n.div_ceil(CHUNK)) {
+            // One thread: the gather's sums in the gather's order, by one sweep over the pairs
+            // and then the wall pairs (a particle's CSR entries are exactly its pairs in pair
+            // order, then its wall pairs), instead of a walk over every particle's entries.
+            // Cleared pairs add their zero force as the gather does, so even the sign of a
+            // zero sum agrees.
+            let (f, tq) = (&mut p.force[..n], &mut p.torque[..n]);
+            f.fill(Vec2::ZERO);
+            tq.fill(0.0);
+            for ((pf, &a), &b) in self.force.iter().zip(&self.i).zip(&self.j) {
+                let (a, b) = (a as usize, b as usize);
+                f[a] -= pf.on_j;
+                tq[a] += pf.torque_i;
+                f[b] += pf.on_j;
+                tq[b] += pf.torque_j;
+            }
+            for (pf, &a) in self.wforce.iter().zip(&self.wi) {
+                f[a as usize] -= pf.on_j;
+                tq[a as usize] += pf.torque_i;
+            }
+            self.self_damping.clear();
+            return sum;
+        }
+
         // Gather: each particle sums its own contacts in pair order — forces and, for the
         // semi-implicit update, its own dashpot matrix in the same pass over its contacts.
         let npairs2 = 2 * self.i.len() as u32;
@@ -665,8 +690,7 @@ impl ContactStore {
                 }
             });
         }
-
-        pair_sum.into_iter().fold(ForceSummary::default(), ForceSummary::merge).merge(wall_sum)
+        sum
     }
 }
 

@@ -208,10 +208,16 @@ thread_local! {
     static TEAM: RefCell<Option<Team>> = const { RefCell::new(None) };
 }
 
+/// Whether `run(n_tasks, …)` runs every task on the calling thread, in order (one thread, or
+/// one task): a caller may then choose a serial algorithm with the same result.
+pub fn runs_inline(n_tasks: usize) -> bool {
+    rayon::current_num_threads() <= 1 || n_tasks <= 1
+}
+
 /// Runs `f(0..n_tasks)` on this thread's team (sized by `rayon::current_num_threads()`).
 pub fn run(n_tasks: usize, f: impl Fn(usize) + Sync) {
     let threads = rayon::current_num_threads();
-    if threads <= 1 || n_tasks <= 1 {
+    if runs_inline(n_tasks) {
         (0..n_tasks).for_each(f);
         return;
     }
