@@ -458,12 +458,16 @@ impl ContactStore {
         // One law with constant dashpots (the study): resolved once, not per pair (the table
         // lookup and the match on the damping model were ~3 % of a step).
         let uniform = laws.uniform();
-        let pair_law = |a: usize, b: usize| match uniform {
-            Some(k) => k,
-            None => laws.pair(mat[a], mat[b]).resolve_with(|| 1.0 / (inv_m[a] + inv_m[b])),
-        };
         let pair_sum = crate::team::map(chunks, |c, (((force, record), spring), pdamp)| {
             let mut sum = ForceSummary::default();
+            // Cut again inside the closure (it sees the captured slices' lengths as loads, not
+            // as one value): one check of each index then covers every per-particle array.
+            let (x, v, w, r, ids) = (&x[..n], &v[..n], &w[..n], &r[..n], &ids[..n]);
+            let (inv_m, mat) = (&inv_m[..n], &mat[..n]);
+            let pair_law = |a: usize, b: usize| match uniform {
+                Some(k) => k,
+                None => laws.pair(mat[a], mat[b]).resolve_with(|| 1.0 / (inv_m[a] + inv_m[b])),
+            };
             // The chunk's slices cut to one length, as above.
             let len = force.len();
             let (record, spring, pdamp) = (&mut record[..len], &mut spring[..len], &mut pdamp[..len]);
