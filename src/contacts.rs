@@ -3,8 +3,9 @@
 //!
 //! Determinism: every pair's force is computed independently (in parallel, by fixed-size
 //! chunks) into a per-pair buffer; each particle then sums its own pairs in pair order
-//! through a CSR index built at the rebuild. No float is ever added in thread order, so the
-//! result is bit-identical for any thread count.
+//! through a CSR index built at the rebuild (on one thread, by one sweep over the pairs in pair
+//! order, which adds the same terms in the same order). No float is ever added in thread order,
+//! so the result is bit-identical for any thread count.
 
 use std::collections::HashMap;
 
