@@ -3,8 +3,8 @@
 //!
 //! Determinism: every pair's force is computed independently (in parallel, by fixed-size
 //! chunks) into a per-pair buffer; each particle then sums its own pairs in pair order
-//! through a CSR index built at the rebuild (on one thread, by one sweep over the pairs in pair
-//! order, which adds the same terms in the same order). No float is ever added in thread order,
+//! through a CSR index built at the rebuild (on one thread, straight from the pair loop in pair
+//! order, then the wall pairs: the same terms in the same order). No float is ever added in thread order,
 //! so the result is bit-identical for any thread count.
 
 use std::collections::HashMap;
@@ -57,6 +57,12 @@ pub struct PairRecord {
 }
 
 impl PairRecord {
+    /// Force on body 2 (body 1 gets the opposite): the sum the evaluation made, redone from
+    /// the record with the same operations, so bit-identical to what the particles felt.
+    #[inline]
+    pub fn on_j(&self) -> Vec2 {
+        self.normal * self.normal_n + self.normal.perp() * self.tangential_n
+    }
     /// The record of an active contact from its geometry, the kernel's output and the lagged
     /// rates the kernel was given.
     #[inline(always)]
@@ -162,6 +168,125 @@ impl LawTable {
     }
 }
 
+/// What one evaluation's pair loop reads besides the pair's own state: the particle arrays,
+/// all of one length (`checked` makes sure; `eval` relies on it), and the step.
+struct PairPass<'a> {
+    x: &'a [Vec2],
+    v: &'a [Vec2],
+    w: &'a [f64],
+    r: &'a [f64],
+    inv_m: &'a [f64],
+    mat: &'a [u16],
+    ids: &'a [u64],
+    laws: &'a LawTable,
+    /// The law's coefficients when no pair can differ (`LawTable::uniform`).
+    uniform: Option<KernelParams>,
+    advance: bool,
+    spring_dt: f64,
+    kick_s: f64,
+    implicit: bool,
+}
+
+/// `s[k]` for an index the caller has checked against the common length (the pair loop's
+/// bounds checks were ~5 % of its instructions: one check per pair now covers them all).
+#[inline(always)]
+fn at<T: Copy>(s: &[T], k: usize) -> T {
+    debug_assert!(k < s.len());
+    // SAFETY: every caller checks `k` against the length of `s` (see `PairPass::eval`).
+    unsafe { *s.get_unchecked(k) }
+}
+
+impl<'a> PairPass<'a> {
+    /// The pass, once its per-particle arrays are checked to be of one length (what `eval`'s
+    /// one index check relies on).
+    fn checked(self) -> Self {
+        let n = self.x.len();
+        let lengths = [self.v.len(), self.w.len(), self.r.len(), self.inv_m.len(), self.mat.len(), self.ids.len()];
+        assert!(lengths.iter().all(|&l| l == n), "particle arrays of different lengths: {n} and {lengths:?}");
+        self
+    }
+
+    /// Books the work the previous force did over the step just taken, then evaluates the
+    /// pair `(a, b)` at the current positions: updates its record, spring and dashpots and
+    /// the sums, and returns the force (zero for a pair apart).
+    #[inline(always)]
+    fn eval(
+        &self,
+        a: usize,
+        b: usize,
+        record: &mut PairRecord,
+        spring: &mut f64,
+        pdamp: &mut PairDamping,
+        sum: &mut ForceSummary,
+    ) -> PairForce {
+        // The one check of both indices: every per-particle array has this length (`checked`).
+        let n = self.x.len();
+        assert!(a < n && b < n, "pair ({a}, {b}) outside the {n} particles");
+        let (x, v, w, r) = (|k| at(self.x, k), |k| at(self.v, k), |k| at(self.w, k), |k| at(self.r, k));
+        let prev = &*record;
+        if self.advance && prev.active {
+            let dv = v(b) - v(a);
+            let rate = -dv.dot(prev.normal);
+            sum.dissipated_normal_j += prev.damping_n * 0.5 * (prev.overlap_rate_m_s + rate) * self.kick_s;
+            if prev.tangential_n != 0.0 {
+                // The last evaluation's geometry: R_j = r_j − δ/2 = r_j − r_i + R_i.
+                let arm_j = r(b) - r(a) + prev.arm_i_m;
+                let slip = dv.dot(prev.normal.perp()) - (w(a) * prev.arm_i_m + w(b) * arm_j);
+                sum.dissipated_tangential_j -= prev.tangential_n * 0.5 * (prev.slip_m_s + slip) * self.kick_s;
+            }
+        }
+        let Some(g) = disc_disc(x(a), r(a), x(b), r(b)) else {
+            // A pair that stays apart is already cleared: no writes.
+            if prev.active {
+                *record = PairRecord::default();
+                *spring = 0.0;
+                *pdamp = PairDamping::default();
+            }
+            return PairForce::default();
+        };
+        let dv = v(b) - v(a);
+        let t = g.normal.perp();
+        let rate = -dv.dot(g.normal);
+        let slip = dv.dot(t) - (w(a) * g.arm1_m + w(b) * g.arm2_m);
+        let input = KernelInput {
+            overlap_m: g.overlap_m,
+            overlap_rate_m_s: rate,
+            slip_m_s: slip,
+            spring_n: *spring,
+            dt_s: self.spring_dt,
+        };
+        let params = match self.uniform {
+            Some(k) => k,
+            None => {
+                let (m, inv_m) = (|k| at(self.mat, k), |k| at(self.inv_m, k));
+                self.laws.pair(m(a), m(b)).resolve_with(|| 1.0 / (inv_m(a) + inv_m(b)))
+            }
+        };
+        let out = linear_spring_dashpot(&input, &params);
+        *spring = out.spring_n;
+        *record = PairRecord::new(&g, &out, rate, slip);
+        if self.implicit {
+            *pdamp = PairDamping { eta_n: out.eta_n_eff, eta_s: out.eta_s_eff, arm_j_m: g.arm2_m };
+        }
+        sum.dissipated_tangential_j -= out.spring_energy_change_j;
+        sum.active_pairs += 1;
+        let (small, rs) = if r(a) <= r(b) { (a, r(a)) } else { (b, r(b)) };
+        // Divide only for a likely new maximum (the margin covers the product's rounding).
+        if g.overlap_m >= sum.max_overlap_ratio * rs * (1.0 - 1e-12) {
+            let ratio = g.overlap_m / rs;
+            if ratio > sum.max_overlap_ratio {
+                sum.max_overlap_ratio = ratio;
+                sum.max_overlap_particle = at(self.ids, small);
+            }
+        }
+        PairForce {
+            on_j: g.normal * out.normal_n + t * out.tangential_n,
+            torque_i: -g.arm1_m * out.tangential_n,
+            torque_j: -g.arm2_m * out.tangential_n,
+        }
+    }
+}
+
 /// One active contact seen from one of its particles.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ContactView {
@@ -185,14 +310,17 @@ pub struct ContactStore {
     pub ids: Vec<(u64, u64)>,
     /// Tangential spring force (the history), along the current tangent.
     pub spring_n: Vec<f64>,
-    pub force: Vec<PairForce>,
+    /// Each pair's force and torques for the multi-thread gather (one thread sums them
+    /// straight into the particles and leaves this as it was): read `PairRecord::on_j`.
+    force: Vec<PairForce>,
     pub record: Vec<PairRecord>,
     /// Disc–wall candidates: particle index and segment index, sorted.
     pub wi: Vec<u32>,
     pub wseg: Vec<u32>,
     pub wids: Vec<u64>,
     pub wspring_n: Vec<f64>,
-    pub wforce: Vec<PairForce>,
+    /// Each wall pair's force (summed into the particles after the pairs): read `PairRecord::on_j`.
+    wforce: Vec<PairForce>,
     pub wrecord: Vec<PairRecord>,
     /// Acting dashpots per pair and wall pair (written only by the semi-implicit update).
     pdamp: Vec<PairDamping>,
@@ -443,96 +571,80 @@ impl ContactStore {
         let (x, v, w, r) = (&p.x[..n], &p.v[..n], &p.omega[..n], &p.radius_m[..n]);
         let (inv_m, mat, ids) = (&p.inv_mass[..n], &p.material[..n], &p.id[..n]);
         let (pi, pj) = (&self.i, &self.j);
+        let implicit = dashpot == Dashpot::SemiImplicit;
         let (advance, Advance { dt_s: spring_dt, kick_s }) = match advance {
             Some(a) => (true, a),
             None => (false, Advance { dt_s: 0.0, kick_s: 0.0 }),
         };
-        let implicit = dashpot == Dashpot::SemiImplicit;
-
-        let chunks: Vec<_> = self
-            .force
-            .chunks_mut(CHUNK)
-            .zip(self.record.chunks_mut(CHUNK))
-            .zip(self.spring_n.chunks_mut(CHUNK))
-            .zip(self.pdamp.chunks_mut(CHUNK))
-            .collect();
-        // One law with constant dashpots (the study): resolved once, not per pair (the table
-        // lookup and the match on the damping model were ~3 % of a step).
-        let uniform = laws.uniform();
-        let pair_sum = crate::team::map(chunks, |c, (((force, record), spring), pdamp)| {
-            let mut sum = ForceSummary::default();
-            // Cut again inside the closure (it sees the captured slices' lengths as loads, not
-            // as one value): one check of each index then covers every per-particle array.
-            let (x, v, w, r, ids) = (&x[..n], &v[..n], &w[..n], &r[..n], &ids[..n]);
-            let (inv_m, mat) = (&inv_m[..n], &mat[..n]);
-            let pair_law = |a: usize, b: usize| match uniform {
-                Some(k) => k,
-                None => laws.pair(mat[a], mat[b]).resolve_with(|| 1.0 / (inv_m[a] + inv_m[b])),
-            };
-            // The chunk's slices cut to one length, as above.
-            let len = force.len();
-            let (record, spring, pdamp) = (&mut record[..len], &mut spring[..len], &mut pdamp[..len]);
-            let (pi, pj) = (&pi[c * CHUNK..][..len], &pj[c * CHUNK..][..len]);
-            for q in 0..len {
-                let (a, b) = (pi[q] as usize, pj[q] as usize);
-                let prev = &record[q];
-                if advance && prev.active {
-                    let dv = v[b] - v[a];
-                    let rate = -dv.dot(prev.normal);
-                    sum.dissipated_normal_j += prev.damping_n * 0.5 * (prev.overlap_rate_m_s + rate) * kick_s;
-                    if prev.tangential_n != 0.0 {
-                        // The last evaluation's geometry: R_j = r_j − δ/2 = r_j − r_i + R_i.
-                        let arm_j = r[b] - r[a] + prev.arm_i_m;
-                        let slip = dv.dot(prev.normal.perp()) - (w[a] * prev.arm_i_m + w[b] * arm_j);
-                        sum.dissipated_tangential_j -= prev.tangential_n * 0.5 * (prev.slip_m_s + slip) * kick_s;
+        let pass = PairPass {
+            x,
+            v,
+            w,
+            r,
+            inv_m,
+            mat,
+            ids,
+            laws,
+            // One law with constant dashpots (the study): resolved once, not per pair (the
+            // table lookup and the match on the damping model were ~3 % of a step).
+            uniform: laws.uniform(),
+            advance,
+            spring_dt,
+            kick_s,
+            implicit,
+        }
+        .checked();
+        // One thread under explicit dashpots: each pair's force goes straight into its two
+        // particles' sums, in pair order (then the wall pairs below) — the gather's additions
+        // in the gather's order (a particle's CSR entries are exactly its pairs in pair order,
+        // then its wall pairs), without a per-pair force buffer to write and read back.
+        // Apart pairs add their zero force as the gather does, so even the sign of a zero sum
+        // agrees: bit-identical to the gather for any thread count.
+        let fused = !implicit && crate::team::runs_inline(n.div_ceil(CHUNK));
+        let pair_sum = if fused {
+            let (f, tq) = (&mut p.force[..n], &mut p.torque[..n]);
+            f.fill(Vec2::ZERO);
+            tq.fill(0.0);
+            let chunks = self.record.chunks_mut(CHUNK).zip(self.spring_n.chunks_mut(CHUNK));
+            let pdamp = &mut self.pdamp[..];
+            chunks
+                .enumerate()
+                .map(|(c, (record, spring))| {
+                    let mut sum = ForceSummary::default();
+                    let (pi, pj) = (&pi[c * CHUNK..][..record.len()], &pj[c * CHUNK..][..record.len()]);
+                    let pdamp = &mut pdamp[c * CHUNK..][..record.len()];
+                    for q in 0..record.len() {
+                        let (a, b) = (pi[q] as usize, pj[q] as usize);
+                        let pf = pass.eval(a, b, &mut record[q], &mut spring[q], &mut pdamp[q], &mut sum);
+                        f[a] -= pf.on_j;
+                        tq[a] += pf.torque_i;
+                        f[b] += pf.on_j;
+                        tq[b] += pf.torque_j;
                     }
+                    sum
+                })
+                .collect()
+        } else {
+            let chunks: Vec<_> = self
+                .force
+                .chunks_mut(CHUNK)
+                .zip(self.record.chunks_mut(CHUNK))
+                .zip(self.spring_n.chunks_mut(CHUNK))
+                .zip(self.pdamp.chunks_mut(CHUNK))
+                .collect();
+            crate::team::map(chunks, |c, (((force, record), spring), pdamp)| {
+                let mut sum = ForceSummary::default();
+                // The chunk's slices cut to one length: one check of each index covers them all.
+                let len = force.len();
+                let (record, spring, pdamp) = (&mut record[..len], &mut spring[..len], &mut pdamp[..len]);
+                let (pi, pj) = (&pi[c * CHUNK..][..len], &pj[c * CHUNK..][..len]);
+                for q in 0..len {
+                    let (a, b) = (pi[q] as usize, pj[q] as usize);
+                    force[q] = pass.eval(a, b, &mut record[q], &mut spring[q], &mut pdamp[q], &mut sum);
                 }
-                let Some(g) = disc_disc(x[a], r[a], x[b], r[b]) else {
-                    // A pair that stays apart is already cleared: no writes.
-                    if prev.active {
-                        force[q] = PairForce::default();
-                        record[q] = PairRecord::default();
-                        spring[q] = 0.0;
-                        pdamp[q] = PairDamping::default();
-                    }
-                    continue;
-                };
-                let dv = v[b] - v[a];
-                let t = g.normal.perp();
-                let rate = -dv.dot(g.normal);
-                let slip = dv.dot(t) - (w[a] * g.arm1_m + w[b] * g.arm2_m);
-                let input = KernelInput {
-                    overlap_m: g.overlap_m,
-                    overlap_rate_m_s: rate,
-                    slip_m_s: slip,
-                    spring_n: spring[q],
-                    dt_s: spring_dt,
-                };
-                let out = linear_spring_dashpot(&input, &pair_law(a, b));
-                spring[q] = out.spring_n;
-                force[q] = PairForce {
-                    on_j: g.normal * out.normal_n + t * out.tangential_n,
-                    torque_i: -g.arm1_m * out.tangential_n,
-                    torque_j: -g.arm2_m * out.tangential_n,
-                };
-                record[q] = PairRecord::new(&g, &out, rate, slip);
-                if implicit {
-                    pdamp[q] = PairDamping { eta_n: out.eta_n_eff, eta_s: out.eta_s_eff, arm_j_m: g.arm2_m };
-                }
-                sum.dissipated_tangential_j -= out.spring_energy_change_j;
-                sum.active_pairs += 1;
-                let (small, rs) = if r[a] <= r[b] { (a, r[a]) } else { (b, r[b]) };
-                // Divide only for a likely new maximum (the margin covers the product's rounding).
-                if g.overlap_m >= sum.max_overlap_ratio * rs * (1.0 - 1e-12) {
-                    let ratio = g.overlap_m / rs;
-                    if ratio > sum.max_overlap_ratio {
-                        sum.max_overlap_ratio = ratio;
-                        sum.max_overlap_particle = ids[small];
-                    }
-                }
-            }
-            sum
-        });
+                sum
+            })
+        };
 
         // Wall contacts: few, evaluated serially.
         let mut wall_sum = ForceSummary::default();
@@ -593,22 +705,9 @@ impl ContactStore {
         }
 
         let sum = pair_sum.into_iter().fold(ForceSummary::default(), ForceSummary::merge).merge(wall_sum);
-        if !implicit && crate::team::runs_inline(n.div_ceil(CHUNK)) {
-            // One thread: the gather's sums in the gather's order, by one sweep over the pairs
-            // and then the wall pairs (a particle's CSR entries are exactly its pairs in pair
-            // order, then its wall pairs), instead of a walk over every particle's entries.
-            // Cleared pairs add their zero force as the gather does, so even the sign of a
-            // zero sum agrees.
+        if fused {
+            // The wall pairs after all pairs, as in each particle's CSR entries.
             let (f, tq) = (&mut p.force[..n], &mut p.torque[..n]);
-            f.fill(Vec2::ZERO);
-            tq.fill(0.0);
-            for ((pf, &a), &b) in self.force.iter().zip(&self.i).zip(&self.j) {
-                let (a, b) = (a as usize, b as usize);
-                f[a] -= pf.on_j;
-                tq[a] += pf.torque_i;
-                f[b] += pf.on_j;
-                tq[b] += pf.torque_j;
-            }
             for (pf, &a) in self.wforce.iter().zip(&self.wi) {
                 f[a as usize] -= pf.on_j;
                 tq[a as usize] += pf.torque_i;

@@ -61,9 +61,9 @@ pub fn unbalanced_force_ratio(w: &World) -> f64 {
         (0..p.len()).map(|k| (p.force[k] + w.gravity_m_s2 * p.mass_kg[k]).norm()).sum::<f64>() / p.len() as f64;
     let c = &w.contacts;
     let (mut sum, mut n) = (0.0, 0usize);
-    for (f, r) in c.force.iter().zip(&c.record).chain(c.wforce.iter().zip(&c.wrecord)) {
+    for r in c.record.iter().chain(&c.wrecord) {
         if r.active {
-            sum += f.on_j.norm();
+            sum += r.on_j().norm();
             n += 1;
         }
     }
@@ -90,7 +90,7 @@ pub fn love_weber_stress_of(w: &World, inside: impl Fn(Vec2) -> bool, area_m2: f
             continue;
         }
         let (a, b) = (c.i[k] as usize, c.j[k] as usize);
-        let f = c.force[k].on_j;
+        let f = rec.on_j();
         let xc = p.x[a] + rec.normal * rec.arm_i_m;
         if inside(p.x[a]) {
             s += Mat2::outer(xc - p.x[a], -f);
@@ -103,7 +103,7 @@ pub fn love_weber_stress_of(w: &World, inside: impl Fn(Vec2) -> bool, area_m2: f
         let rec = &c.wrecord[k];
         let a = c.wi[k] as usize;
         if rec.active && inside(p.x[a]) {
-            s += Mat2::outer(rec.normal * rec.arm_i_m, -c.wforce[k].on_j);
+            s += Mat2::outer(rec.normal * rec.arm_i_m, -rec.on_j());
         }
     }
     s.scale(-1.0 / (area_m2 * THICKNESS_M))
@@ -121,7 +121,7 @@ pub fn boundary_stress(w: &World, area_m2: f64) -> Mat2 {
         if rec.active {
             let a = c.wi[k] as usize;
             let xc = p.x[a] + rec.normal * rec.arm_i_m;
-            s += Mat2::outer(xc, -c.wforce[k].on_j);
+            s += Mat2::outer(xc, -rec.on_j());
         }
     }
     s.scale(-1.0 / (area_m2 * THICKNESS_M))

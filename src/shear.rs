@@ -330,8 +330,8 @@ pub fn shear_force_across(w: &World, sb: &ShearBox, plane_y_m: f64) -> f64 {
         let (a, b) = (c.i[k] as usize, c.j[k] as usize);
         // `on_j` acts on b, its opposite on a.
         match (above(p.x[a]), above(p.x[b])) {
-            (false, true) => fx += c.force[k].on_j.x,
-            (true, false) => fx -= c.force[k].on_j.x,
+            (false, true) => fx += c.record[k].on_j().x,
+            (true, false) => fx -= c.record[k].on_j().x,
             _ => {}
         }
     }
@@ -344,8 +344,8 @@ pub fn shear_force_across(w: &World, sb: &ShearBox, plane_y_m: f64) -> f64 {
         let g = w.walls.segments[c.wseg[k] as usize].group as usize;
         // `on_j` acts on the wall, its opposite on the particle.
         match (above(p.x[a]), upper_walls(g)) {
-            (false, true) => fx += c.wforce[k].on_j.x,
-            (true, false) => fx -= c.wforce[k].on_j.x,
+            (false, true) => fx += c.wrecord[k].on_j().x,
+            (true, false) => fx -= c.wrecord[k].on_j().x,
             _ => {}
         }
     }
