@@ -17,6 +17,7 @@ use crate::geometry::{disc_disc, disc_segment, ContactGeometry};
 use crate::integrate::{Dashpot, SelfDamping};
 use crate::math::Vec2;
 use crate::neighbor::{candidate_pairs, wall_candidates, Grid};
+use crate::owners::{Segments, SharedSums};
 use crate::particles::Particles;
 
 /// Work items per parallel task: fixed, so reductions have the same shape for any thread count.
@@ -170,6 +171,7 @@ impl LawTable {
 
 /// What one evaluation's pair loop reads besides the pair's own state: the particle arrays,
 /// all of one length (`checked` makes sure; `eval` relies on it), and the step.
+#[derive(Clone, Copy)]
 struct PairPass<'a> {
     x: &'a [Vec2],
     v: &'a [Vec2],
@@ -204,6 +206,102 @@ impl<'a> PairPass<'a> {
         let lengths = [self.v.len(), self.w.len(), self.r.len(), self.inv_m.len(), self.mat.len(), self.ids.len()];
         assert!(lengths.iter().all(|&l| l == n), "particle arrays of different lengths: {n} and {lengths:?}");
         self
+    }
+
+    /// The pairs `(pi[q], pj[q])` with their records, springs and dashpots, each pair's force
+    /// added straight into the particles' forces and torques in pair order; the sums per
+    /// `CHUNK` pairs, as the parallel loop makes them. A function of its own, the pass by
+    /// value: every length and coefficient stays a value in it (a closure or a reference sees
+    /// them as loads, and the index checks then stay).
+    #[inline(never)]
+    fn sum_into(
+        self,
+        (pi, pj): (&[u32], &[u32]),
+        (record, spring, pdamp): (&mut [PairRecord], &mut [f64], &mut [PairDamping]),
+        (f, tq): (&mut [Vec2], &mut [f64]),
+    ) -> Vec<ForceSummary> {
+        let (n, npairs) = (self.x.len(), pi.len());
+        let (f, tq) = (&mut f[..n], &mut tq[..n]);
+        let (pj, record, spring, pdamp) =
+            (&pj[..npairs], &mut record[..npairs], &mut spring[..npairs], &mut pdamp[..npairs]);
+        let mut sums = Vec::with_capacity(npairs.div_ceil(CHUNK));
+        for first in (0..npairs).step_by(CHUNK) {
+            let mut sum = ForceSummary::default();
+            for q in first..(first + CHUNK).min(npairs) {
+                let (a, b) = (pi[q] as usize, pj[q] as usize);
+                let pf = self.eval(a, b, &mut record[q], &mut spring[q], &mut pdamp[q], &mut sum);
+                f[a] -= pf.on_j;
+                tq[a] += pf.torque_i;
+                f[b] += pf.on_j;
+                tq[b] += pf.torque_j;
+            }
+            sums.push(sum);
+        }
+        sums
+    }
+
+    /// Segment `s`'s pairs `(pi[q], pj[q])` with their records, springs and dashpots: each
+    /// pair's force added straight into those of its particles that `s` owns, and into
+    /// `force[q]` when one of them is not; the sums per `CHUNK` pairs (a segment starts at a
+    /// chunk). A function of its own for the reason `sum_into` is.
+    #[inline(never)]
+    fn segment(
+        self,
+        s: u32,
+        (pi, pj): (&[u32], &[u32]),
+        (record, spring, pdamp): (&mut [PairRecord], &mut [f64], &mut [PairDamping]),
+        force: &mut [PairForce],
+        owner: &[u32],
+        out: &SharedSums,
+    ) -> Vec<ForceSummary> {
+        let (n, npairs) = (self.x.len(), pi.len());
+        let owner = &owner[..n];
+        let (pj, record, spring, pdamp, force) =
+            (&pj[..npairs], &mut record[..npairs], &mut spring[..npairs], &mut pdamp[..npairs], &mut force[..npairs]);
+        let mut sums = Vec::with_capacity(npairs.div_ceil(CHUNK));
+        for first in (0..npairs).step_by(CHUNK) {
+            let mut sum = ForceSummary::default();
+            for q in first..(first + CHUNK).min(npairs) {
+                let (a, b) = (pi[q] as usize, pj[q] as usize);
+                let pf = self.eval(a, b, &mut record[q], &mut spring[q], &mut pdamp[q], &mut sum);
+                let (own_a, own_b) = (owner[a] == s, owner[b] == s);
+                // SAFETY: this task runs segment s, the only one that adds into what s owns.
+                unsafe {
+                    if own_a {
+                        out.add(a, -pf.on_j, pf.torque_i);
+                    }
+                    if own_b {
+                        out.add(b, pf.on_j, pf.torque_j);
+                    }
+                }
+                if !(own_a && own_b) {
+                    force[q] = pf;
+                }
+            }
+            sums.push(sum);
+        }
+        sums
+    }
+
+    /// The pairs `(pi[q], pj[q])` of one chunk with their records, springs and dashpots, each
+    /// pair's force into `force[q]`; the chunk's sums. A function of its own for the reason
+    /// `sum_into` is.
+    #[inline(never)]
+    fn chunk(
+        self,
+        (pi, pj): (&[u32], &[u32]),
+        (record, spring, pdamp): (&mut [PairRecord], &mut [f64], &mut [PairDamping]),
+        force: &mut [PairForce],
+    ) -> ForceSummary {
+        let len = force.len();
+        let (pi, pj, record, spring, pdamp) =
+            (&pi[..len], &pj[..len], &mut record[..len], &mut spring[..len], &mut pdamp[..len]);
+        let mut sum = ForceSummary::default();
+        for q in 0..len {
+            let (a, b) = (pi[q] as usize, pj[q] as usize);
+            force[q] = self.eval(a, b, &mut record[q], &mut spring[q], &mut pdamp[q], &mut sum);
+        }
+        sum
     }
 
     /// Books the work the previous force did over the step just taken, then evaluates the
@@ -333,6 +431,9 @@ pub struct ContactStore {
     entries: Vec<u32>,
     grid: Grid,
     scratch: Vec<(u32, u32)>,
+    /// The multi-thread explicit evaluation's segments (made from the pair list when needed).
+    #[serde(skip)]
+    segments: Segments,
 }
 
 impl ContactStore {
@@ -463,6 +564,7 @@ impl ContactStore {
         self.wdamp.clear();
         self.wdamp.resize(nw, PairDamping::default());
 
+        self.segments.clear();
         // CSR in pair order per particle (counting sort keeps the order).
         let np = p.len();
         self.start.clear();
@@ -605,25 +707,56 @@ impl ContactStore {
             let (f, tq) = (&mut p.force[..n], &mut p.torque[..n]);
             f.fill(Vec2::ZERO);
             tq.fill(0.0);
-            let chunks = self.record.chunks_mut(CHUNK).zip(self.spring_n.chunks_mut(CHUNK));
-            let pdamp = &mut self.pdamp[..];
-            chunks
-                .enumerate()
-                .map(|(c, (record, spring))| {
-                    let mut sum = ForceSummary::default();
-                    let (pi, pj) = (&pi[c * CHUNK..][..record.len()], &pj[c * CHUNK..][..record.len()]);
-                    let pdamp = &mut pdamp[c * CHUNK..][..record.len()];
-                    for q in 0..record.len() {
-                        let (a, b) = (pi[q] as usize, pj[q] as usize);
-                        let pf = pass.eval(a, b, &mut record[q], &mut spring[q], &mut pdamp[q], &mut sum);
-                        f[a] -= pf.on_j;
-                        tq[a] += pf.torque_i;
-                        f[b] += pf.on_j;
-                        tq[b] += pf.torque_j;
-                    }
-                    sum
+            pass.sum_into((pi, pj), (&mut self.record, &mut self.spring_n, &mut self.pdamp), (f, tq))
+        } else if !implicit {
+            // Several threads, explicit dashpots: each segment's task adds straight into the
+            // particles it owns, and only the pairs of the few particles near a cut go through
+            // the buffer and a gather (`owners`).
+            let seg = &mut self.segments;
+            seg.ensure(rayon::current_num_threads(), n, pi, pj);
+            let (f, tq) = (&mut p.force[..n], &mut p.torque[..n]);
+            f.fill(Vec2::ZERO);
+            tq.fill(0.0);
+            let mut tasks = Vec::with_capacity(seg.bounds.len());
+            let (mut force, mut record) = (&mut self.force[..], &mut self.record[..]);
+            let (mut spring, mut pdamp) = (&mut self.spring_n[..], &mut self.pdamp[..]);
+            for s in seg.bounds.windows(2) {
+                let len = s[1] - s[0];
+                let (f0, f1) = std::mem::take(&mut force).split_at_mut(len);
+                let (r0, r1) = std::mem::take(&mut record).split_at_mut(len);
+                let (s0, s1) = std::mem::take(&mut spring).split_at_mut(len);
+                let (d0, d1) = std::mem::take(&mut pdamp).split_at_mut(len);
+                (force, record, spring, pdamp) = (f1, r1, s1, d1);
+                tasks.push(((&pi[s[0]..s[1]], &pj[s[0]..s[1]]), (r0, s0, d0), f0));
+            }
+            let owner = &seg.owner[..];
+            let per_segment = {
+                let sums = SharedSums::new(f, tq);
+                crate::team::map(tasks, |s, (pairs, state, force)| {
+                    pass.segment(s as u32, pairs, state, force, owner, &sums)
                 })
-                .collect()
+            };
+            // The particles near a cut: their pairs from the buffer, in pair order.
+            let npairs2 = 2 * self.i.len() as u32;
+            for &a in &seg.mixed {
+                let a = a as usize;
+                let (mut fa, mut ta) = (Vec2::ZERO, 0.0);
+                for &e in &self.entries[self.start[a] as usize..self.start[a + 1] as usize] {
+                    if e >= npairs2 {
+                        break;
+                    }
+                    let pf = &self.force[(e >> 1) as usize];
+                    if e & 1 == 0 {
+                        fa -= pf.on_j;
+                        ta += pf.torque_i;
+                    } else {
+                        fa += pf.on_j;
+                        ta += pf.torque_j;
+                    }
+                }
+                (p.force[a], p.torque[a]) = (fa, ta);
+            }
+            per_segment.into_iter().flatten().collect()
         } else {
             let chunks: Vec<_> = self
                 .force
@@ -633,16 +766,8 @@ impl ContactStore {
                 .zip(self.pdamp.chunks_mut(CHUNK))
                 .collect();
             crate::team::map(chunks, |c, (((force, record), spring), pdamp)| {
-                let mut sum = ForceSummary::default();
-                // The chunk's slices cut to one length: one check of each index covers them all.
                 let len = force.len();
-                let (record, spring, pdamp) = (&mut record[..len], &mut spring[..len], &mut pdamp[..len]);
-                let (pi, pj) = (&pi[c * CHUNK..][..len], &pj[c * CHUNK..][..len]);
-                for q in 0..len {
-                    let (a, b) = (pi[q] as usize, pj[q] as usize);
-                    force[q] = pass.eval(a, b, &mut record[q], &mut spring[q], &mut pdamp[q], &mut sum);
-                }
-                sum
+                pass.chunk((&pi[c * CHUNK..][..len], &pj[c * CHUNK..][..len]), (record, spring, pdamp), force)
             })
         };
 
@@ -705,7 +830,7 @@ impl ContactStore {
         }
 
         let sum = pair_sum.into_iter().fold(ForceSummary::default(), ForceSummary::merge).merge(wall_sum);
-        if fused {
+        if !implicit {
             // The wall pairs after all pairs, as in each particle's CSR entries.
             let (f, tq) = (&mut p.force[..n], &mut p.torque[..n]);
             for (pf, &a) in self.wforce.iter().zip(&self.wi) {

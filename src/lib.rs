@@ -19,6 +19,7 @@ pub mod log;
 pub mod math;
 pub mod measure;
 pub mod neighbor;
+pub mod owners;
 pub mod particles;
 pub mod plots;
 pub mod psd;
