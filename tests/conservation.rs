@@ -93,13 +93,15 @@ fn bits(w: &World) -> Vec<u64> {
 
 #[test]
 fn state_is_bit_identical_for_one_and_two_threads() {
-    // Enough discs and pairs to span several parallel chunks.
-    let go = |threads: usize| {
+    // Enough discs and pairs to span several parallel chunks: under explicit dashpots several
+    // threads then cut the pairs into segments, and the discs near a cut are gathered.
+    let go = |threads: usize, dashpot: crushdem::integrate::Dashpot| {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         pool.install(|| {
             // A jammed box: discs start overlapping their neighbours, so thousands of
             // frictional contacts stay closed through the run.
             let mut w = deposition(60, 40, 9, 0.5, 0.56);
+            w.time_step.dashpot = dashpot;
             w.gravity_m_s2 = Vec2::new(0.0, -9.81);
             let g = w.walls.segments[0].group;
             w.walls.segments.push(crushdem::boundary::Segment {
@@ -114,8 +116,12 @@ fn state_is_bit_identical_for_one_and_two_threads() {
             bits(&w)
         })
     };
-    let (one, two) = (go(1), go(2));
-    assert!(one == two, "1 and 2 threads diverged");
+    for dashpot in [crushdem::integrate::Dashpot::Explicit, crushdem::integrate::Dashpot::SemiImplicit] {
+        let one = go(1, dashpot);
+        for threads in [2, 3] {
+            assert!(one == go(threads, dashpot), "1 and {threads} threads diverged ({dashpot:?})");
+        }
+    }
 }
 
 #[test]
