@@ -310,9 +310,17 @@ fn kick_chunk(
         s.kinetic_j += ke;
         s.gravity_work_j += m * gravity.dot(step);
         if let Some(r) = verlet_ref {
-            s.max_drift2_m2 = s.max_drift2_m2.max((x[q] - r[q]).norm2());
+            // A compare, not `f64::max` (whose NaN handling took five instructions): a NaN
+            // drift is caught below either way.
+            let d2 = (x[q] - r[q]).norm2();
+            if d2 > s.max_drift2_m2 {
+                s.max_drift2_m2 = d2;
+            }
         }
-        if s.non_finite.is_none() && !(x[q].is_finite() && vk.is_finite() && w[q].is_finite()) {
+        // Finite values times zero are zero, an infinity or a NaN gives NaN: one sum tests
+        // all five (a per-value `is_finite` was a quarter of the kick's instructions).
+        let probe = (x[q].x * 0.0 + x[q].y * 0.0) + (vk.x * 0.0 + vk.y * 0.0) + w[q] * 0.0;
+        if probe != 0.0 && s.non_finite.is_none() {
             s.non_finite = Some(i);
         }
     }
