@@ -27,11 +27,27 @@ pub fn disc_disc(x1: Vec2, r1: f64, x2: Vec2, r2: f64) -> Option<ContactGeometry
     if dist2 >= rsum * rsum {
         return None;
     }
+    if dist2 <= 0.0 || dist2.is_nan() {
+        return Some(coincident(r1, r2));
+    }
     let dist = dist2.sqrt();
-    // Coincident centres have no defined normal; pick +x so the discs are pushed apart.
-    let normal = if dist > 0.0 { d * (1.0 / dist) } else { Vec2::new(1.0, 0.0) };
+    let normal = d * (1.0 / dist);
     let overlap = rsum - dist;
     Some(ContactGeometry { normal, overlap_m: overlap, arm1_m: r1 - 0.5 * overlap, arm2_m: r2 - 0.5 * overlap })
+}
+
+/// Coincident centres have no defined normal; pick +x so the discs are pushed apart. Apart
+/// from the hot path (a select there cost eight instructions per pair).
+#[cold]
+#[inline(never)]
+fn coincident(r1: f64, r2: f64) -> ContactGeometry {
+    let overlap = r1 + r2;
+    ContactGeometry {
+        normal: Vec2::new(1.0, 0.0),
+        overlap_m: overlap,
+        arm1_m: r1 - 0.5 * overlap,
+        arm2_m: r2 - 0.5 * overlap,
+    }
 }
 
 /// Closest point of segment `a`–`b` to `p`.
