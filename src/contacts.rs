@@ -120,8 +120,6 @@ pub struct ForceSummary {
     /// Largest overlap / smaller radius, and the id of that smaller disc.
     pub max_overlap_ratio: f64,
     pub max_overlap_particle: u64,
-    pub active_pairs: usize,
-    pub active_wall_pairs: usize,
 }
 
 impl ForceSummary {
@@ -132,8 +130,6 @@ impl ForceSummary {
             self.max_overlap_ratio = o.max_overlap_ratio;
             self.max_overlap_particle = o.max_overlap_particle;
         }
-        self.active_pairs += o.active_pairs;
-        self.active_wall_pairs += o.active_wall_pairs;
         self
     }
 }
@@ -183,10 +179,10 @@ struct PairPass<'a> {
     laws: &'a LawTable,
     /// The law's coefficients when no pair can differ (`LawTable::uniform`).
     uniform: Option<KernelParams>,
-    advance: bool,
+    /// The springs' increment and the kick's span (zero when the evaluation does not follow a
+    /// step: the pair loops' `ADVANCE`, compiled for each case).
     spring_dt: f64,
     kick_s: f64,
-    implicit: bool,
 }
 
 /// `s[k]` for an index the caller has checked against the common length (the pair loop's
@@ -208,28 +204,27 @@ impl<'a> PairPass<'a> {
         self
     }
 
-    /// The pairs `(pi[q], pj[q])` with their records, springs and dashpots, each pair's force
-    /// added straight into the particles' forces and torques in pair order; the sums per
-    /// `CHUNK` pairs, as the parallel loop makes them. A function of its own, the pass by
-    /// value: every length and coefficient stays a value in it (a closure or a reference sees
-    /// them as loads, and the index checks then stay).
+    /// The pairs `(pi[q], pj[q])` with their records and springs, each pair's force added
+    /// straight into the particles' forces and torques in pair order; the sums per `CHUNK`
+    /// pairs, as the parallel loop makes them. A function of its own, the pass by value: every
+    /// length and coefficient stays a value in it (a closure or a reference sees them as loads,
+    /// and the index checks then stay).
     #[inline(never)]
-    fn sum_into(
+    fn sum_into<const ADVANCE: bool>(
         self,
         (pi, pj): (&[u32], &[u32]),
-        (record, spring, pdamp): (&mut [PairRecord], &mut [f64], &mut [PairDamping]),
+        (record, spring): (&mut [PairRecord], &mut [f64]),
         (f, tq): (&mut [Vec2], &mut [f64]),
     ) -> Vec<ForceSummary> {
         let (n, npairs) = (self.x.len(), pi.len());
         let (f, tq) = (&mut f[..n], &mut tq[..n]);
-        let (pj, record, spring, pdamp) =
-            (&pj[..npairs], &mut record[..npairs], &mut spring[..npairs], &mut pdamp[..npairs]);
+        let (pj, record, spring) = (&pj[..npairs], &mut record[..npairs], &mut spring[..npairs]);
         let mut sums = Vec::with_capacity(npairs.div_ceil(CHUNK));
         for first in (0..npairs).step_by(CHUNK) {
             let mut sum = ForceSummary::default();
             for q in first..(first + CHUNK).min(npairs) {
                 let (a, b) = (pi[q] as usize, pj[q] as usize);
-                let pf = self.eval(a, b, &mut record[q], &mut spring[q], &mut pdamp[q], &mut sum);
+                let (pf, _) = self.eval::<ADVANCE>(a, b, &mut record[q], &mut spring[q], &mut sum);
                 f[a] -= pf.on_j;
                 tq[a] += pf.torque_i;
                 f[b] += pf.on_j;
@@ -240,30 +235,30 @@ impl<'a> PairPass<'a> {
         sums
     }
 
-    /// Segment `s`'s pairs `(pi[q], pj[q])` with their records, springs and dashpots: each
-    /// pair's force added straight into those of its particles that `s` owns, and into
-    /// `force[q]` when one of them is not; the sums per `CHUNK` pairs (a segment starts at a
-    /// chunk). A function of its own for the reason `sum_into` is.
+    /// Segment `s`'s pairs `(pi[q], pj[q])` with their records and springs: each pair's force
+    /// added straight into those of its particles that `s` owns, and into `force[q]` when one
+    /// of them is not; the sums per `CHUNK` pairs (a segment starts at a chunk). A function of
+    /// its own for the reason `sum_into` is.
     #[inline(never)]
-    fn segment(
+    fn segment<const ADVANCE: bool>(
         self,
         s: u32,
         (pi, pj): (&[u32], &[u32]),
-        (record, spring, pdamp): (&mut [PairRecord], &mut [f64], &mut [PairDamping]),
+        (record, spring): (&mut [PairRecord], &mut [f64]),
         force: &mut [PairForce],
         owner: &[u32],
         out: &SharedSums,
     ) -> Vec<ForceSummary> {
         let (n, npairs) = (self.x.len(), pi.len());
         let owner = &owner[..n];
-        let (pj, record, spring, pdamp, force) =
-            (&pj[..npairs], &mut record[..npairs], &mut spring[..npairs], &mut pdamp[..npairs], &mut force[..npairs]);
+        let (pj, record, spring, force) =
+            (&pj[..npairs], &mut record[..npairs], &mut spring[..npairs], &mut force[..npairs]);
         let mut sums = Vec::with_capacity(npairs.div_ceil(CHUNK));
         for first in (0..npairs).step_by(CHUNK) {
             let mut sum = ForceSummary::default();
             for q in first..(first + CHUNK).min(npairs) {
                 let (a, b) = (pi[q] as usize, pj[q] as usize);
-                let pf = self.eval(a, b, &mut record[q], &mut spring[q], &mut pdamp[q], &mut sum);
+                let (pf, _) = self.eval::<ADVANCE>(a, b, &mut record[q], &mut spring[q], &mut sum);
                 let (own_a, own_b) = (owner[a] == s, owner[b] == s);
                 // SAFETY: this task runs segment s, the only one that adds into what s owns.
                 unsafe {
@@ -283,11 +278,11 @@ impl<'a> PairPass<'a> {
         sums
     }
 
-    /// The pairs `(pi[q], pj[q])` of one chunk with their records, springs and dashpots, each
-    /// pair's force into `force[q]`; the chunk's sums. A function of its own for the reason
-    /// `sum_into` is.
+    /// The pairs `(pi[q], pj[q])` of one chunk with their records, springs and dashpots (the
+    /// semi-implicit update's), each pair's force into `force[q]`; the chunk's sums. A function
+    /// of its own for the reason `sum_into` is.
     #[inline(never)]
-    fn chunk(
+    fn chunk<const ADVANCE: bool>(
         self,
         (pi, pj): (&[u32], &[u32]),
         (record, spring, pdamp): (&mut [PairRecord], &mut [f64], &mut [PairDamping]),
@@ -299,7 +294,7 @@ impl<'a> PairPass<'a> {
         let mut sum = ForceSummary::default();
         for q in 0..len {
             let (a, b) = (pi[q] as usize, pj[q] as usize);
-            force[q] = self.eval(a, b, &mut record[q], &mut spring[q], &mut pdamp[q], &mut sum);
+            (force[q], pdamp[q]) = self.eval::<ADVANCE>(a, b, &mut record[q], &mut spring[q], &mut sum);
         }
         sum
     }
@@ -308,21 +303,20 @@ impl<'a> PairPass<'a> {
     /// pair `(a, b)` at the current positions: updates its record, spring and dashpots and
     /// the sums, and returns the force (zero for a pair apart).
     #[inline(always)]
-    fn eval(
+    fn eval<const ADVANCE: bool>(
         &self,
         a: usize,
         b: usize,
         record: &mut PairRecord,
         spring: &mut f64,
-        pdamp: &mut PairDamping,
         sum: &mut ForceSummary,
-    ) -> PairForce {
+    ) -> (PairForce, PairDamping) {
         // The one check of both indices: every per-particle array has this length (`checked`).
         let n = self.x.len();
         assert!(a < n && b < n, "pair ({a}, {b}) outside the {n} particles");
         let (x, v, w, r) = (|k| at(self.x, k), |k| at(self.v, k), |k| at(self.w, k), |k| at(self.r, k));
         let prev = &*record;
-        if self.advance && prev.active {
+        if ADVANCE && prev.active {
             let dv = v(b) - v(a);
             let rate = -dv.dot(prev.normal);
             sum.dissipated_normal_j += prev.damping_n * 0.5 * (prev.overlap_rate_m_s + rate) * self.kick_s;
@@ -338,9 +332,8 @@ impl<'a> PairPass<'a> {
             if prev.active {
                 *record = PairRecord::default();
                 *spring = 0.0;
-                *pdamp = PairDamping::default();
             }
-            return PairForce::default();
+            return (PairForce::default(), PairDamping::default());
         };
         let dv = v(b) - v(a);
         let t = g.normal.perp();
@@ -363,25 +356,23 @@ impl<'a> PairPass<'a> {
         let out = linear_spring_dashpot(&input, &params);
         *spring = out.spring_n;
         *record = PairRecord::new(&g, &out, rate, slip);
-        if self.implicit {
-            *pdamp = PairDamping { eta_n: out.eta_n_eff, eta_s: out.eta_s_eff, arm_j_m: g.arm2_m };
-        }
         sum.dissipated_tangential_j -= out.spring_energy_change_j;
-        sum.active_pairs += 1;
-        let (small, rs) = if r(a) <= r(b) { (a, r(a)) } else { (b, r(b)) };
+        // The smaller radius (written so that it is one `minsd`).
+        let rs = if r(b) < r(a) { r(b) } else { r(a) };
         // Divide only for a likely new maximum (the margin covers the product's rounding).
         if g.overlap_m >= sum.max_overlap_ratio * rs * (1.0 - 1e-12) {
             let ratio = g.overlap_m / rs;
             if ratio > sum.max_overlap_ratio {
                 sum.max_overlap_ratio = ratio;
-                sum.max_overlap_particle = at(self.ids, small);
+                sum.max_overlap_particle = at(self.ids, if r(b) < r(a) { b } else { a });
             }
         }
-        PairForce {
+        let force = PairForce {
             on_j: g.normal * out.normal_n + t * out.tangential_n,
             torque_i: -g.arm1_m * out.tangential_n,
             torque_j: -g.arm2_m * out.tangential_n,
-        }
+        };
+        (force, PairDamping { eta_n: out.eta_n_eff, eta_s: out.eta_s_eff, arm_j_m: g.arm2_m })
     }
 }
 
@@ -690,10 +681,8 @@ impl ContactStore {
             // One law with constant dashpots (the study): resolved once, not per pair (the
             // table lookup and the match on the damping model were ~3 % of a step).
             uniform: laws.uniform(),
-            advance,
             spring_dt,
             kick_s,
-            implicit,
         }
         .checked();
         // One thread under explicit dashpots: each pair's force goes straight into its two
@@ -707,7 +696,11 @@ impl ContactStore {
             let (f, tq) = (&mut p.force[..n], &mut p.torque[..n]);
             f.fill(Vec2::ZERO);
             tq.fill(0.0);
-            pass.sum_into((pi, pj), (&mut self.record, &mut self.spring_n, &mut self.pdamp), (f, tq))
+            let state = (&mut self.record[..], &mut self.spring_n[..]);
+            match advance {
+                true => pass.sum_into::<true>((pi, pj), state, (f, tq)),
+                false => pass.sum_into::<false>((pi, pj), state, (f, tq)),
+            }
         } else if !implicit {
             // Several threads, explicit dashpots: each segment's task adds straight into the
             // particles it owns, and only the pairs of the few particles near a cut go through
@@ -719,21 +712,21 @@ impl ContactStore {
             tq.fill(0.0);
             let mut tasks = Vec::with_capacity(seg.bounds.len());
             let (mut force, mut record) = (&mut self.force[..], &mut self.record[..]);
-            let (mut spring, mut pdamp) = (&mut self.spring_n[..], &mut self.pdamp[..]);
+            let mut spring = &mut self.spring_n[..];
             for s in seg.bounds.windows(2) {
                 let len = s[1] - s[0];
                 let (f0, f1) = std::mem::take(&mut force).split_at_mut(len);
                 let (r0, r1) = std::mem::take(&mut record).split_at_mut(len);
                 let (s0, s1) = std::mem::take(&mut spring).split_at_mut(len);
-                let (d0, d1) = std::mem::take(&mut pdamp).split_at_mut(len);
-                (force, record, spring, pdamp) = (f1, r1, s1, d1);
-                tasks.push(((&pi[s[0]..s[1]], &pj[s[0]..s[1]]), (r0, s0, d0), f0));
+                (force, record, spring) = (f1, r1, s1);
+                tasks.push(((&pi[s[0]..s[1]], &pj[s[0]..s[1]]), (r0, s0), f0));
             }
             let owner = &seg.owner[..];
             let per_segment = {
                 let sums = SharedSums::new(f, tq);
-                crate::team::map(tasks, |s, (pairs, state, force)| {
-                    pass.segment(s as u32, pairs, state, force, owner, &sums)
+                crate::team::map(tasks, |s, (pairs, state, force)| match advance {
+                    true => pass.segment::<true>(s as u32, pairs, state, force, owner, &sums),
+                    false => pass.segment::<false>(s as u32, pairs, state, force, owner, &sums),
                 })
             };
             // The particles near a cut: their pairs from the buffer, in pair order.
@@ -767,7 +760,11 @@ impl ContactStore {
                 .collect();
             crate::team::map(chunks, |c, (((force, record), spring), pdamp)| {
                 let len = force.len();
-                pass.chunk((&pi[c * CHUNK..][..len], &pj[c * CHUNK..][..len]), (record, spring, pdamp), force)
+                let pairs = (&pi[c * CHUNK..][..len], &pj[c * CHUNK..][..len]);
+                match advance {
+                    true => pass.chunk::<true>(pairs, (record, spring, pdamp), force),
+                    false => pass.chunk::<false>(pairs, (record, spring, pdamp), force),
+                }
             })
         };
 
@@ -821,7 +818,6 @@ impl ContactStore {
             group.contact_damping_n_s_m += params.eta_n;
             group.contact_count += 1;
             wall_sum.dissipated_tangential_j -= out.spring_energy_change_j;
-            wall_sum.active_wall_pairs += 1;
             let ratio = g.overlap_m / r[a];
             if ratio > wall_sum.max_overlap_ratio {
                 wall_sum.max_overlap_ratio = ratio;
