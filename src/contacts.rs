@@ -37,7 +37,9 @@ pub struct PairForce {
     pub torque_j: f64,
 }
 
-/// The contact as the log and the measurements see it (cold).
+/// The contact as the log and the measurements see it, and what the next evaluation books the
+/// work of its force from: 64 bytes, one cache line (the lever arm and the dashpot's force
+/// follow from the overlap: `arm_i_m`, `damping_n`).
 #[derive(serde::Serialize, serde::Deserialize, Clone, Copy, Debug, Default, PartialEq)]
 pub struct PairRecord {
     pub normal_n: f64,
@@ -45,11 +47,8 @@ pub struct PairRecord {
     pub overlap_m: f64,
     /// Unit normal from body 1 to body 2.
     pub normal: Vec2,
-    /// Lever arm of body 1 (centre to contact point along `normal`).
-    pub arm_i_m: f64,
-    /// Non-elastic normal force and the lagged overlap rate it was computed with: the next
-    /// evaluation books its work with the mid-step rate, second order in Δt.
-    pub damping_n: f64,
+    /// The lagged overlap rate the normal force was computed with: the next evaluation books
+    /// the dashpot's work with the mid-step rate, second order in Δt.
     pub overlap_rate_m_s: f64,
     /// The lagged slip rate `tangential_n` was computed with, for the same booking.
     pub slip_m_s: f64,
@@ -64,6 +63,18 @@ impl PairRecord {
     pub fn on_j(&self) -> Vec2 {
         self.normal * self.normal_n + self.normal.perp() * self.tangential_n
     }
+    /// Lever arm of either disc (radius `radius_m`): centre to contact point along the normal,
+    /// the contact point in the middle of the overlap (`geometry`).
+    #[inline(always)]
+    pub fn arm_m(&self, radius_m: f64) -> f64 {
+        radius_m - 0.5 * self.overlap_m
+    }
+    /// The non-elastic part of the normal force (dashpot, or the no-tension clip) under normal
+    /// stiffness `kn_n_m`: the kernel's `damping_n`, by the same operations.
+    #[inline(always)]
+    pub fn damping_n(&self, kn_n_m: f64) -> f64 {
+        self.normal_n - kn_n_m * self.overlap_m
+    }
     /// The record of an active contact from its geometry, the kernel's output and the lagged
     /// rates the kernel was given.
     #[inline(always)]
@@ -73,8 +84,6 @@ impl PairRecord {
             tangential_n: out.tangential_n,
             overlap_m: g.overlap_m,
             normal: g.normal,
-            arm_i_m: g.arm1_m,
-            damping_n: out.damping_n,
             overlap_rate_m_s,
             slip_m_s,
             active: true,
@@ -83,12 +92,13 @@ impl PairRecord {
     }
 }
 
-/// The dashpots acting on a contact (the kernel's rate derivatives) and body 2's lever arm:
+/// The dashpots acting on a contact (the kernel's rate derivatives) and both lever arms:
 /// what the semi-implicit update builds each particle's own dashpot matrix from.
 #[derive(serde::Serialize, serde::Deserialize, Clone, Copy, Debug, Default, PartialEq)]
 pub struct PairDamping {
     pub eta_n: f64,
     pub eta_s: f64,
+    pub arm_i_m: f64,
     pub arm_j_m: f64,
 }
 
@@ -315,15 +325,23 @@ impl<'a> PairPass<'a> {
         let n = self.x.len();
         assert!(a < n && b < n, "pair ({a}, {b}) outside the {n} particles");
         let (x, v, w, r) = (|k| at(self.x, k), |k| at(self.v, k), |k| at(self.w, k), |k| at(self.r, k));
+        let params = match self.uniform {
+            Some(k) => k,
+            None => {
+                let (m, inv_m) = (|k| at(self.mat, k), |k| at(self.inv_m, k));
+                self.laws.pair(m(a), m(b)).resolve_with(|| 1.0 / (inv_m(a) + inv_m(b)))
+            }
+        };
         let prev = &*record;
         if ADVANCE && prev.active {
             let dv = v(b) - v(a);
             let rate = -dv.dot(prev.normal);
-            sum.dissipated_normal_j += prev.damping_n * 0.5 * (prev.overlap_rate_m_s + rate) * self.kick_s;
+            let damping_n = prev.damping_n(params.kn);
+            sum.dissipated_normal_j += damping_n * 0.5 * (prev.overlap_rate_m_s + rate) * self.kick_s;
             if prev.tangential_n != 0.0 {
-                // The last evaluation's geometry: R_j = r_j − δ/2 = r_j − r_i + R_i.
-                let arm_j = r(b) - r(a) + prev.arm_i_m;
-                let slip = dv.dot(prev.normal.perp()) - (w(a) * prev.arm_i_m + w(b) * arm_j);
+                // The last evaluation's geometry.
+                let (arm_i, arm_j) = (prev.arm_m(r(a)), prev.arm_m(r(b)));
+                let slip = dv.dot(prev.normal.perp()) - (w(a) * arm_i + w(b) * arm_j);
                 sum.dissipated_tangential_j -= prev.tangential_n * 0.5 * (prev.slip_m_s + slip) * self.kick_s;
             }
         }
@@ -346,13 +364,6 @@ impl<'a> PairPass<'a> {
             spring_n: *spring,
             dt_s: self.spring_dt,
         };
-        let params = match self.uniform {
-            Some(k) => k,
-            None => {
-                let (m, inv_m) = (|k| at(self.mat, k), |k| at(self.inv_m, k));
-                self.laws.pair(m(a), m(b)).resolve_with(|| 1.0 / (inv_m(a) + inv_m(b)))
-            }
-        };
         let out = linear_spring_dashpot(&input, &params);
         *spring = out.spring_n;
         *record = PairRecord::new(&g, &out, rate, slip);
@@ -372,7 +383,7 @@ impl<'a> PairPass<'a> {
             torque_i: -g.arm1_m * out.tangential_n,
             torque_j: -g.arm2_m * out.tangential_n,
         };
-        (force, PairDamping { eta_n: out.eta_n_eff, eta_s: out.eta_s_eff, arm_j_m: g.arm2_m })
+        (force, PairDamping { eta_n: out.eta_n_eff, eta_s: out.eta_s_eff, arm_i_m: g.arm1_m, arm_j_m: g.arm2_m })
     }
 }
 
@@ -780,12 +791,14 @@ impl ContactStore {
             let a = self.wi[k] as usize;
             let seg = walls.segments[self.wseg[k] as usize];
             let group = &mut walls.groups[seg.group as usize];
+            let params = laws.wall(mat[a], group.material).resolve(1.0 / inv_m[a]);
             let prev = &self.wrecord[k];
             if advance && prev.active {
                 let dv = group.velocity_m_s - v[a];
                 let rate = -dv.dot(prev.normal);
-                wall_sum.dissipated_normal_j += prev.damping_n * 0.5 * (prev.overlap_rate_m_s + rate) * kick_s;
-                let slip = dv.dot(prev.normal.perp()) - w[a] * prev.arm_i_m;
+                wall_sum.dissipated_normal_j +=
+                    prev.damping_n(params.kn) * 0.5 * (prev.overlap_rate_m_s + rate) * kick_s;
+                let slip = dv.dot(prev.normal.perp()) - w[a] * prev.arm_m(r[a]);
                 wall_sum.dissipated_tangential_j -= prev.tangential_n * 0.5 * (prev.slip_m_s + slip) * kick_s;
             }
             let Some(g) = disc_segment(x[a], r[a], seg.a, seg.b) else {
@@ -806,13 +819,12 @@ impl ContactStore {
                 spring_n: self.wspring_n[k],
                 dt_s: spring_dt,
             };
-            let params = laws.wall(mat[a], group.material).resolve(1.0 / inv_m[a]);
             let out = linear_spring_dashpot(&input, &params);
             self.wspring_n[k] = out.spring_n;
             let on_wall = g.normal * out.normal_n + t * out.tangential_n;
             self.wforce[k] = PairForce { on_j: on_wall, torque_i: -g.arm1_m * out.tangential_n, torque_j: 0.0 };
             self.wrecord[k] = PairRecord::new(&g, &out, rate, slip);
-            self.wdamp[k] = PairDamping { eta_n: out.eta_n_eff, eta_s: out.eta_s_eff, arm_j_m: 0.0 };
+            self.wdamp[k] = PairDamping { eta_n: out.eta_n_eff, eta_s: out.eta_s_eff, arm_i_m: g.arm1_m, arm_j_m: 0.0 };
             group.force_n += on_wall;
             group.contact_stiffness_n_m += params.kn;
             group.contact_damping_n_s_m += params.eta_n;
@@ -876,13 +888,13 @@ impl ContactStore {
                     let k = (e >> 1) as usize;
                     let (rec, pd) = (&record[k], &pdamp[k]);
                     if e & 1 == 0 {
-                        (rec, pd, rec.arm_i_m, Some((pj[k] as usize, pd.arm_j_m)))
+                        (rec, pd, pd.arm_i_m, Some((pj[k] as usize, pd.arm_j_m)))
                     } else {
-                        (rec, pd, -pd.arm_j_m, Some((pi[k] as usize, rec.arm_i_m)))
+                        (rec, pd, -pd.arm_j_m, Some((pi[k] as usize, pd.arm_i_m)))
                     }
                 } else {
                     let k = (e - npairs2) as usize;
-                    (&wrecord[k], &wdamp[k], wrecord[k].arm_i_m, None)
+                    (&wrecord[k], &wdamp[k], wdamp[k].arm_i_m, None)
                 };
                 if rec.active {
                     let (gn, gt) = (inv_m[a], inv_m[a] + arm * arm * inv_i[a]);

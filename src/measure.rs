@@ -91,7 +91,7 @@ pub fn love_weber_stress_of(w: &World, inside: impl Fn(Vec2) -> bool, area_m2: f
         }
         let (a, b) = (c.i[k] as usize, c.j[k] as usize);
         let f = rec.on_j();
-        let xc = p.x[a] + rec.normal * rec.arm_i_m;
+        let xc = p.x[a] + rec.normal * rec.arm_m(p.radius_m[a]);
         if inside(p.x[a]) {
             s += Mat2::outer(xc - p.x[a], -f);
         }
@@ -103,7 +103,7 @@ pub fn love_weber_stress_of(w: &World, inside: impl Fn(Vec2) -> bool, area_m2: f
         let rec = &c.wrecord[k];
         let a = c.wi[k] as usize;
         if rec.active && inside(p.x[a]) {
-            s += Mat2::outer(rec.normal * rec.arm_i_m, -rec.on_j());
+            s += Mat2::outer(rec.normal * rec.arm_m(p.radius_m[a]), -rec.on_j());
         }
     }
     s.scale(-1.0 / (area_m2 * THICKNESS_M))
@@ -120,7 +120,7 @@ pub fn boundary_stress(w: &World, area_m2: f64) -> Mat2 {
         let rec = &c.wrecord[k];
         if rec.active {
             let a = c.wi[k] as usize;
-            let xc = p.x[a] + rec.normal * rec.arm_i_m;
+            let xc = p.x[a] + rec.normal * rec.arm_m(p.radius_m[a]);
             s += Mat2::outer(xc, -rec.on_j());
         }
     }

@@ -81,7 +81,7 @@ pub fn step(world: &mut World) -> Result<(), EngineError> {
     world.step += 1;
     world.time_s += dt;
     let growth_work = match world.growth.as_mut() {
-        Some(g) => g.advance(&mut world.particles, &world.materials, &world.contacts, dt),
+        Some(g) => g.advance(&mut world.particles, &world.materials, (&world.laws, &world.walls), &world.contacts, dt),
         None => 0.0,
     };
 

@@ -172,9 +172,16 @@ impl RadiusGrowth {
     }
 
     /// Advances the growth by `dt_s`; returns the work done against the elastic part of the
-    /// current normal forces, first order: Σ (F_n − F_damping) (Δr_i + Δr_j). (The dashpots see
-    /// only the particles' velocities, not the growth rate, so their work stays in their own account.)
-    pub fn advance(&mut self, particles: &mut Particles, materials: &[Material], c: &ContactStore, dt_s: f64) -> f64 {
+    /// current normal forces, first order: Σ k_n δ (Δr_i + Δr_j). (The dashpots see only the
+    /// particles' velocities, not the growth rate, so their work stays in their own account.)
+    pub fn advance(
+        &mut self,
+        particles: &mut Particles,
+        materials: &[Material],
+        (laws, walls): (&LawTable, &Walls),
+        c: &ContactStore,
+        dt_s: f64,
+    ) -> f64 {
         if self.elapsed_s >= self.duration_s || self.start_radius_m.len() != particles.len() {
             return 0.0;
         }
@@ -192,14 +199,19 @@ impl RadiusGrowth {
             particles.set_radius(k, r, rho);
         }
         let mut work = 0.0;
+        let mat = &particles.material;
         for (k, rec) in c.record.iter().enumerate() {
             if rec.active {
-                work += (rec.normal_n - rec.damping_n) * (dr[c.i[k] as usize] + dr[c.j[k] as usize]);
+                let (a, b) = (c.i[k] as usize, c.j[k] as usize);
+                let kn = laws.pair(mat[a], mat[b]).normal_stiffness_n_m;
+                work += kn * rec.overlap_m * (dr[a] + dr[b]);
             }
         }
         for (k, rec) in c.wrecord.iter().enumerate() {
             if rec.active {
-                work += (rec.normal_n - rec.damping_n) * dr[c.wi[k] as usize];
+                let a = c.wi[k] as usize;
+                let wall = walls.groups[walls.segments[c.wseg[k] as usize].group as usize].material;
+                work += laws.wall(mat[a], wall).normal_stiffness_n_m * rec.overlap_m * dr[a];
             }
         }
         work

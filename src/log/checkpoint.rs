@@ -17,7 +17,7 @@ use crate::world::World;
 
 const MAGIC: &[u8; 16] = b"crushdem.ckpt.1\n";
 /// Bumped when `Checkpoint` or anything in the world changes shape.
-pub const CHECKPOINT_FORMAT: u32 = 2;
+pub const CHECKPOINT_FORMAT: u32 = 3;
 
 #[derive(Serialize, Deserialize)]
 pub struct Checkpoint {

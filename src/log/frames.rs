@@ -83,7 +83,7 @@ pub fn contacts_batch(w: &World) -> Result<RecordBatch, ArrowError> {
     let (mut cx, mut cy, mut ov, mut sl) =
         (Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n));
     let mut push = |i: usize, rec: &crate::contacts::PairRecord| {
-        let point = p.x[i] + rec.normal * rec.arm_i_m;
+        let point = p.x[i] + rec.normal * rec.arm_m(p.radius_m[i]);
         fnn.push(rec.normal_n);
         ftn.push(rec.tangential_n);
         nx.push(rec.normal.x);
