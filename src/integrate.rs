@@ -282,8 +282,8 @@ fn kick_chunk(
     let (inv_m, inv_i, mass) = (&inv_m[first..][..len], &inv_i[first..][..len], &mass[first..][..len]);
     let damping = k.damping.map(|d| &d[first..][..len]);
     let verlet_ref = k.verlet_ref.map(|r| &r[first..][..len]);
+    let mut probe = 0.0;
     for q in 0..len {
-        let i = first + q;
         let m = mass[q];
         let (vk, wk) = match damping.map(|d| &d[q]).filter(|d| !d.is_zero()) {
             Some(d) => {
@@ -300,8 +300,11 @@ fn kick_chunk(
             }
         };
         let step = vk * dt;
+        // The new values stay in registers for the sums and tests below: read back from
+        // memory right after their store, they cost the kick a third of its time.
+        let xn = x[q] + step;
         v[q] = vk;
-        x[q] += step;
+        x[q] = xn;
         let mut ke = 0.5 * m * vk.norm2();
         if k.rotation {
             w[q] = wk;
@@ -312,17 +315,21 @@ fn kick_chunk(
         if let Some(r) = verlet_ref {
             // A compare, not `f64::max` (whose NaN handling took five instructions): a NaN
             // drift is caught below either way.
-            let d2 = (x[q] - r[q]).norm2();
+            let d2 = (xn - r[q]).norm2();
             if d2 > s.max_drift2_m2 {
                 s.max_drift2_m2 = d2;
             }
         }
-        // Finite values times zero are zero, an infinity or a NaN gives NaN: one sum tests
-        // all five (a per-value `is_finite` was a quarter of the kick's instructions).
-        let probe = (x[q].x * 0.0 + x[q].y * 0.0) + (vk.x * 0.0 + vk.y * 0.0) + w[q] * 0.0;
-        if probe != 0.0 && s.non_finite.is_none() {
-            s.non_finite = Some(i);
-        }
+        // One sum over the chunk tests every value: an infinity or a NaN makes it non-finite
+        // (so could an overflow of finite values, which the search below then clears). No
+        // test per particle: per-value `is_finite` tests were a quarter of the kick's
+        // instructions, a per-particle test of such a sum 6 % of a step.
+        let nv = xn + vk;
+        probe += (nv.x + nv.y) + wk;
+    }
+    if !probe.is_finite() {
+        s.non_finite =
+            (0..len).find(|&q| !(x[q].is_finite() && v[q].is_finite() && w[q].is_finite())).map(|q| first + q);
     }
     s
 }
@@ -371,6 +378,33 @@ mod tests {
         // Without rotation the ω row drops out and Δω = 0.
         let (_, dw, _, _) = implicit_kick(&c, (m, inertia), (f, torque), q, h, false);
         assert_eq!(dw, 0.0);
+    }
+
+    #[test]
+    fn the_kick_names_the_first_non_finite_particle_and_only_a_non_finite_one() {
+        use crate::particles::{NewParticle, Particles};
+        let mut p = Particles::default();
+        for k in 0..3 * CHUNK {
+            p.push(NewParticle::at(Vec2::new(k as f64 * 0.01, 0.0), 0.004), 2650.0);
+        }
+        let kick =
+            Kick { gravity: Vec2::ZERO, kick_s: 1e-6, dt_s: 1e-6, rotation: true, damping: None, verlet_ref: None };
+        assert_eq!(leapfrog(&mut p, &kick).non_finite, None);
+        // In the second chunk: a NaN torque and, later, an infinite force.
+        let (a, b) = (CHUNK + 7, CHUNK + 9);
+        p.torque[a] = f64::NAN;
+        p.force[b] = Vec2::new(f64::INFINITY, 0.0);
+        assert_eq!(leapfrog(&mut p, &kick).non_finite, Some(a));
+        // Huge but finite values whose sum overflows are not reported.
+        let mut q = Particles::default();
+        for k in 0..4 {
+            q.push(
+                NewParticle { v: Vec2::new(1e308, 1e308), ..NewParticle::at(Vec2::new(k as f64, 0.0), 0.004) },
+                2650.0,
+            );
+        }
+        let still = Kick { dt_s: 0.0, kick_s: 0.0, ..kick };
+        assert_eq!(leapfrog(&mut q, &still).non_finite, None);
     }
 
     #[test]
