@@ -1,11 +1,13 @@
 //! The contact store: the Verlet list with tangential history, per-contact results, and
 //! the fixed-order force evaluation.
 //!
-//! Determinism: every pair's force is computed independently (in parallel, by fixed-size
-//! chunks) into a per-pair buffer; each particle then sums its own pairs in pair order
-//! through a CSR index built at the rebuild (on one thread, straight from the pair loop in pair
-//! order, then the wall pairs: the same terms in the same order). No float is ever added in thread order,
-//! so the result is bit-identical for any thread count.
+//! Determinism: every pair's force is computed independently, and each particle adds its pairs'
+//! forces in pair order, then its wall pairs, whichever loop computes them: on one thread the
+//! pair loop adds straight into both discs; on several (explicit dashpots) each contiguous pair
+//! segment adds straight into the discs it owns (`owners`) and the discs near a cut sum their
+//! pairs from a per-pair buffer through the CSR index built at the rebuild; the semi-implicit
+//! update sums every disc that way. Per-chunk sums are reduced in chunk order. No float is ever
+//! added in thread order, so the result is bit-identical for any thread count.
 
 use std::collections::HashMap;
 
