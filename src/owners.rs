@@ -1,8 +1,8 @@
 //! Which task of a multi-thread force evaluation may add a pair's force straight into a
 //! particle's sums.
 //!
-//! The pair list is cut into one contiguous segment per thread (whole `CHUNK`s, so the per-chunk
-//! sums are those of every other split). A particle all of whose pairs lie in one segment is
+//! The pair list is cut into contiguous segments, two per thread so that one that finishes early
+//! can take another's (whole `CHUNK`s, so the per-chunk sums are those of every other split). A particle all of whose pairs lie in one segment is
 //! owned by it: that segment's task adds those pairs' forces into the particle directly, in pair
 //! order — the order of its CSR entries. The few particles with pairs in two segments (near a
 //! cut; the list is in particle order) are summed afterwards from the per-pair buffer, in the
