@@ -19,7 +19,7 @@ use crate::geometry::{disc_disc, disc_segment, ContactGeometry};
 use crate::integrate::{Dashpot, SelfDamping};
 use crate::math::Vec2;
 use crate::neighbor::{candidate_pairs, wall_candidates, Grid};
-use crate::owners::{Segments, SharedSums};
+use crate::owners::{Segments, SharedSums, MIXED};
 use crate::particles::Particles;
 
 /// Work items per parallel task: fixed, so reductions have the same shape for any thread count.
@@ -216,20 +216,19 @@ impl<'a> PairPass<'a> {
         self
     }
 
-    /// The pairs `(pi[q], pj[q])` with their records and springs, each pair's force added
-    /// straight into the particles' forces and torques in pair order; the sums per `CHUNK`
-    /// pairs, as the parallel loop makes them. A function of its own, the pass by value: every
-    /// length and coefficient stays a value in it (a closure or a reference sees them as loads,
-    /// and the index checks then stay).
-    #[inline(never)]
-    fn sum_into<const ADVANCE: bool>(
+    /// The pairs `(pi[q], pj[q])` with their records and springs, in pair order, each pair's
+    /// force handed to `take(q, a, b, force)`; the sums per `CHUNK` pairs, as the parallel
+    /// loop makes them. Inlined into its callers, which are functions of their own taking the
+    /// pass by value: every length and coefficient then stays a value (a closure run by the
+    /// team, or a reference, sees them as loads, and the index checks stay).
+    #[inline(always)]
+    fn by_chunks<const ADVANCE: bool>(
         self,
         (pi, pj): (&[u32], &[u32]),
         (record, spring): (&mut [PairRecord], &mut [f64]),
-        (f, tq): (&mut [Vec2], &mut [f64]),
+        mut take: impl FnMut(usize, usize, usize, PairForce),
     ) -> Vec<ForceSummary> {
-        let (n, npairs) = (self.x.len(), pi.len());
-        let (f, tq) = (&mut f[..n], &mut tq[..n]);
+        let npairs = pi.len();
         let (pj, record, spring) = (&pj[..npairs], &mut record[..npairs], &mut spring[..npairs]);
         let mut sums = Vec::with_capacity(npairs.div_ceil(CHUNK));
         for first in (0..npairs).step_by(CHUNK) {
@@ -237,62 +236,65 @@ impl<'a> PairPass<'a> {
             for q in first..(first + CHUNK).min(npairs) {
                 let (a, b) = (pi[q] as usize, pj[q] as usize);
                 let (pf, _) = self.eval::<ADVANCE>(a, b, &mut record[q], &mut spring[q], &mut sum);
-                f[a] -= pf.on_j;
-                tq[a] += pf.torque_i;
-                f[b] += pf.on_j;
-                tq[b] += pf.torque_j;
+                take(q, a, b, pf);
             }
             sums.push(sum);
         }
         sums
     }
 
-    /// Segment `s`'s pairs `(pi[q], pj[q])` with their records and springs: each pair's force
-    /// added straight into those of its particles that `s` owns, and into `force[q]` when one
-    /// of them is not; the sums per `CHUNK` pairs (a segment starts at a chunk). A function of
-    /// its own for the reason `sum_into` is.
+    /// One thread: each pair's force added straight into the particles' forces and torques.
+    #[inline(never)]
+    fn sum_into<const ADVANCE: bool>(
+        self,
+        pairs: (&[u32], &[u32]),
+        state: (&mut [PairRecord], &mut [f64]),
+        (f, tq): (&mut [Vec2], &mut [f64]),
+    ) -> Vec<ForceSummary> {
+        let n = self.x.len();
+        let (f, tq) = (&mut f[..n], &mut tq[..n]);
+        self.by_chunks::<ADVANCE>(pairs, state, |_, a, b, pf| {
+            f[a] -= pf.on_j;
+            tq[a] += pf.torque_i;
+            f[b] += pf.on_j;
+            tq[b] += pf.torque_j;
+        })
+    }
+
+    /// Segment `s`'s pairs: each pair's force added straight into those of its particles that
+    /// `s` owns, and into `force[q]` when one of them is not (a segment starts at a chunk).
     #[inline(never)]
     fn segment<const ADVANCE: bool>(
         self,
         s: u32,
-        (pi, pj): (&[u32], &[u32]),
-        (record, spring): (&mut [PairRecord], &mut [f64]),
+        pairs: (&[u32], &[u32]),
+        state: (&mut [PairRecord], &mut [f64]),
         force: &mut [PairForce],
         owner: &[u32],
         out: &SharedSums,
     ) -> Vec<ForceSummary> {
-        let (n, npairs) = (self.x.len(), pi.len());
-        let owner = &owner[..n];
-        let (pj, record, spring, force) =
-            (&pj[..npairs], &mut record[..npairs], &mut spring[..npairs], &mut force[..npairs]);
-        let mut sums = Vec::with_capacity(npairs.div_ceil(CHUNK));
-        for first in (0..npairs).step_by(CHUNK) {
-            let mut sum = ForceSummary::default();
-            for q in first..(first + CHUNK).min(npairs) {
-                let (a, b) = (pi[q] as usize, pj[q] as usize);
-                let (pf, _) = self.eval::<ADVANCE>(a, b, &mut record[q], &mut spring[q], &mut sum);
-                let (own_a, own_b) = (owner[a] == s, owner[b] == s);
-                // SAFETY: this task runs segment s, the only one that adds into what s owns.
-                unsafe {
-                    if own_a {
-                        out.add(a, -pf.on_j, pf.torque_i);
-                    }
-                    if own_b {
-                        out.add(b, pf.on_j, pf.torque_j);
-                    }
+        let owner = &owner[..self.x.len()];
+        let force = &mut force[..pairs.0.len()];
+        self.by_chunks::<ADVANCE>(pairs, state, |q, a, b, pf| {
+            let (own_a, own_b) = (owner[a] == s, owner[b] == s);
+            // SAFETY: this task runs segment s, the only one that adds into what s owns.
+            unsafe {
+                if own_a {
+                    out.add(a, -pf.on_j, pf.torque_i);
                 }
-                if !(own_a && own_b) {
-                    force[q] = pf;
+                if own_b {
+                    out.add(b, pf.on_j, pf.torque_j);
                 }
             }
-            sums.push(sum);
-        }
-        sums
+            if !(own_a && own_b) {
+                force[q] = pf;
+            }
+        })
     }
 
     /// The pairs `(pi[q], pj[q])` of one chunk with their records, springs and dashpots (the
     /// semi-implicit update's), each pair's force into `force[q]`; the chunk's sums. A function
-    /// of its own for the reason `sum_into` is.
+    /// of its own for the reason `by_chunks` gives.
     #[inline(never)]
     fn chunk<const ADVANCE: bool>(
         self,
@@ -742,26 +744,7 @@ impl ContactStore {
                     false => pass.segment::<false>(s as u32, pairs, state, force, owner, &sums),
                 })
             };
-            // The particles near a cut: their pairs from the buffer, in pair order.
-            let npairs2 = 2 * self.i.len() as u32;
-            for &a in &seg.mixed {
-                let a = a as usize;
-                let (mut fa, mut ta) = (Vec2::ZERO, 0.0);
-                for &e in &self.entries[self.start[a] as usize..self.start[a + 1] as usize] {
-                    if e >= npairs2 {
-                        break;
-                    }
-                    let pf = &self.force[(e >> 1) as usize];
-                    if e & 1 == 0 {
-                        fa -= pf.on_j;
-                        ta += pf.torque_i;
-                    } else {
-                        fa += pf.on_j;
-                        ta += pf.torque_j;
-                    }
-                }
-                (p.force[a], p.torque[a]) = (fa, ta);
-            }
+            // The particles near a cut are gathered below, after the wall pairs.
             per_segment.into_iter().flatten().collect()
         } else {
             let chunks: Vec<_> = self
@@ -840,17 +823,6 @@ impl ContactStore {
         }
 
         let sum = pair_sum.into_iter().fold(ForceSummary::default(), ForceSummary::merge).merge(wall_sum);
-        if !implicit {
-            // The wall pairs after all pairs, as in each particle's CSR entries.
-            let (f, tq) = (&mut p.force[..n], &mut p.torque[..n]);
-            for (pf, &a) in self.wforce.iter().zip(&self.wi) {
-                f[a as usize] -= pf.on_j;
-                tq[a as usize] += pf.torque_i;
-            }
-            self.self_damping.clear();
-            return sum;
-        }
-
         // Gather: each particle sums its own contacts in pair order — forces and, for the
         // semi-implicit update, its own dashpot matrix in the same pass over its contacts.
         let npairs2 = 2 * self.i.len() as u32;
@@ -912,23 +884,40 @@ impl ContactStore {
             }
             (f, tq)
         };
-        let chunks = p.force.chunks_mut(CHUNK).zip(p.torque.chunks_mut(CHUNK));
-        if implicit {
-            self.self_damping.resize(inv_m.len(), SelfDamping::default());
-            let chunks: Vec<_> = chunks.zip(self.self_damping.chunks_mut(CHUNK)).collect();
-            crate::team::map(chunks, |c, ((f_out, t_out), d_out)| {
-                for q in 0..f_out.len() {
-                    (f_out[q], t_out[q]) = gather(c * CHUNK + q, Some(&mut d_out[q]));
+        if !implicit {
+            // The wall pairs after all pairs, as in each particle's CSR entries; the particles
+            // near a segment cut (several threads) take their whole sum from the gather.
+            let (f, tq) = (&mut p.force[..n], &mut p.torque[..n]);
+            let (owner, mixed) = (&self.segments.owner, &self.segments.mixed);
+            for (pf, &a) in wforce.iter().zip(&self.wi) {
+                let a = a as usize;
+                if !fused && owner[a] == MIXED {
+                    continue;
                 }
-            });
-        } else {
+                f[a] -= pf.on_j;
+                tq[a] += pf.torque_i;
+            }
+            if !fused {
+                for &a in mixed {
+                    (f[a as usize], tq[a as usize]) = gather(a as usize, None);
+                }
+            }
             self.self_damping.clear();
-            crate::team::map(chunks.collect(), |c, (f_out, t_out)| {
-                for q in 0..f_out.len() {
-                    (f_out[q], t_out[q]) = gather(c * CHUNK + q, None);
-                }
-            });
+            return sum;
         }
+        // Semi-implicit: every particle gathered, with its own dashpot matrix.
+        self.self_damping.resize(inv_m.len(), SelfDamping::default());
+        let chunks: Vec<_> = p
+            .force
+            .chunks_mut(CHUNK)
+            .zip(p.torque.chunks_mut(CHUNK))
+            .zip(self.self_damping.chunks_mut(CHUNK))
+            .collect();
+        crate::team::map(chunks, |c, ((f_out, t_out), d_out)| {
+            for q in 0..f_out.len() {
+                (f_out[q], t_out[q]) = gather(c * CHUNK + q, Some(&mut d_out[q]));
+            }
+        });
         sum
     }
 }
