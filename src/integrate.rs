@@ -300,8 +300,7 @@ fn kick_chunk(
             }
         };
         let step = vk * dt;
-        // The new values stay in registers for the sums and tests below: read back from
-        // memory right after their store, they cost the kick a third of its time.
+        // The new position stays in a register for the sums and the test below.
         let xn = x[q] + step;
         v[q] = vk;
         x[q] = xn;
@@ -323,7 +322,7 @@ fn kick_chunk(
         // One sum over the chunk tests every value: an infinity or a NaN makes it non-finite
         // (so could an overflow of finite values, which the search below then clears). No
         // test per particle: per-value `is_finite` tests were a quarter of the kick's
-        // instructions, a per-particle test of such a sum 6 % of a step.
+        // instructions, and a test per particle cost ≈ 3 % of a step.
         let nv = xn + vk;
         probe += (nv.x + nv.y) + wk;
     }
