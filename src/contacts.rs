@@ -197,6 +197,22 @@ struct PairPass<'a> {
     kick_s: f64,
 }
 
+/// The disc–wall pairs and their state, for `PairPass::walls`.
+struct WallState<'a> {
+    wi: &'a [u32],
+    wseg: &'a [u32],
+    record: &'a mut [PairRecord],
+    spring: &'a mut [f64],
+    force: &'a mut [PairForce],
+    damp: &'a mut [PairDamping],
+}
+
+/// One task of a multi-thread evaluation: a share of the pairs, or all the wall pairs.
+enum Task<'a, P> {
+    Pairs(P),
+    Walls(WallState<'a>, &'a mut Walls),
+}
+
 /// `s[k]` for an index the caller has checked against the common length (the pair loop's
 /// bounds checks were ~5 % of its instructions: one check per pair now covers them all).
 #[inline(always)]
@@ -309,6 +325,71 @@ impl<'a> PairPass<'a> {
         for q in 0..len {
             let (a, b) = (pi[q] as usize, pj[q] as usize);
             (force[q], pdamp[q]) = self.eval::<ADVANCE>(a, b, &mut record[q], &mut spring[q], &mut sum);
+        }
+        sum
+    }
+
+    /// Every disc–wall pair (few): each pair's force into `force[k]`, summed into the particles
+    /// after the pairs; the wall groups' force and contact sums. On several threads, a task of
+    /// its own beside the pairs' (it writes no particle's sums).
+    fn walls(self, advance: bool, state: WallState, walls: &mut Walls) -> ForceSummary {
+        let (x, v, spin, r, inv_m, mat, ids) = (self.x, self.v, self.w, self.r, self.inv_m, self.mat, self.ids);
+        let WallState { wi, wseg, record, spring, force, damp } = state;
+        let mut sum = ForceSummary::default();
+        for g in &mut walls.groups {
+            g.force_n = Vec2::ZERO;
+            g.contact_stiffness_n_m = 0.0;
+            g.contact_damping_n_s_m = 0.0;
+            g.contact_count = 0;
+        }
+        for k in 0..wi.len() {
+            let a = wi[k] as usize;
+            let seg = walls.segments[wseg[k] as usize];
+            let group = &mut walls.groups[seg.group as usize];
+            let params = self.laws.wall(mat[a], group.material).resolve_with(|| 1.0 / inv_m[a]);
+            let prev = &record[k];
+            if advance && prev.active {
+                let dv = group.velocity_m_s - v[a];
+                let rate = -dv.dot(prev.normal);
+                sum.dissipated_normal_j +=
+                    prev.damping_n(params.kn) * 0.5 * (prev.overlap_rate_m_s + rate) * self.kick_s;
+                let slip = dv.dot(prev.normal.perp()) - spin[a] * prev.arm_m(r[a]);
+                sum.dissipated_tangential_j -= prev.tangential_n * 0.5 * (prev.slip_m_s + slip) * self.kick_s;
+            }
+            let Some(g) = disc_segment(x[a], r[a], seg.a, seg.b) else {
+                force[k] = PairForce::default();
+                record[k] = PairRecord::default();
+                spring[k] = 0.0;
+                damp[k] = PairDamping::default();
+                continue;
+            };
+            let dv = group.velocity_m_s - v[a];
+            let t = g.normal.perp();
+            let rate = -dv.dot(g.normal);
+            let slip = dv.dot(t) - spin[a] * g.arm1_m;
+            let input = KernelInput {
+                overlap_m: g.overlap_m,
+                overlap_rate_m_s: rate,
+                slip_m_s: slip,
+                spring_n: spring[k],
+                dt_s: self.spring_dt,
+            };
+            let out = linear_spring_dashpot(&input, &params);
+            spring[k] = out.spring_n;
+            let on_wall = g.normal * out.normal_n + t * out.tangential_n;
+            force[k] = PairForce { on_j: on_wall, torque_i: -g.arm1_m * out.tangential_n, torque_j: 0.0 };
+            record[k] = PairRecord::new(&g, &out, rate, slip);
+            damp[k] = PairDamping { eta_n: out.eta_n_eff, eta_s: out.eta_s_eff, arm_i_m: g.arm1_m, arm_j_m: 0.0 };
+            group.force_n += on_wall;
+            group.contact_stiffness_n_m += params.kn;
+            group.contact_damping_n_s_m += params.eta_n;
+            group.contact_count += 1;
+            sum.dissipated_tangential_j -= out.spring_energy_change_j;
+            let ratio = g.overlap_m / r[a];
+            if ratio > sum.max_overlap_ratio {
+                sum.max_overlap_ratio = ratio;
+                sum.max_overlap_particle = ids[a];
+            }
         }
         sum
     }
@@ -707,25 +788,36 @@ impl ContactStore {
         // Apart pairs add their zero force as the gather does, so even the sign of a zero sum
         // agrees: bit-identical to the gather for any thread count.
         let fused = !implicit && crate::team::runs_inline(n.div_ceil(CHUNK));
-        let pair_sum = if fused {
+        let wall_state = WallState {
+            wi: &self.wi,
+            wseg: &self.wseg,
+            record: &mut self.wrecord,
+            spring: &mut self.wspring_n,
+            force: &mut self.wforce,
+            damp: &mut self.wdamp,
+        };
+        // The pairs' sums in pair order, then the wall pairs' sum.
+        let sums: Vec<ForceSummary> = if fused {
             let (f, tq) = (&mut p.force[..n], &mut p.torque[..n]);
             f.fill(Vec2::ZERO);
             tq.fill(0.0);
             let state = (&mut self.record[..], &mut self.spring_n[..]);
-            match advance {
+            let mut sums = match advance {
                 true => pass.sum_into::<true>((pi, pj), state, (f, tq)),
                 false => pass.sum_into::<false>((pi, pj), state, (f, tq)),
-            }
+            };
+            sums.push(pass.walls(advance, wall_state, walls));
+            sums
         } else if !implicit {
             // Several threads, explicit dashpots: each segment's task adds straight into the
             // particles it owns, and only the pairs of the few particles near a cut go through
-            // the buffer and a gather (`owners`).
+            // the buffer and a gather (`owners`). The wall pairs are the last task.
             let seg = &mut self.segments;
             seg.ensure(rayon::current_num_threads(), n, pi, pj);
             let (f, tq) = (&mut p.force[..n], &mut p.torque[..n]);
             f.fill(Vec2::ZERO);
             tq.fill(0.0);
-            let mut tasks = Vec::with_capacity(seg.bounds.len());
+            let mut tasks = Vec::with_capacity(seg.bounds.len() + 1);
             let (mut force, mut record) = (&mut self.force[..], &mut self.record[..]);
             let mut spring = &mut self.spring_n[..];
             for s in seg.bounds.windows(2) {
@@ -734,95 +826,44 @@ impl ContactStore {
                 let (r0, r1) = std::mem::take(&mut record).split_at_mut(len);
                 let (s0, s1) = std::mem::take(&mut spring).split_at_mut(len);
                 (force, record, spring) = (f1, r1, s1);
-                tasks.push(((&pi[s[0]..s[1]], &pj[s[0]..s[1]]), (r0, s0), f0));
+                tasks.push(Task::Pairs(((&pi[s[0]..s[1]], &pj[s[0]..s[1]]), (r0, s0), f0)));
             }
+            tasks.push(Task::Walls(wall_state, walls));
             let owner = &seg.owner[..];
-            let per_segment = {
+            let per_task = {
                 let sums = SharedSums::new(f, tq);
-                crate::team::map(tasks, |s, (pairs, state, force)| match advance {
-                    true => pass.segment::<true>(s as u32, pairs, state, force, owner, &sums),
-                    false => pass.segment::<false>(s as u32, pairs, state, force, owner, &sums),
+                crate::team::map(tasks, |s, task| match task {
+                    Task::Pairs((pairs, state, force)) => match advance {
+                        true => pass.segment::<true>(s as u32, pairs, state, force, owner, &sums),
+                        false => pass.segment::<false>(s as u32, pairs, state, force, owner, &sums),
+                    },
+                    Task::Walls(state, walls) => vec![pass.walls(advance, state, walls)],
                 })
             };
             // The particles near a cut are gathered below, after the wall pairs.
-            per_segment.into_iter().flatten().collect()
+            per_task.into_iter().flatten().collect()
         } else {
-            let chunks: Vec<_> = self
+            let chunks = self
                 .force
                 .chunks_mut(CHUNK)
                 .zip(self.record.chunks_mut(CHUNK))
                 .zip(self.spring_n.chunks_mut(CHUNK))
-                .zip(self.pdamp.chunks_mut(CHUNK))
-                .collect();
-            crate::team::map(chunks, |c, (((force, record), spring), pdamp)| {
-                let len = force.len();
-                let pairs = (&pi[c * CHUNK..][..len], &pj[c * CHUNK..][..len]);
-                match advance {
-                    true => pass.chunk::<true>(pairs, (record, spring, pdamp), force),
-                    false => pass.chunk::<false>(pairs, (record, spring, pdamp), force),
+                .zip(self.pdamp.chunks_mut(CHUNK));
+            let tasks: Vec<_> = chunks.map(Task::Pairs).chain([Task::Walls(wall_state, walls)]).collect();
+            crate::team::map(tasks, |c, task| match task {
+                Task::Pairs((((force, record), spring), pdamp)) => {
+                    let len = force.len();
+                    let pairs = (&pi[c * CHUNK..][..len], &pj[c * CHUNK..][..len]);
+                    match advance {
+                        true => pass.chunk::<true>(pairs, (record, spring, pdamp), force),
+                        false => pass.chunk::<false>(pairs, (record, spring, pdamp), force),
+                    }
                 }
+                Task::Walls(state, walls) => pass.walls(advance, state, walls),
             })
         };
 
-        // Wall contacts: few, evaluated serially.
-        let mut wall_sum = ForceSummary::default();
-        for g in &mut walls.groups {
-            g.force_n = Vec2::ZERO;
-            g.contact_stiffness_n_m = 0.0;
-            g.contact_damping_n_s_m = 0.0;
-            g.contact_count = 0;
-        }
-        for k in 0..self.wi.len() {
-            let a = self.wi[k] as usize;
-            let seg = walls.segments[self.wseg[k] as usize];
-            let group = &mut walls.groups[seg.group as usize];
-            let params = laws.wall(mat[a], group.material).resolve(1.0 / inv_m[a]);
-            let prev = &self.wrecord[k];
-            if advance && prev.active {
-                let dv = group.velocity_m_s - v[a];
-                let rate = -dv.dot(prev.normal);
-                wall_sum.dissipated_normal_j +=
-                    prev.damping_n(params.kn) * 0.5 * (prev.overlap_rate_m_s + rate) * kick_s;
-                let slip = dv.dot(prev.normal.perp()) - w[a] * prev.arm_m(r[a]);
-                wall_sum.dissipated_tangential_j -= prev.tangential_n * 0.5 * (prev.slip_m_s + slip) * kick_s;
-            }
-            let Some(g) = disc_segment(x[a], r[a], seg.a, seg.b) else {
-                self.wforce[k] = PairForce::default();
-                self.wrecord[k] = PairRecord::default();
-                self.wspring_n[k] = 0.0;
-                self.wdamp[k] = PairDamping::default();
-                continue;
-            };
-            let dv = group.velocity_m_s - v[a];
-            let t = g.normal.perp();
-            let rate = -dv.dot(g.normal);
-            let slip = dv.dot(t) - w[a] * g.arm1_m;
-            let input = KernelInput {
-                overlap_m: g.overlap_m,
-                overlap_rate_m_s: rate,
-                slip_m_s: slip,
-                spring_n: self.wspring_n[k],
-                dt_s: spring_dt,
-            };
-            let out = linear_spring_dashpot(&input, &params);
-            self.wspring_n[k] = out.spring_n;
-            let on_wall = g.normal * out.normal_n + t * out.tangential_n;
-            self.wforce[k] = PairForce { on_j: on_wall, torque_i: -g.arm1_m * out.tangential_n, torque_j: 0.0 };
-            self.wrecord[k] = PairRecord::new(&g, &out, rate, slip);
-            self.wdamp[k] = PairDamping { eta_n: out.eta_n_eff, eta_s: out.eta_s_eff, arm_i_m: g.arm1_m, arm_j_m: 0.0 };
-            group.force_n += on_wall;
-            group.contact_stiffness_n_m += params.kn;
-            group.contact_damping_n_s_m += params.eta_n;
-            group.contact_count += 1;
-            wall_sum.dissipated_tangential_j -= out.spring_energy_change_j;
-            let ratio = g.overlap_m / r[a];
-            if ratio > wall_sum.max_overlap_ratio {
-                wall_sum.max_overlap_ratio = ratio;
-                wall_sum.max_overlap_particle = ids[a];
-            }
-        }
-
-        let sum = pair_sum.into_iter().fold(ForceSummary::default(), ForceSummary::merge).merge(wall_sum);
+        let sum = sums.into_iter().fold(ForceSummary::default(), ForceSummary::merge);
         // Gather: each particle sums its own contacts in pair order — forces and, for the
         // semi-implicit update, its own dashpot matrix in the same pass over its contacts.
         let npairs2 = 2 * self.i.len() as u32;
