@@ -815,8 +815,12 @@ impl ContactStore {
             let seg = &mut self.segments;
             seg.ensure(rayon::current_num_threads(), n, pi, pj);
             let (f, tq) = (&mut p.force[..n], &mut p.torque[..n]);
-            f.fill(Vec2::ZERO);
-            tq.fill(0.0);
+            // Zeroed in parallel: serial, it was ≈ 3 % of a two-thread step.
+            let zero: Vec<_> = f.chunks_mut(CHUNK).zip(tq.chunks_mut(CHUNK)).collect();
+            crate::team::map(zero, |_, (f, tq)| {
+                f.fill(Vec2::ZERO);
+                tq.fill(0.0);
+            });
             let mut tasks = Vec::with_capacity(seg.bounds.len() + 1);
             let (mut force, mut record) = (&mut self.force[..], &mut self.record[..]);
             let mut spring = &mut self.spring_n[..];
