@@ -518,6 +518,14 @@ pub struct ContactStore {
     entries: Vec<u32>,
     grid: Grid,
     scratch: Vec<(u32, u32)>,
+    /// The list before the last rebuild (its ids, springs and records), where the rebuild
+    /// finds the history; kept for the next one's buffers.
+    #[serde(skip)]
+    prev_ids: Vec<(u64, u64)>,
+    #[serde(skip)]
+    prev_spring_n: Vec<f64>,
+    #[serde(skip)]
+    prev_record: Vec<PairRecord>,
     /// The multi-thread explicit evaluation's segments (made from the pair list when needed).
     #[serde(skip)]
     segments: Segments,
@@ -571,19 +579,22 @@ impl ContactStore {
     /// Rebuilds the Verlet list with margin `skin_m`, carrying tangential history across
     /// by the pair of ids (pairs that were not in contact have none).
     pub fn rebuild(&mut self, p: &Particles, walls: &Walls, skin_m: f64) {
-        // Only active contacts have history (spring and the record the next step books from),
-        // kept in a vector sorted by id pair: exactly one entry per contact, where a hash map's
-        // power-of-two table would be the rebuild's memory peak.
-        let active = self.record.iter().filter(|r| r.active).count();
-        let mut history: Vec<((u64, u64), f64, PairRecord)> = Vec::with_capacity(active);
-        for (k, rec) in self.record.iter().enumerate() {
-            if rec.active {
-                history.push((self.ids[k], self.spring_n[k], *rec));
-            }
-        }
-        if !history.is_sorted_by_key(|h| h.0) {
-            history.sort_unstable_by_key(|h| h.0);
-        }
+        // The history is the previous list itself: its ids, springs and records move to the
+        // `prev_*` buffers (a swap, no copy) and are read there by id pair. They stay allocated
+        // between rebuilds, so refilling the list touches no fresh memory: a copied history
+        // was ≈ 1.2 ms of a 5 ms rebuild at 20 000 discs, its fresh pages included.
+        std::mem::swap(&mut self.ids, &mut self.prev_ids);
+        std::mem::swap(&mut self.spring_n, &mut self.prev_spring_n);
+        std::mem::swap(&mut self.record, &mut self.prev_record);
+        let (prev_ids, prev_spring, prev_record) = (&self.prev_ids, &self.prev_spring_n, &self.prev_record);
+        // While ids follow indices (new ids only grow; a breakage's swap-remove breaks that) the
+        // previous list is sorted by id pair too; otherwise its entries are looked up through
+        // an index sorted by id pair.
+        let by_key: Option<Vec<u32>> = (!prev_ids.is_sorted()).then(|| {
+            let mut order: Vec<u32> = (0..prev_ids.len() as u32).filter(|&k| prev_record[k as usize].active).collect();
+            order.sort_unstable_by_key(|&k| prev_ids[k as usize]);
+            order
+        });
         let mut whistory: HashMap<(u64, u32), (f64, PairRecord)> = HashMap::new();
         for (k, rec) in self.wrecord.iter().enumerate() {
             if rec.active {
@@ -605,20 +616,28 @@ impl ContactStore {
         refill(&mut self.ids, n);
         refill(&mut self.spring_n, n);
         refill(&mut self.record, n);
-        // The new pairs come in id order too while ids follow indices (new ids only grow; a
-        // breakage's swap-remove breaks that), so a cursor finds most in O(1), a search the rest.
+        // The new pairs come in id order too while ids follow indices, so a cursor finds most
+        // in O(1), a search the rest. Only contacts have history.
         let mut cursor = 0;
         for &(a, b) in &self.scratch {
             let key = (p.id[a as usize], p.id[b as usize]);
-            while cursor < history.len() && history[cursor].0 < key {
-                cursor += 1;
-            }
-            let found = if cursor < history.len() && history[cursor].0 == key {
-                Some(cursor)
-            } else {
-                history.binary_search_by_key(&key, |h| h.0).ok()
+            let found = match &by_key {
+                None => {
+                    while cursor < prev_ids.len() && prev_ids[cursor] < key {
+                        cursor += 1;
+                    }
+                    if cursor < prev_ids.len() && prev_ids[cursor] == key {
+                        Some(cursor)
+                    } else {
+                        prev_ids.binary_search(&key).ok()
+                    }
+                }
+                Some(order) => {
+                    order.binary_search_by_key(&key, |&k| prev_ids[k as usize]).ok().map(|o| order[o] as usize)
+                }
             };
-            let (spring, rec) = found.map(|k| (history[k].1, history[k].2)).unwrap_or_default();
+            let found = found.filter(|&k| prev_record[k].active);
+            let (spring, rec) = found.map(|k| (prev_spring[k], prev_record[k])).unwrap_or_default();
             self.i.push(a);
             self.j.push(b);
             self.ids.push(key);

@@ -147,10 +147,22 @@ fn removal_keeps_contacts_and_history_consistent() {
         assert!(a < b, "pairs are oriented by id");
     }
     // Surviving contacts kept their tangential history across the rebuild.
-    for ((a, b), s) in before.into_iter().filter(|((a, b), _)| *a != victim && *b != victim) {
-        let k = w.contacts.ids.iter().position(|&key| key == (a, b)).expect("contact survived");
-        assert_eq!(w.contacts.spring_n[k], s, "history of ({a}, {b})");
-    }
+    let kept = |w: &crushdem::world::World, before: Vec<((u64, u64), f64)>| {
+        for ((a, b), s) in before.into_iter().filter(|((a, b), _)| *a != victim && *b != victim) {
+            let k = w.contacts.ids.iter().position(|&key| key == (a, b)).expect("contact survived");
+            assert_eq!(w.contacts.spring_n[k], s, "history of ({a}, {b})");
+        }
+    };
+    kept(&w, before);
+    // The disc moved into the gap has the largest id: the list is no longer in id order, and
+    // the next rebuild finds the history by id pair all the same.
+    assert!(!w.contacts.ids.is_sorted(), "the moved disc's pairs are out of id order");
+    let before: Vec<((u64, u64), f64)> =
+        w.contacts.ids.iter().zip(&w.contacts.spring_n).filter(|(_, &s)| s != 0.0).map(|(k, &s)| (*k, s)).collect();
+    w.verlet.invalidate();
+    w.forces_current = false;
+    crushdem::stepper::ensure_forces(&mut w).unwrap();
+    kept(&w, before);
     // New ids are never reused.
     let id = w.add_particle(NewParticle::at(Vec2::new(0.04, 0.2), 0.003));
     assert!(id > victim && id >= n as u64);
