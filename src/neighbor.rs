@@ -84,29 +84,52 @@ pub fn candidate_pairs(x: &[Vec2], r: &[f64], margin_m: f64, grid: &mut Grid, ou
             }
         }
     }
-    for cy in 0..ny {
-        for cx in 0..nx {
-            let c = cy * nx + cx;
-            let members = &grid.items[grid.cell_start[c] as usize..grid.cell_start[c + 1] as usize];
-            for (a, &i) in members.iter().enumerate() {
-                let ri = &grid.ranges[i as usize];
-                for &j in &members[a + 1..] {
-                    let rj = &grid.ranges[j as usize];
-                    // Report only from the cell at the lower-left corner of the overlap.
-                    if ri[0].max(rj[0]) as usize != cx || ri[2].max(rj[2]) as usize != cy {
-                        continue;
-                    }
-                    let (iu, ju) = (i as usize, j as usize);
-                    let reach = r[iu] + r[ju] + margin_m;
-                    if (x[ju] - x[iu]).norm2() < reach * reach {
-                        out.push((i, j));
+    // Each disc's pairs with the later discs that share a cell with it, disc by disc: the list
+    // comes out in disc order, and only each disc's few partners need sorting (sorting the
+    // whole list, found cell by cell, took as long as the search). Blocks of discs run in
+    // parallel; their lists are joined in block order, so the result is the same for any split.
+    let grid = &*grid;
+    let search = |discs: std::ops::Range<usize>, out: &mut Vec<(u32, u32)>| {
+        for i in discs {
+            let ri = grid.ranges[i];
+            let from = out.len();
+            for cy in ri[2]..=ri[3] {
+                for cx in ri[0]..=ri[1] {
+                    let c = cy as usize * nx + cx as usize;
+                    let members = &grid.items[grid.cell_start[c] as usize..grid.cell_start[c + 1] as usize];
+                    // A cell's members are in disc order: skip to the later ones.
+                    let later = &members[members.partition_point(|&j| j as usize <= i)..];
+                    for &j in later {
+                        let rj = &grid.ranges[j as usize];
+                        // Report only from the cell at the lower-left corner of the overlap.
+                        if ri[0].max(rj[0]) != cx || ri[2].max(rj[2]) != cy {
+                            continue;
+                        }
+                        let reach = r[i] + r[j as usize] + margin_m;
+                        if (x[j as usize] - x[i]).norm2() < reach * reach {
+                            out.push((i as u32, j));
+                        }
                     }
                 }
             }
+            out[from..].sort_unstable();
         }
+    };
+    let blocks = n.div_ceil(SEARCH_BLOCK);
+    if crate::team::runs_inline(blocks) {
+        search(0..n, out);
+    } else {
+        let lists = crate::team::map((0..blocks).collect(), |_, b: usize| {
+            let mut list = Vec::new();
+            search(b * SEARCH_BLOCK..((b + 1) * SEARCH_BLOCK).min(n), &mut list);
+            list
+        });
+        out.extend(lists.into_iter().flatten());
     }
-    out.sort_unstable();
 }
+
+/// Discs per task of the parallel candidate search.
+const SEARCH_BLOCK: usize = 1024;
 
 /// Reference O(n²) search, for tests and tiny systems.
 pub fn brute_force_pairs(x: &[Vec2], r: &[f64], margin_m: f64) -> Vec<(u32, u32)> {
