@@ -6,8 +6,10 @@
 //! pair loop adds straight into both discs; on several (explicit dashpots) each contiguous pair
 //! segment adds straight into the discs it owns (`owners`) and the discs near a cut sum their
 //! pairs from a per-pair buffer through the CSR index built at the rebuild; the semi-implicit
-//! update sums every disc that way. Per-chunk sums are reduced in chunk order. No float is ever
-//! added in thread order, so the result is bit-identical for any thread count.
+//! update sums every disc that way. The wall pairs are a task of their own beside the pairs'
+//! (they write only their own buffer) and are added into the discs after all pairs. Per-chunk
+//! sums are reduced in chunk order. No float is ever added in thread order, so the result is
+//! bit-identical for any thread count.
 
 use std::collections::HashMap;
 
