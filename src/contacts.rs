@@ -7,7 +7,7 @@
 //! segment adds straight into the discs it owns (`owners`) and the discs near a cut sum their
 //! pairs from a per-pair buffer through the CSR index built at the rebuild; the semi-implicit
 //! update sums every disc that way. The wall pairs are a task of their own beside the pairs'
-//! (they write only their own buffer) and are added into the discs after all pairs. Per-chunk
+//! (they write no particle's sums) and are added into the discs after all pairs. Per-chunk
 //! sums are reduced in chunk order. No float is ever added in thread order, so the result is
 //! bit-identical for any thread count.
 
@@ -584,7 +584,7 @@ impl ContactStore {
         // The history is the previous list itself: its ids, springs and records move to the
         // `prev_*` buffers (a swap, no copy) and are read there by id pair. They stay allocated
         // between rebuilds, so refilling the list touches no fresh memory: a copied history
-        // was ≈ 1.2 ms of a 5 ms rebuild at 20 000 discs, its fresh pages included.
+        // was ≈ 1.5 ms of a 5 ms rebuild at 20 000 discs, its fresh pages included.
         std::mem::swap(&mut self.ids, &mut self.prev_ids);
         std::mem::swap(&mut self.spring_n, &mut self.prev_spring_n);
         std::mem::swap(&mut self.record, &mut self.prev_record);
@@ -836,7 +836,7 @@ impl ContactStore {
             let seg = &mut self.segments;
             seg.ensure(rayon::current_num_threads(), n, pi, pj);
             let (f, tq) = (&mut p.force[..n], &mut p.torque[..n]);
-            // Zeroed in parallel: serial, it was ≈ 3 % of a two-thread step.
+            // Zeroed by the team: by the main thread alone, the others waited (+1.5 % measured).
             let zero: Vec<_> = f.chunks_mut(CHUNK).zip(tq.chunks_mut(CHUNK)).collect();
             crate::team::map(zero, |_, (f, tq)| {
                 f.fill(Vec2::ZERO);
