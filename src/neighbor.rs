@@ -252,11 +252,15 @@ mod tests {
                 x.push(Vec2::new(rng.range(0.0, 0.4), rng.range(0.0, 0.3)));
                 r.push(rr);
             }
-            let mut grid = Grid::default();
-            let mut got = Vec::new();
-            candidate_pairs(&x, &r, 0.0005, &mut grid, &mut got);
-            assert_eq!(got, brute_force_pairs(&x, &r, 0.0005), "seed {seed} ratio {ratio}");
-            assert!(!got.is_empty());
+            let want = brute_force_pairs(&x, &r, 0.0005);
+            assert!(!want.is_empty());
+            // Inline, and in two blocks on a team of two and three threads.
+            for threads in [1, 2, 3] {
+                let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+                let (mut grid, mut got) = (Grid::default(), Vec::new());
+                pool.install(|| candidate_pairs(&x, &r, 0.0005, &mut grid, &mut got));
+                assert_eq!(got, want, "seed {seed} ratio {ratio}, {threads} threads");
+            }
         }
     }
 }
