@@ -197,7 +197,7 @@ impl EventSink for Curves {
         Ok(())
     }
     fn step_done(&mut self, w: &World) -> SinkResult {
-        if self.shearing && w.step % self.every == 0 {
+        if self.shearing && w.step.is_multiple_of(self.every) {
             let s = crushdem::shear::measure(w).expect("a shear box");
             self.gamma.push(s.shear_strain.unwrap_or(0.0));
             self.values[0].push(s.shear_stress_top_pa / s.vertical_stress_pa);

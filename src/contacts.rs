@@ -556,7 +556,8 @@ impl ContactStore {
                 let rec = &self.record[k];
                 // The tangential force on the other body along its t is the stored one for
                 // either side: n and t both flip with the side.
-                let (normal, other) = if e % 2 == 0 { (rec.normal, self.j[k]) } else { (-rec.normal, self.i[k]) };
+                let (normal, other) =
+                    if e.is_multiple_of(2) { (rec.normal, self.j[k]) } else { (-rec.normal, self.i[k]) };
                 rec.active.then_some(ContactView {
                     normal,
                     normal_n: rec.normal_n,

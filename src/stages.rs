@@ -142,7 +142,7 @@ fn crush(w: &mut World, sink: &mut dyn EventSink) -> Result<bool, EngineError> {
     // Nothing is cloned or allocated per step: the settings are borrowed for the search, and the
     // energies are only taken around an actual replacement.
     let found = match &w.breakage {
-        Some(s) if w.breakage_on && w.step % s.check_interval_steps.max(1) == 0 => crate::breakage::find(w, s),
+        Some(s) if w.breakage_on && w.step.is_multiple_of(s.check_interval_steps.max(1)) => crate::breakage::find(w, s),
         _ => return Ok(false),
     };
     let before = |w: &World| crate::measure::kinetic_energy_j(w) + stored_energy(w);
@@ -185,7 +185,7 @@ fn relax(w: &mut World, sink: &mut dyn EventSink) -> Result<(), EngineError> {
     let check = s.relaxation_check_interval_steps.max(1);
     let mut n = 0u64;
     let result = loop {
-        if n % check == 0 && n > 0 && unbalanced_force_ratio(w) < s.relaxation_unbalanced_force_ratio_below {
+        if n.is_multiple_of(check) && n > 0 && unbalanced_force_ratio(w) < s.relaxation_unbalanced_force_ratio_below {
             break Ok(());
         }
         if n >= s.relaxation_max_steps {
@@ -293,7 +293,11 @@ fn run_stage_from(
         if stage.max_time_s.is_some_and(|t| elapsed >= t - 0.5 * w.dt_s) {
             break StopReason::MaxTime;
         }
-        if steps % interval == 0 && elapsed >= stage.stop_when.min_time_s && steps > 0 && stage.criteria_hold(w) {
+        if steps.is_multiple_of(interval)
+            && elapsed >= stage.stop_when.min_time_s
+            && steps > 0
+            && stage.criteria_hold(w)
+        {
             break StopReason::Settled;
         }
         step(w)?;

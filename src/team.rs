@@ -129,7 +129,7 @@ impl Team {
 #[inline]
 fn spin(spins: &mut u32) {
     *spins = spins.wrapping_add(1);
-    if *spins % 1024 == 0 {
+    if (*spins).is_multiple_of(1024) {
         std::thread::yield_now();
     } else {
         std::hint::spin_loop();
@@ -165,7 +165,7 @@ fn worker(s: &Shared, me: usize) {
                 return;
             }
             spin(&mut spins);
-            if spins % 1024 == 0 && since.elapsed().as_secs_f64() > SPIN_S {
+            if spins.is_multiple_of(1024) && since.elapsed().as_secs_f64() > SPIN_S {
                 let mut parked = s.parked.lock().unwrap_or_else(|e| e.into_inner());
                 *parked += 1;
                 while s.epoch.load(Ordering::Acquire) == seen && !s.stop.load(Ordering::Relaxed) {

@@ -152,7 +152,7 @@ pub fn export(log: &Path, out_dir: &Path, every: usize, threshold: Option<f64>) 
             Replayed::Snapshot(s) => *s,
         };
         seen += 1;
-        if (seen - 1) % every.max(1) != 0 {
+        if !(seen - 1).is_multiple_of(every.max(1)) {
             continue;
         }
         let (step, t) = (s.step, s.sim_time_s);

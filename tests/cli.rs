@@ -188,7 +188,7 @@ fn kill_9_leaves_a_log_that_analyze_reads_to_its_last_chunk() {
     assert!(ok, "{stdout}\n{stderr}");
     assert!(stderr.contains("truncated at byte") && stderr.contains("the tables end at step"), "{stderr}");
     let p = common::read_parquet(&dir.join("analysis/particles.parquet"));
-    assert!(p.num_rows() >= 580 && p.num_rows() % 580 == 0, "{}", p.num_rows());
+    assert!(p.num_rows() >= 580 && p.num_rows().is_multiple_of(580), "{}", p.num_rows());
     let (ok, stdout, _) = analyze(&["inspect", dir.to_str().unwrap()]);
     assert!(!ok, "an incomplete log is reported as such");
     assert!(stdout.contains("truncated") && stdout.contains("run end    (missing"), "{stdout}");

@@ -22,7 +22,7 @@ const SHORT: &[&str] = &[
 
 /// Frames a channel writes over `steps` steps: at the start, every `interval`, at the end.
 fn expected_frames(steps: u64, interval: u64) -> u64 {
-    1 + steps / interval + u64::from(steps % interval != 0)
+    1 + steps / interval + u64::from(!steps.is_multiple_of(interval))
 }
 
 fn u64s(b: &arrow_array::RecordBatch, c: &str) -> Vec<u64> {

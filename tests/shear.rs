@@ -62,7 +62,7 @@ impl EventSink for Recorder {
         Ok(())
     }
     fn step_done(&mut self, w: &World) -> SinkResult {
-        if w.step % self.every == 0 {
+        if w.step.is_multiple_of(self.every) {
             let s = self.sample(w);
             self.samples.push(s);
             self.check_rings(w);

@@ -251,7 +251,7 @@ fn gas(factor: f64) -> (f64, f64) {
     struct Energy(Vec<f64>);
     impl crushdem::sink::EventSink for Energy {
         fn step_done(&mut self, w: &World) -> crushdem::sink::SinkResult {
-            if w.step % 50 == 0 {
+            if w.step.is_multiple_of(50) {
                 self.0.push(crushdem::measure::kinetic_energy_j(w) + crushdem::measure::stored_energy(w));
             }
             Ok(())

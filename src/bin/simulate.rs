@@ -132,12 +132,12 @@ impl EventSink for Progress {
     }
     fn step_done(&mut self, w: &World) -> SinkResult {
         self.step = w.step;
-        if !self.bar.is_hidden() && w.step % 128 == 0 {
+        if !self.bar.is_hidden() && w.step.is_multiple_of(128) {
             let name = self.stage.as_ref().map_or("", |s| s.name.as_str());
             let rate = (w.step - self.stage_step0) as f64 / self.stage_started.elapsed().as_secs_f64().max(1e-9);
             self.bar.set_position((self.fraction(w) * 1000.0) as u64);
             self.bar.set_message(format!("{name} step {} t={:.3e}s {:.0} steps/s", w.step, w.time_s, rate));
-        } else if self.lines && self.bar.is_hidden() && w.step % self.interval_steps.max(1) == 0 {
+        } else if self.lines && self.bar.is_hidden() && w.step.is_multiple_of(self.interval_steps.max(1)) {
             // A log file or a cluster job's output: where the run is, and the shear state if any.
             let name = self.stage.as_ref().map_or("", |s| s.name.as_str());
             let rate = (w.step - self.stage_step0) as f64 / self.stage_started.elapsed().as_secs_f64().max(1e-9);

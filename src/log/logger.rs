@@ -263,7 +263,7 @@ impl EventSink for Logger {
     fn step_done(&mut self, w: &World) -> SinkResult {
         for c in PERIODIC {
             if let Some(s) = self.channel_settings(c) {
-                if w.step % s.interval_steps == 0 {
+                if w.step.is_multiple_of(s.interval_steps) {
                     self.write_periodic(w, c)?;
                 }
             }
@@ -276,7 +276,7 @@ impl EventSink for Logger {
 
     fn between_steps(&mut self, w: &World, at: &crate::stages::Cursor) -> SinkResult {
         let Some(plan) = &self.checkpoints else { return Ok(()) };
-        if w.step == 0 || w.step % plan.interval_steps != 0 || plan.last_step == Some(w.step) {
+        if w.step == 0 || !w.step.is_multiple_of(plan.interval_steps) || plan.last_step == Some(w.step) {
             return Ok(());
         }
         let plan = plan.clone();
