@@ -1,7 +1,8 @@
 //! The engine's hot paths on dense polydisperse packings (friction, rotation, tangential
 //! history), as particle-steps per second (criterion's element throughput):
 //!
-//! - `step/N` — one whole step (kick, drift, walls, forces, guard) at N = 2 000, 20 000, 200 000;
+//! - `step/N` — one whole step (kick, drift, walls, forces, guard) at N = 2 000, 20 000, 200 000,
+//!   and `step/scalar_loop/20000` with the pair loop one pair at a time instead of eight;
 //! - `rebuild/20000` — a neighbour-list rebuild (grid, pairs, history carried over, CSR);
 //! - `breakage_check/20000` — one pass of the breakage criterion over every disc;
 //! - `skip/…` at 20 000, all at one Δt — what a scene that does not need some work saves:
@@ -43,6 +44,16 @@ fn step(c: &mut Criterion) {
             b.iter(|| crushdem::stepper::step(&mut w).unwrap())
         });
     }
+    // The same packing one pair at a time: what the pair loop's eight lanes save (none where
+    // the processor lacks AVX-512: both then run the scalar loop).
+    let n = 20_000;
+    let mut w = packing(n);
+    w.contacts.scalar_loop = true;
+    g.sample_size(20);
+    g.throughput(Throughput::Elements(n as u64));
+    g.bench_with_input(BenchmarkId::new("scalar_loop", n), &n, |b, _| {
+        b.iter(|| crushdem::stepper::step(&mut w).unwrap())
+    });
     g.finish();
 }
 

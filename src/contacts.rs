@@ -9,7 +9,8 @@
 //! update sums every disc that way. The wall pairs are a task of their own beside the pairs'
 //! (they write no particle's sums) and are added into the discs after all pairs. Per-chunk
 //! sums are reduced in chunk order. No float is ever added in thread order, so the result is
-//! bit-identical for any thread count.
+//! bit-identical for any thread count. The explicit loops may compute eight pairs at a time
+//! (`lanes`), with the scalar loop's bits, and still add them one pair at a time.
 
 use std::collections::HashMap;
 
@@ -23,6 +24,16 @@ use crate::math::Vec2;
 use crate::neighbor::{candidate_pairs, wall_candidates, Grid};
 use crate::owners::{Segments, SharedSums, MIXED};
 use crate::particles::Particles;
+
+#[cfg(target_arch = "x86_64")]
+mod lanes;
+#[cfg(not(target_arch = "x86_64"))]
+mod lanes {
+    /// No lanes off x86-64: the scalar loop.
+    pub(super) fn available(_particles: usize) -> bool {
+        false
+    }
+}
 
 /// Work items per parallel task: fixed, so reductions have the same shape for any thread count.
 pub const CHUNK: usize = 1024;
@@ -193,6 +204,9 @@ struct PairPass<'a> {
     laws: &'a LawTable,
     /// The law's coefficients when no pair can differ (`LawTable::uniform`).
     uniform: Option<KernelParams>,
+    /// The pair loops may run eight pairs at a time (`lanes`): the processor has the lanes,
+    /// the law is uniform, and the store does not ask for the scalar loop.
+    lanes: bool,
     /// The springs' increment and the kick's span (zero when the evaluation does not follow a
     /// step: the pair loops' `ADVANCE`, compiled for each case).
     spring_dt: f64,
@@ -235,12 +249,29 @@ impl<'a> PairPass<'a> {
     }
 
     /// The pairs `(pi[q], pj[q])` with their records and springs, in pair order, each pair's
-    /// force handed to `take(q, a, b, force)`; the sums per `CHUNK` pairs, as the parallel
-    /// loop makes them. Inlined into its callers, which are functions of their own taking the
+    /// force handed to `take(q, a, b, force)`, with `q` below `pi.len()` and `a`, `b` below the
+    /// particle count (both loops check every pair's indices first); the sums per `CHUNK`
+    /// pairs, as the parallel loop makes them. Inlined into its callers, which are functions of their own taking the
     /// pass by value: every length and coefficient then stays a value (a closure run by the
     /// team, or a reference, sees them as loads, and the index checks stay).
     #[inline(always)]
     fn by_chunks<const ADVANCE: bool>(
+        self,
+        pairs: (&[u32], &[u32]),
+        state: (&mut [PairRecord], &mut [f64]),
+        take: impl FnMut(usize, usize, usize, PairForce),
+    ) -> Vec<ForceSummary> {
+        #[cfg(target_arch = "x86_64")]
+        if let (true, Some(params)) = (self.lanes, self.uniform) {
+            // SAFETY: the processor has AVX-512F (`lanes`); the pass is `checked`.
+            return unsafe { self.by_chunks_lanes::<ADVANCE>(params, pairs, state, take) };
+        }
+        self.by_chunks_scalar::<ADVANCE>(pairs, state, take)
+    }
+
+    /// `by_chunks` one pair at a time.
+    #[inline(always)]
+    fn by_chunks_scalar<const ADVANCE: bool>(
         self,
         (pi, pj): (&[u32], &[u32]),
         (record, spring): (&mut [PairRecord], &mut [f64]),
@@ -272,10 +303,13 @@ impl<'a> PairPass<'a> {
         let n = self.x.len();
         let (f, tq) = (&mut f[..n], &mut tq[..n]);
         self.by_chunks::<ADVANCE>(pairs, state, |_, a, b, pf| {
-            f[a] -= pf.on_j;
-            tq[a] += pf.torque_i;
-            f[b] += pf.on_j;
-            tq[b] += pf.torque_j;
+            // SAFETY: a, b < n (`by_chunks`; the lanes check them where the compiler cannot see).
+            unsafe {
+                *f.get_unchecked_mut(a) -= pf.on_j;
+                *tq.get_unchecked_mut(a) += pf.torque_i;
+                *f.get_unchecked_mut(b) += pf.on_j;
+                *tq.get_unchecked_mut(b) += pf.torque_j;
+            }
         })
     }
 
@@ -294,8 +328,10 @@ impl<'a> PairPass<'a> {
         let owner = &owner[..self.x.len()];
         let force = &mut force[..pairs.0.len()];
         self.by_chunks::<ADVANCE>(pairs, state, |q, a, b, pf| {
-            let (own_a, own_b) = (owner[a] == s, owner[b] == s);
-            // SAFETY: this task runs segment s, the only one that adds into what s owns.
+            // a, b < n and q < the segment's length (`by_chunks`).
+            let (own_a, own_b) = (at(owner, a) == s, at(owner, b) == s);
+            // SAFETY: this task runs segment s, the only one that adds into what s owns, and
+            // a, b < n, the sums' length (`compute_forces` makes them from the force array).
             unsafe {
                 if own_a {
                     out.add(a, -pf.on_j, pf.torque_i);
@@ -305,7 +341,8 @@ impl<'a> PairPass<'a> {
                 }
             }
             if !(own_a && own_b) {
-                force[q] = pf;
+                // SAFETY: q < the segment's length, that of `force`.
+                unsafe { *force.get_unchecked_mut(q) = pf };
             }
         })
     }
@@ -531,6 +568,10 @@ pub struct ContactStore {
     /// The multi-thread explicit evaluation's segments (made from the pair list when needed).
     #[serde(skip)]
     segments: Segments,
+    /// Evaluate one pair at a time even where the pair loop could run eight at a time (the
+    /// same bits either way: for the tests that check it, and the bench that times it).
+    #[serde(skip)]
+    pub scalar_loop: bool,
 }
 
 impl ContactStore {
@@ -799,6 +840,7 @@ impl ContactStore {
             // One law with constant dashpots (the study): resolved once, not per pair (the
             // table lookup and the match on the damping model were ~3 % of a step).
             uniform: laws.uniform(),
+            lanes: !self.scalar_loop && lanes::available(n),
             spring_dt,
             kick_s,
         }

@@ -88,10 +88,11 @@ impl SharedSums {
     /// Adds `df` and `dt` to particle `k`'s force and torque.
     ///
     /// # Safety
-    /// Only the task that owns `k` (see `Segments`) may call this for `k` while `self` lives.
+    /// `k` is below the arrays' length, and only the task that owns `k` (see `Segments`) may
+    /// call this for `k` while `self` lives.
     #[inline(always)]
     pub unsafe fn add(&self, k: usize, df: Vec2, dt: f64) {
-        assert!(k < self.n);
+        debug_assert!(k < self.n);
         // SAFETY: `k` is in bounds, and no other task touches element `k` (the contract).
         unsafe {
             *self.f.add(k) += df;

@@ -94,13 +94,15 @@ fn bits(w: &World) -> Vec<u64> {
 #[test]
 fn state_is_bit_identical_for_one_and_two_threads() {
     // Enough discs and pairs to span several parallel chunks: under explicit dashpots several
-    // threads then cut the pairs into segments, and the discs near a cut are gathered.
-    let go = |threads: usize, dashpot: crushdem::integrate::Dashpot| {
+    // threads then cut the pairs into segments, and the discs near a cut are gathered. The
+    // pair loop one pair at a time (`scalar_loop`) gives the bits of its eight-lane form.
+    let go = |threads: usize, dashpot: crushdem::integrate::Dashpot, scalar_loop: bool| {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         pool.install(|| {
             // A jammed box: discs start overlapping their neighbours, so thousands of
             // frictional contacts stay closed through the run.
             let mut w = deposition(60, 40, 9, 0.5, 0.56);
+            w.contacts.scalar_loop = scalar_loop;
             w.time_step.dashpot = dashpot;
             w.gravity_m_s2 = Vec2::new(0.0, -9.81);
             let g = w.walls.segments[0].group;
@@ -117,9 +119,12 @@ fn state_is_bit_identical_for_one_and_two_threads() {
         })
     };
     for dashpot in [crushdem::integrate::Dashpot::Explicit, crushdem::integrate::Dashpot::SemiImplicit] {
-        let one = go(1, dashpot);
-        for threads in [2, 3] {
-            assert!(one == go(threads, dashpot), "1 and {threads} threads diverged ({dashpot:?})");
+        let one = go(1, dashpot, true);
+        for threads in [1, 2, 3] {
+            assert!(
+                one == go(threads, dashpot, false),
+                "scalar loop on 1 thread, lanes on {threads} diverged ({dashpot:?})"
+            );
         }
     }
 }
