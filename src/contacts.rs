@@ -314,7 +314,8 @@ impl<'a> PairPass<'a> {
     }
 
     /// Segment `s`'s pairs: each pair's force added straight into those of its particles that
-    /// `s` owns, and into `force[q]` when one of them is not (a segment starts at a chunk).
+    /// `s` owns, and into `force[q]` when one of them is not (a segment starts at a chunk);
+    /// `interior` is the segment's words of `Segments::interior`.
     #[inline(never)]
     fn segment<const ADVANCE: bool>(
         self,
@@ -322,13 +323,22 @@ impl<'a> PairPass<'a> {
         pairs: (&[u32], &[u32]),
         state: (&mut [PairRecord], &mut [f64]),
         force: &mut [PairForce],
-        owner: &[u32],
+        (owner, interior): (&[u32], &[u64]),
         out: &SharedSums,
     ) -> Vec<ForceSummary> {
         let owner = &owner[..self.x.len()];
         let force = &mut force[..pairs.0.len()];
+        let interior = &interior[..pairs.0.len().div_ceil(64)];
         self.by_chunks::<ADVANCE>(pairs, state, |q, a, b, pf| {
             // a, b < n and q < the segment's length (`by_chunks`).
+            if at(interior, q / 64) >> (q % 64) & 1 != 0 {
+                // SAFETY: s owns both (`interior`), and a, b < n, the sums' length.
+                unsafe {
+                    out.add(a, -pf.on_j, pf.torque_i);
+                    out.add(b, pf.on_j, pf.torque_j);
+                }
+                return;
+            }
             let (own_a, own_b) = (at(owner, a) == s, at(owner, b) == s);
             // SAFETY: this task runs segment s, the only one that adds into what s owns, and
             // a, b < n, the sums' length (`compute_forces` makes them from the force array).
@@ -897,14 +907,17 @@ impl ContactStore {
                 tasks.push(Task::Pairs(((&pi[s[0]..s[1]], &pj[s[0]..s[1]]), (r0, s0), f0)));
             }
             tasks.push(Task::Walls(wall_state, walls));
-            let owner = &seg.owner[..];
+            let (owner, interior, bounds) = (&seg.owner[..], &seg.interior[..], &seg.bounds[..]);
             let per_task = {
                 let sums = SharedSums::new(f, tq);
                 crate::team::map(tasks, |s, task| match task {
-                    Task::Pairs((pairs, state, force)) => match advance {
-                        true => pass.segment::<true>(s as u32, pairs, state, force, owner, &sums),
-                        false => pass.segment::<false>(s as u32, pairs, state, force, owner, &sums),
-                    },
+                    Task::Pairs((pairs, state, force)) => {
+                        let owners = (owner, &interior[bounds[s] / 64..]);
+                        match advance {
+                            true => pass.segment::<true>(s as u32, pairs, state, force, owners, &sums),
+                            false => pass.segment::<false>(s as u32, pairs, state, force, owners, &sums),
+                        }
+                    }
                     Task::Walls(state, walls) => vec![pass.walls(advance, state, walls)],
                 })
             };

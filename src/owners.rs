@@ -31,6 +31,10 @@ pub struct Segments {
     pub owner: Vec<u32>,
     /// The `MIXED` particles, ascending.
     pub mixed: Vec<u32>,
+    /// Bit `q % 64` of word `q / 64`: segment of pair q owns both its particles (most pairs),
+    /// so its task adds without looking their owners up. Segments start at whole chunks, so
+    /// a segment's pairs start at a whole word.
+    pub interior: Vec<u64>,
 }
 
 impl Segments {
@@ -63,6 +67,15 @@ impl Segments {
         }
         self.mixed.clear();
         self.mixed.extend((0..n as u32).filter(|&k| self.owner[k as usize] == MIXED));
+        self.interior.clear();
+        self.interior.resize(npairs.div_ceil(64), 0);
+        for s in 0..parts {
+            for q in self.bounds[s]..self.bounds[s + 1] {
+                if self.owner[pi[q] as usize] == s as u32 && self.owner[pj[q] as usize] == s as u32 {
+                    self.interior[q / 64] |= 1 << (q % 64);
+                }
+            }
+        }
     }
 }
 
@@ -117,6 +130,8 @@ mod tests {
         assert_eq!(s.bounds, vec![0, CHUNK, 2 * CHUNK, 3 * CHUNK]);
         assert_eq!(s.owner, vec![0, MIXED, 2, NONE]);
         assert_eq!(s.mixed, vec![1]);
+        // No pair has both its particles owned (each touches particle 1).
+        assert!(s.interior.iter().all(|&w| w == 0));
         // One thread, two segments: cut at a whole chunk, particle 2 now with 1.
         s.ensure(1, 4, &pi, &pj);
         assert_eq!(s.bounds, vec![0, CHUNK, 3 * CHUNK]);
@@ -127,5 +142,6 @@ mod tests {
         // One chunk of pairs: one segment owns every particle with pairs.
         s.ensure(2, 4, &pi[..CHUNK], &pj[..CHUNK]);
         assert_eq!((s.owner.clone(), s.mixed.is_empty()), (vec![0, 0, NONE, NONE], true));
+        assert_eq!(s.interior, vec![u64::MAX; CHUNK / 64]);
     }
 }
