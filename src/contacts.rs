@@ -129,6 +129,21 @@ fn refill<T>(v: &mut Vec<T>, n: usize) {
     v.reserve_exact(want);
 }
 
+/// Sizes `v` to `n` items without rewriting those it keeps (whose values the caller does not
+/// read), with `refill`'s headroom and cap.
+fn resize_uncleared<T: Clone + Default>(v: &mut Vec<T>, n: usize) {
+    v.truncate(n);
+    let want = n + n / 16 + 16;
+    if v.capacity() > want + n / 4 {
+        v.shrink_to(want);
+    }
+    v.reserve_exact(want - v.len());
+    v.resize(n, T::default());
+}
+
+/// Pairs per task of a rebuild's history merge.
+const MERGE_BLOCK: usize = 4096;
+
 /// The step a force evaluation follows: the drift `dt_s` (the tangential springs' increment)
 /// and the span `kick_s` of the kick before it (the dissipation's booking).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -665,43 +680,53 @@ impl ContactStore {
         }
         self.scratch.sort_unstable();
         let n = self.scratch.len();
-        refill(&mut self.i, n);
-        refill(&mut self.j, n);
-        refill(&mut self.ids, n);
-        refill(&mut self.spring_n, n);
-        refill(&mut self.record, n);
+        // Every entry is written below.
+        resize_uncleared(&mut self.i, n);
+        resize_uncleared(&mut self.j, n);
+        resize_uncleared(&mut self.ids, n);
+        resize_uncleared(&mut self.spring_n, n);
+        resize_uncleared(&mut self.record, n);
         // The new pairs come in id order too while ids follow indices, so a cursor finds most
-        // in O(1), a search the rest. Only contacts have history.
-        let mut cursor = 0;
-        for &(a, b) in &self.scratch {
-            let key = (p.id[a as usize], p.id[b as usize]);
-            let found = match &by_key {
-                None => {
-                    while cursor < prev_ids.len() && prev_ids[cursor] < key {
-                        cursor += 1;
+        // in O(1), a search the rest. Only contacts have history. In blocks on the team, each
+        // block's cursor starting at its first pair's place (≈ 0.9 ms of a rebuild, serial).
+        let (ids, by_key) = (&p.id, &by_key);
+        let blocks: Vec<_> = self
+            .scratch
+            .chunks(MERGE_BLOCK)
+            .zip(self.i.chunks_mut(MERGE_BLOCK).zip(self.j.chunks_mut(MERGE_BLOCK)))
+            .zip(self.ids.chunks_mut(MERGE_BLOCK))
+            .zip(self.spring_n.chunks_mut(MERGE_BLOCK).zip(self.record.chunks_mut(MERGE_BLOCK)))
+            .collect();
+        crate::team::map(blocks, |_, (((pairs, (i, j)), keys), (spring, record))| {
+            let key_of = |(a, b): (u32, u32)| (ids[a as usize], ids[b as usize]);
+            let mut cursor = pairs.first().map_or(0, |&pair| prev_ids.partition_point(|k| *k < key_of(pair)));
+            for (q, &(a, b)) in pairs.iter().enumerate() {
+                let key = key_of((a, b));
+                let found = match by_key {
+                    None => {
+                        while cursor < prev_ids.len() && prev_ids[cursor] < key {
+                            cursor += 1;
+                        }
+                        if cursor < prev_ids.len() && prev_ids[cursor] == key {
+                            Some(cursor)
+                        } else {
+                            prev_ids.binary_search(&key).ok()
+                        }
                     }
-                    if cursor < prev_ids.len() && prev_ids[cursor] == key {
-                        Some(cursor)
-                    } else {
-                        prev_ids.binary_search(&key).ok()
+                    Some(order) => {
+                        order.binary_search_by_key(&key, |&k| prev_ids[k as usize]).ok().map(|o| order[o] as usize)
                     }
-                }
-                Some(order) => {
-                    order.binary_search_by_key(&key, |&k| prev_ids[k as usize]).ok().map(|o| order[o] as usize)
-                }
-            };
-            let found = found.filter(|&k| prev_record[k].active);
-            let (spring, rec) = found.map(|k| (prev_spring[k], prev_record[k])).unwrap_or_default();
-            self.i.push(a);
-            self.j.push(b);
-            self.ids.push(key);
-            self.spring_n.push(spring);
-            self.record.push(rec);
-        }
-        refill(&mut self.force, n);
-        self.force.resize(n, PairForce::default());
-        refill(&mut self.pdamp, n);
-        self.pdamp.resize(n, PairDamping::default());
+                };
+                let found = found.filter(|&k| prev_record[k].active);
+                (spring[q], record[q]) = found.map(|k| (prev_spring[k], prev_record[k])).unwrap_or_default();
+                (i[q], j[q], keys[q]) = (a, b, key);
+            }
+        });
+        // Only their lengths matter: an evaluation writes a pair's entry before any gather reads
+        // it (the segments every pair of a disc near a cut, the semi-implicit chunks every
+        // pair), so they are not cleared (refilling them was ≈ 0.5 ms of a 3.5 ms rebuild).
+        resize_uncleared(&mut self.force, n);
+        resize_uncleared(&mut self.pdamp, n);
 
         wall_candidates(&p.x, &p.radius_m, walls, skin_m, &mut self.scratch);
         self.wi.clear();

@@ -174,6 +174,59 @@ fn removal_keeps_contacts_and_history_consistent() {
 }
 
 #[test]
+fn a_rebuild_carries_every_contacts_history_on_any_team() {
+    // Enough pairs for several blocks of the history merge; the list in id order, and out of
+    // it after a removal (then the history is found through a sorted index).
+    let mut w = deposition(100, 60, 3, 0.5, 0.56);
+    let mut st = stage("deposit", 1.0);
+    st.max_steps = Some(200);
+    run(&mut w, &[st], &mut NullSink).unwrap();
+    assert!(w.contacts.pair_count() > 2 * 4096, "{} pairs", w.contacts.pair_count());
+    let rebuild = |w: &mut World| {
+        let skin = w.verlet.skin_m;
+        w.contacts.rebuild(&w.particles, &w.walls, skin);
+    };
+    // The last row's discs move into the gaps: the discs below them now have pairs out of id order.
+    let mut moved = w.clone();
+    for k in 0..10 {
+        moved.remove_particle(10 * k + 10);
+    }
+    rebuild(&mut moved);
+    assert!(!moved.contacts.ids.is_sorted(), "the discs moved into the gaps break the id order");
+    for threads in [1, 2, 3] {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| {
+            for w in [&w, &moved] {
+                let c = &w.contacts;
+                let before: std::collections::HashMap<(u64, u64), String> = (0..c.pair_count())
+                    .filter(|&k| c.record[k].active)
+                    .map(|k| (c.ids[k], format!("{:?} {:?}", c.spring_n[k], c.record[k])))
+                    .collect();
+                assert!(before.len() > 4096);
+                let mut after = w.clone();
+                rebuild(&mut after);
+                let c = &after.contacts;
+                let mut carried = 0;
+                for k in 0..c.pair_count() {
+                    let (a, b) = c.ids[k];
+                    assert_eq!((after.particles.id[c.i[k] as usize], after.particles.id[c.j[k] as usize]), (a, b));
+                    let got = format!("{:?} {:?}", c.spring_n[k], c.record[k]);
+                    match before.get(&(a, b)) {
+                        Some(was) => {
+                            assert_eq!(&got, was, "history of ({a}, {b}) on {threads} threads");
+                            carried += 1;
+                        }
+                        None => assert_eq!(got, format!("{:?} {:?}", 0.0, crushdem::contacts::PairRecord::default())),
+                    }
+                }
+                // Nothing moved: every contact is still a candidate and kept its history.
+                assert_eq!(carried, before.len(), "{threads} threads");
+            }
+        });
+    }
+}
+
+#[test]
 fn wall_candidates_match_brute_force() {
     let w = deposition(20, 10, 4, 0.25, 0.45);
     let mut got = Vec::new();
