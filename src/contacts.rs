@@ -9,7 +9,7 @@
 //! update sums every disc that way. The wall pairs are a task of their own beside the pairs'
 //! (they write no particle's sums) and are added into the discs after all pairs. Per-chunk
 //! sums are reduced in chunk order. No float is ever added in thread order, so the result is
-//! bit-identical for any thread count. The explicit loops may compute eight pairs at a time
+//! bit-identical for any thread count. The pair loops may compute eight pairs at a time
 //! (`lanes`), with the scalar loop's bits, and still add them one pair at a time.
 
 use std::collections::HashMap;
@@ -269,17 +269,19 @@ impl<'a> PairPass<'a> {
     /// pairs, as the parallel loop makes them. Inlined into its callers, which are functions of their own taking the
     /// pass by value: every length and coefficient then stays a value (a closure run by the
     /// team, or a reference, sees them as loads, and the index checks stay).
+    /// `DAMP`: `take` also gets the pair's dashpots (the semi-implicit update's), otherwise the
+    /// default.
     #[inline(always)]
-    fn by_chunks<const ADVANCE: bool>(
+    fn by_chunks<const ADVANCE: bool, const DAMP: bool>(
         self,
         pairs: (&[u32], &[u32]),
         state: (&mut [PairRecord], &mut [f64]),
-        take: impl FnMut(usize, usize, usize, PairForce),
+        take: impl FnMut(usize, usize, usize, PairForce, PairDamping),
     ) -> Vec<ForceSummary> {
         #[cfg(target_arch = "x86_64")]
         if let (true, Some(params)) = (self.lanes, self.uniform) {
             // SAFETY: the processor has AVX-512F (`lanes`); the pass is `checked`.
-            return unsafe { self.by_chunks_lanes::<ADVANCE>(params, pairs, state, take) };
+            return unsafe { self.by_chunks_lanes::<ADVANCE, DAMP>(params, pairs, state, take) };
         }
         self.by_chunks_scalar::<ADVANCE>(pairs, state, take)
     }
@@ -290,7 +292,7 @@ impl<'a> PairPass<'a> {
         self,
         (pi, pj): (&[u32], &[u32]),
         (record, spring): (&mut [PairRecord], &mut [f64]),
-        mut take: impl FnMut(usize, usize, usize, PairForce),
+        mut take: impl FnMut(usize, usize, usize, PairForce, PairDamping),
     ) -> Vec<ForceSummary> {
         let npairs = pi.len();
         let (pj, record, spring) = (&pj[..npairs], &mut record[..npairs], &mut spring[..npairs]);
@@ -299,8 +301,8 @@ impl<'a> PairPass<'a> {
             let mut sum = ForceSummary::default();
             for q in first..(first + CHUNK).min(npairs) {
                 let (a, b) = (pi[q] as usize, pj[q] as usize);
-                let (pf, _) = self.eval::<ADVANCE>(a, b, &mut record[q], &mut spring[q], &mut sum);
-                take(q, a, b, pf);
+                let (pf, pd) = self.eval::<ADVANCE>(a, b, &mut record[q], &mut spring[q], &mut sum);
+                take(q, a, b, pf, pd);
             }
             sums.push(sum);
         }
@@ -317,7 +319,7 @@ impl<'a> PairPass<'a> {
     ) -> Vec<ForceSummary> {
         let n = self.x.len();
         let (f, tq) = (&mut f[..n], &mut tq[..n]);
-        self.by_chunks::<ADVANCE>(pairs, state, |_, a, b, pf| {
+        self.by_chunks::<ADVANCE, false>(pairs, state, |_, a, b, pf, _| {
             // SAFETY: a, b < n (`by_chunks`; the lanes check them where the compiler cannot see).
             unsafe {
                 *f.get_unchecked_mut(a) -= pf.on_j;
@@ -344,7 +346,7 @@ impl<'a> PairPass<'a> {
         let owner = &owner[..self.x.len()];
         let force = &mut force[..pairs.0.len()];
         let interior = &interior[..pairs.0.len().div_ceil(64)];
-        self.by_chunks::<ADVANCE>(pairs, state, |q, a, b, pf| {
+        self.by_chunks::<ADVANCE, false>(pairs, state, |q, a, b, pf, _| {
             // a, b < n and q < the segment's length (`by_chunks`).
             if at(interior, q / 64) >> (q % 64) & 1 != 0 {
                 // SAFETY: s owns both (`interior`), and a, b < n, the sums' length.
@@ -385,12 +387,12 @@ impl<'a> PairPass<'a> {
         let len = force.len();
         let (pi, pj, record, spring, pdamp) =
             (&pi[..len], &pj[..len], &mut record[..len], &mut spring[..len], &mut pdamp[..len]);
-        let mut sum = ForceSummary::default();
-        for q in 0..len {
-            let (a, b) = (pi[q] as usize, pj[q] as usize);
-            (force[q], pdamp[q]) = self.eval::<ADVANCE>(a, b, &mut record[q], &mut spring[q], &mut sum);
-        }
-        sum
+        let sums = self.by_chunks::<ADVANCE, true>((pi, pj), (record, spring), |q, _, _, pf, pd| {
+            // SAFETY: q < len, the length of both (`by_chunks`).
+            unsafe { (*force.get_unchecked_mut(q), *pdamp.get_unchecked_mut(q)) = (pf, pd) };
+        });
+        debug_assert!(len <= CHUNK && sums.len() <= 1);
+        sums.into_iter().next().unwrap_or_default()
     }
 
     /// Every disc–wall pair (few): each pair's force into `force[k]`, summed into the particles

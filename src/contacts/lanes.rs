@@ -1,5 +1,5 @@
-//! The explicit pair loops (one thread's, and each segment's on several) eight pairs at a
-//! time (AVX-512, chosen at run time), for one law with constant dashpots
+//! The pair loops (one thread's, each segment's on several, the semi-implicit update's chunks)
+//! eight pairs at a time (AVX-512, chosen at run time), for one law with constant dashpots
 //! (`LawTable::uniform`, the study's).
 //!
 //! Each lane does `PairPass::eval`'s operations in its order, and every one of them is an IEEE
@@ -12,7 +12,7 @@
 use std::arch::x86_64::*;
 use std::mem::{offset_of, size_of};
 
-use super::{ForceSummary, PairForce, PairPass, PairRecord, CHUNK};
+use super::{ForceSummary, PairDamping, PairForce, PairPass, PairRecord, CHUNK};
 use crate::contact::KernelParams;
 use crate::math::Vec2;
 
@@ -49,6 +49,11 @@ struct Out {
     slip: [f64; LANES],
     spring: [f64; LANES],
     smaller_r: [f64; LANES],
+    /// The acting dashpots and lever arms (`PairDamping`; only when asked for).
+    eta_n: [f64; LANES],
+    eta_s: [f64; LANES],
+    arm_i: [f64; LANES],
+    arm_j: [f64; LANES],
 }
 
 /// Lane masks of one block.
@@ -70,12 +75,12 @@ impl PairPass<'_> {
     /// # Safety
     /// The processor must have AVX-512F (`available`), and the pass be `checked`.
     #[target_feature(enable = "avx512f")]
-    pub(super) unsafe fn by_chunks_lanes<const ADVANCE: bool>(
+    pub(super) unsafe fn by_chunks_lanes<const ADVANCE: bool, const DAMP: bool>(
         self,
         p: KernelParams,
         (pi, pj): (&[u32], &[u32]),
         (record, spring): (&mut [PairRecord], &mut [f64]),
-        mut take: impl FnMut(usize, usize, usize, PairForce),
+        mut take: impl FnMut(usize, usize, usize, PairForce, PairDamping),
     ) -> Vec<ForceSummary> {
         let npairs = pi.len();
         let (pj, record, spring) = (&pj[..npairs], &mut record[..npairs], &mut spring[..npairs]);
@@ -88,7 +93,7 @@ impl PairPass<'_> {
             while q < end {
                 let lanes = if q + LANES <= end {
                     // SAFETY: lanes q..q + 8 exist; the pass is checked (caller).
-                    unsafe { self.block::<ADVANCE>(&p, q, (pi, pj), record, spring, &mut out) }
+                    unsafe { self.block::<ADVANCE, DAMP>(&p, q, (pi, pj), record, spring, &mut out) }
                 } else {
                     None
                 };
@@ -97,8 +102,8 @@ impl PairPass<'_> {
                     let stop = if q + LANES <= end { q + LANES } else { end };
                     for k in q..stop {
                         let (a, b) = (pi[k] as usize, pj[k] as usize);
-                        let (pf, _) = self.eval::<ADVANCE>(a, b, &mut record[k], &mut spring[k], &mut sum);
-                        take(k, a, b, pf);
+                        let (pf, pd) = self.eval::<ADVANCE>(a, b, &mut record[k], &mut spring[k], &mut sum);
+                        take(k, a, b, pf, pd);
                     }
                     q = stop;
                     continue;
@@ -139,7 +144,16 @@ impl PairPass<'_> {
                         spring[k] = 0.0;
                     }
                     let on_j = Vec2::new(out.on_j_x[l], out.on_j_y[l]);
-                    take(k, a, b, PairForce { on_j, torque_i: out.torque_i[l], torque_j: out.torque_j[l] });
+                    let pd = match DAMP {
+                        true => PairDamping {
+                            eta_n: out.eta_n[l],
+                            eta_s: out.eta_s[l],
+                            arm_i_m: out.arm_i[l],
+                            arm_j_m: out.arm_j[l],
+                        },
+                        false => PairDamping::default(),
+                    };
+                    take(k, a, b, PairForce { on_j, torque_i: out.torque_i[l], torque_j: out.torque_j[l] }, pd);
                 }
                 q += LANES;
             }
@@ -155,7 +169,7 @@ impl PairPass<'_> {
     /// AVX-512F; `q + 8 <= pi.len()`, and `pj`, `record` and `spring` at least as long; the
     /// pass is checked.
     #[target_feature(enable = "avx512f")]
-    unsafe fn block<const ADVANCE: bool>(
+    unsafe fn block<const ADVANCE: bool, const DAMP: bool>(
         &self,
         p: &KernelParams,
         q: usize,
@@ -255,13 +269,15 @@ impl PairPass<'_> {
         let slip = _mm512_sub_pd(along, _mm512_add_pd(_mm512_mul_pd(wa, arm1), _mm512_mul_pd(wb, arm2)));
         let elastic = _mm512_mul_pd(kn, overlap);
         let mut normal_n = _mm512_add_pd(elastic, _mm512_mul_pd(_mm512_set1_pd(p.eta_n), rate));
+        let mut eta_n = _mm512_set1_pd(p.eta_n);
         if !p.allow_tension {
             let pulls = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(normal_n, _mm512_setzero_pd());
             normal_n = _mm512_mask_blend_pd(pulls, normal_n, _mm512_setzero_pd());
+            eta_n = _mm512_mask_blend_pd(pulls, eta_n, _mm512_setzero_pd());
         }
         let zero = _mm512_setzero_pd();
-        let (tangential_n, spring_n, energy, sliding) = if p.mu == 0.0 {
-            (zero, zero, zero, 0u8)
+        let (tangential_n, spring_n, energy, sliding, eta_s) = if p.mu == 0.0 {
+            (zero, zero, zero, 0u8, zero)
         } else {
             let s0 = unsafe { _mm512_loadu_pd(spring.as_ptr().add(q)) };
             let dt = _mm512_set1_pd(self.spring_dt);
@@ -285,6 +301,7 @@ impl PairPass<'_> {
                 _mm512_mask_blend_pd(sliding, trial, capped),
                 _mm512_mask_blend_pd(sliding, stick_e, slide_e),
                 sliding & contact,
+                _mm512_mask_blend_pd(sliding, _mm512_set1_pd(p.eta_s), zero),
             )
         };
         // A pair apart exerts no force (`PairForce::default()`).
@@ -309,6 +326,13 @@ impl PairPass<'_> {
             put(&mut out.slip, slip);
             put(&mut out.spring, spring_n);
             put(&mut out.smaller_r, _mm512_mask_blend_pd(b_smaller, ra, rb));
+            if DAMP {
+                // A pair apart has none (`PairDamping::default()`).
+                put(&mut out.eta_n, _mm512_maskz_mov_pd(contact, eta_n));
+                put(&mut out.eta_s, _mm512_maskz_mov_pd(contact, eta_s));
+                put(&mut out.arm_i, _mm512_maskz_mov_pd(contact, arm1));
+                put(&mut out.arm_j, _mm512_maskz_mov_pd(contact, arm2));
+            }
         }
         Some(Masks { was_active, had_tangential, contact, sliding, b_smaller })
     }
@@ -403,11 +427,11 @@ mod tests {
         .checked();
         let (mut record, mut spring) = (s.record.clone(), s.spring.clone());
         let mut taken = Vec::new();
-        let take = |q, a, b, f| taken.push((q, a, b, f));
+        let take = |q, a, b, f, d| taken.push((q, a, b, f, d));
         let state = (&mut record[..], &mut spring[..]);
         let sums = match advance {
-            true => pass.by_chunks::<true>((&s.pi, &s.pj), state, take),
-            false => pass.by_chunks::<false>((&s.pi, &s.pj), state, take),
+            true => pass.by_chunks::<true, true>((&s.pi, &s.pj), state, take),
+            false => pass.by_chunks::<false, true>((&s.pi, &s.pj), state, take),
         };
         format!("{sums:?}\n{taken:?}\n{record:?}\n{spring:?}")
     }
