@@ -264,13 +264,13 @@ impl<'a> PairPass<'a> {
     }
 
     /// The pairs `(pi[q], pj[q])` with their records and springs, in pair order, each pair's
-    /// force handed to `take(q, a, b, force)`, with `q` below `pi.len()` and `a`, `b` below the
-    /// particle count (both loops check every pair's indices first); the sums per `CHUNK`
-    /// pairs, as the parallel loop makes them. Inlined into its callers, which are functions of their own taking the
-    /// pass by value: every length and coefficient then stays a value (a closure run by the
-    /// team, or a reference, sees them as loads, and the index checks stay).
-    /// `DAMP`: `take` also gets the pair's dashpots (the semi-implicit update's), otherwise the
-    /// default.
+    /// force and dashpots handed to `take(q, a, b, force, dashpots)`, with `q` below `pi.len()`
+    /// and `a`, `b` below the particle count (both loops check every pair's indices first); the
+    /// sums per `CHUNK` pairs, as the parallel loop makes them. The dashpots are the pair's own
+    /// only with `DAMP` (the semi-implicit update's), otherwise the default. Inlined into its
+    /// callers, which are functions of their own taking the pass by value: every length and
+    /// coefficient then stays a value (a closure run by the team, or a reference, sees them as
+    /// loads, and the index checks stay).
     #[inline(always)]
     fn by_chunks<const ADVANCE: bool, const DAMP: bool>(
         self,
