@@ -163,6 +163,20 @@ pub struct ForceSummary {
 }
 
 impl ForceSummary {
+    /// Takes a pair's overlap `overlap_m` over the smaller radius `smaller_r_m` as the largest
+    /// ratio if it is, `id` naming that disc; both pair loops call it in pair order.
+    #[inline(always)]
+    fn note_overlap(&mut self, overlap_m: f64, smaller_r_m: f64, id: impl FnOnce() -> u64) {
+        // Divide only for a likely new maximum (the margin covers the product's rounding).
+        if overlap_m >= self.max_overlap_ratio * smaller_r_m * (1.0 - 1e-12) {
+            let ratio = overlap_m / smaller_r_m;
+            if ratio > self.max_overlap_ratio {
+                self.max_overlap_ratio = ratio;
+                self.max_overlap_particle = id();
+            }
+        }
+    }
+
     fn merge(mut self, o: ForceSummary) -> ForceSummary {
         self.dissipated_normal_j += o.dissipated_normal_j;
         self.dissipated_tangential_j += o.dissipated_tangential_j;
@@ -521,14 +535,7 @@ impl<'a> PairPass<'a> {
         sum.dissipated_tangential_j -= out.spring_energy_change_j;
         // The smaller radius (written so that it is one `minsd`).
         let rs = if r(b) < r(a) { r(b) } else { r(a) };
-        // Divide only for a likely new maximum (the margin covers the product's rounding).
-        if g.overlap_m >= sum.max_overlap_ratio * rs * (1.0 - 1e-12) {
-            let ratio = g.overlap_m / rs;
-            if ratio > sum.max_overlap_ratio {
-                sum.max_overlap_ratio = ratio;
-                sum.max_overlap_particle = at(self.ids, if r(b) < r(a) { b } else { a });
-            }
-        }
+        sum.note_overlap(g.overlap_m, rs, || at(self.ids, if r(b) < r(a) { b } else { a }));
         let force = PairForce {
             on_j: g.normal * out.normal_n + t * out.tangential_n,
             torque_i: -g.arm1_m * out.tangential_n,

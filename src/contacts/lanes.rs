@@ -131,14 +131,8 @@ impl PairPass<'_> {
                             sliding: m.sliding & bit != 0,
                         };
                         sum.dissipated_tangential_j -= out.energy[l];
-                        let (overlap, rs) = (out.overlap[l], out.smaller_r[l]);
-                        if overlap >= sum.max_overlap_ratio * rs * (1.0 - 1e-12) {
-                            let ratio = overlap / rs;
-                            if ratio > sum.max_overlap_ratio {
-                                sum.max_overlap_ratio = ratio;
-                                sum.max_overlap_particle = self.ids[if m.b_smaller & bit != 0 { b } else { a }];
-                            }
-                        }
+                        let smaller = if m.b_smaller & bit != 0 { b } else { a };
+                        sum.note_overlap(out.overlap[l], out.smaller_r[l], || self.ids[smaller]);
                     } else if m.was_active & bit != 0 {
                         record[k] = PairRecord::default();
                         spring[k] = 0.0;
