@@ -145,11 +145,13 @@ fn resize_uncleared<T: Clone + Default>(v: &mut Vec<T>, n: usize) {
 const MERGE_BLOCK: usize = 4096;
 
 /// The step a force evaluation follows: the drift `dt_s` (the tangential springs' increment)
-/// and the span `kick_s` of the kick before it (the dissipation's booking).
+/// and the span `kick_s` of the kick before it (the dissipation's booking); `forces_cleared`:
+/// the kick left every particle's force and torque at zero, so the evaluation need not.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Advance {
     pub dt_s: f64,
     pub kick_s: f64,
+    pub forces_cleared: bool,
 }
 
 /// Sums over one force evaluation, reduced in a fixed order.
@@ -868,9 +870,9 @@ impl ContactStore {
         let (inv_m, mat, ids) = (&p.inv_mass[..n], &p.material[..n], &p.id[..n]);
         let (pi, pj) = (&self.i, &self.j);
         let implicit = dashpot == Dashpot::SemiImplicit;
-        let (advance, Advance { dt_s: spring_dt, kick_s }) = match advance {
+        let (advance, Advance { dt_s: spring_dt, kick_s, forces_cleared }) = match advance {
             Some(a) => (true, a),
-            None => (false, Advance { dt_s: 0.0, kick_s: 0.0 }),
+            None => (false, Advance { dt_s: 0.0, kick_s: 0.0, forces_cleared: false }),
         };
         let pass = PairPass {
             x,
@@ -907,8 +909,10 @@ impl ContactStore {
         // The pairs' sums in pair order, then the wall pairs' sum.
         let sums: Vec<ForceSummary> = if fused {
             let (f, tq) = (&mut p.force[..n], &mut p.torque[..n]);
-            f.fill(Vec2::ZERO);
-            tq.fill(0.0);
+            if !forces_cleared {
+                f.fill(Vec2::ZERO);
+                tq.fill(0.0);
+            }
             let state = (&mut self.record[..], &mut self.spring_n[..]);
             let mut sums = match advance {
                 true => pass.sum_into::<true>((pi, pj), state, (f, tq)),
@@ -923,12 +927,15 @@ impl ContactStore {
             let seg = &mut self.segments;
             seg.ensure(rayon::current_num_threads(), n, pi, pj);
             let (f, tq) = (&mut p.force[..n], &mut p.torque[..n]);
-            // Zeroed by the team: by the main thread alone, the others waited (+1.5 % measured).
-            let zero: Vec<_> = f.chunks_mut(CHUNK).zip(tq.chunks_mut(CHUNK)).collect();
-            crate::team::map(zero, |_, (f, tq)| {
-                f.fill(Vec2::ZERO);
-                tq.fill(0.0);
-            });
+            // Zeroed here only if the kick did not (it has the lines at hand), by the team: by
+            // the main thread alone, the others waited (+1.5 % measured).
+            if !forces_cleared {
+                let zero: Vec<_> = f.chunks_mut(CHUNK).zip(tq.chunks_mut(CHUNK)).collect();
+                crate::team::map(zero, |_, (f, tq)| {
+                    f.fill(Vec2::ZERO);
+                    tq.fill(0.0);
+                });
+            }
             let mut tasks = Vec::with_capacity(seg.bounds.len() + 1);
             let (mut force, mut record) = (&mut self.force[..], &mut self.record[..]);
             let mut spring = &mut self.spring_n[..];

@@ -242,16 +242,23 @@ pub struct Kick<'a> {
     pub damping: Option<&'a [SelfDamping]>,
     /// Positions at the last neighbour rebuild: the drift reports the largest displacement.
     pub verlet_ref: Option<&'a [Vec2]>,
+    /// Zero each particle's force and torque once they are used, for the force evaluation
+    /// that follows: the kick has their cache lines at hand (a pass of its own cost ≈ 2 % of
+    /// a step on two threads, and a synchronisation).
+    pub clear_forces: bool,
 }
 
 /// One leapfrog step for every particle: kick with the current forces over `kick_s`, then
 /// drift over `dt_s`.
 pub fn leapfrog(p: &mut Particles, k: &Kick) -> StepSummary {
-    let kick = |c: usize, x: &mut [Vec2], v: &mut [Vec2], w: &mut [f64]| {
-        kick_chunk(c * CHUNK, x, v, w, (&p.force, &p.torque, &p.inv_mass, &p.inv_inertia, &p.mass_kg), k)
-    };
-    let chunks: Vec<_> = p.x.chunks_mut(CHUNK).zip(p.v.chunks_mut(CHUNK)).zip(p.omega.chunks_mut(CHUNK)).collect();
-    let sums = crate::team::map(chunks, |c, ((x, v), w)| kick(c, x, v, w));
+    let bodies = (&p.inv_mass[..], &p.inv_inertia[..], &p.mass_kg[..]);
+    let chunks: Vec<_> =
+        p.x.chunks_mut(CHUNK)
+            .zip(p.v.chunks_mut(CHUNK))
+            .zip(p.omega.chunks_mut(CHUNK))
+            .zip(p.force.chunks_mut(CHUNK).zip(p.torque.chunks_mut(CHUNK)))
+            .collect();
+    let sums = crate::team::map(chunks, |c, (((x, v), w), loads)| kick_chunk(c * CHUNK, (x, v, w), loads, bodies, k));
     sums.into_iter().fold(StepSummary::default(), |a, b| StepSummary {
         kinetic_j: a.kinetic_j + b.kinetic_j,
         gravity_work_j: a.gravity_work_j + b.gravity_work_j,
@@ -262,15 +269,17 @@ pub fn leapfrog(p: &mut Particles, k: &Kick) -> StepSummary {
     })
 }
 
-type Bodies<'a> = (&'a [Vec2], &'a [f64], &'a [f64], &'a [f64], &'a [f64]);
+/// Every particle's inverse mass, inverse inertia and mass.
+type Bodies<'a> = (&'a [f64], &'a [f64], &'a [f64]);
 
+/// Kicks and drifts the particles `first..` of one chunk: positions, velocities and spins, with
+/// their forces and torques.
 #[inline(always)]
 fn kick_chunk(
     first: usize,
-    x: &mut [Vec2],
-    v: &mut [Vec2],
-    w: &mut [f64],
-    (force, torque, inv_m, inv_i, mass): Bodies,
+    (x, v, w): (&mut [Vec2], &mut [Vec2], &mut [f64]),
+    (force, torque): (&mut [Vec2], &mut [f64]),
+    (inv_m, inv_i, mass): Bodies,
     k: &Kick,
 ) -> StepSummary {
     let (gravity, h, dt) = (k.gravity, k.kick_s, k.dt_s);
@@ -278,7 +287,7 @@ fn kick_chunk(
     // Every slice cut to the chunk's length: one bounds check per index covers them all.
     let len = x.len();
     let (v, w) = (&mut v[..len], &mut w[..len]);
-    let (force, torque) = (&force[first..][..len], &torque[first..][..len]);
+    let (force, torque) = (&mut force[..len], &mut torque[..len]);
     let (inv_m, inv_i, mass) = (&inv_m[first..][..len], &inv_i[first..][..len], &mass[first..][..len]);
     let damping = k.damping.map(|d| &d[first..][..len]);
     let verlet_ref = k.verlet_ref.map(|r| &r[first..][..len]);
@@ -299,6 +308,10 @@ fn kick_chunk(
                 (v[q] + (force[q] * inv_m[q] + gravity) * h, wk)
             }
         };
+        if k.clear_forces {
+            force[q] = Vec2::ZERO;
+            torque[q] = 0.0;
+        }
         let step = vk * dt;
         // The new position stays in a register for the sums and the test below.
         let xn = x[q] + step;
@@ -386,8 +399,15 @@ mod tests {
         for k in 0..3 * CHUNK {
             p.push(NewParticle::at(Vec2::new(k as f64 * 0.01, 0.0), 0.004), 2650.0);
         }
-        let kick =
-            Kick { gravity: Vec2::ZERO, kick_s: 1e-6, dt_s: 1e-6, rotation: true, damping: None, verlet_ref: None };
+        let kick = Kick {
+            gravity: Vec2::ZERO,
+            kick_s: 1e-6,
+            dt_s: 1e-6,
+            rotation: true,
+            damping: None,
+            verlet_ref: None,
+            clear_forces: false,
+        };
         assert_eq!(leapfrog(&mut p, &kick).non_finite, None);
         // In the second chunk: a NaN torque and, later, an infinite force.
         let (a, b) = (CHUNK + 7, CHUNK + 9);
@@ -404,6 +424,35 @@ mod tests {
         }
         let still = Kick { dt_s: 0.0, kick_s: 0.0, ..kick };
         assert_eq!(leapfrog(&mut q, &still).non_finite, None);
+    }
+
+    #[test]
+    fn a_clearing_kick_uses_every_force_then_zeroes_it() {
+        use crate::particles::{NewParticle, Particles};
+        let mut p = Particles::default();
+        for k in 0..2 * CHUNK + 5 {
+            p.push(NewParticle::at(Vec2::new(k as f64 * 0.01, 0.0), 0.004), 2650.0);
+            p.force[k] = Vec2::new(1.0 + k as f64, -2.0);
+            p.torque[k] = 0.5 + k as f64;
+        }
+        let mut q = p.clone();
+        let kick = Kick {
+            gravity: Vec2::new(0.0, -9.81),
+            kick_s: 1e-4,
+            dt_s: 1e-4,
+            rotation: true,
+            damping: None,
+            verlet_ref: None,
+            clear_forces: true,
+        };
+        let cleared = leapfrog(&mut p, &kick);
+        let kept = leapfrog(&mut q, &Kick { clear_forces: false, ..kick });
+        // The same motion and sums, to the bit; only the loads differ.
+        assert_eq!((p.x.clone(), p.v.clone(), p.omega.clone()), (q.x.clone(), q.v.clone(), q.omega.clone()));
+        assert_eq!(cleared.kinetic_j.to_bits(), kept.kinetic_j.to_bits());
+        assert!(p.force.iter().all(|f| *f == Vec2::ZERO) && p.torque.iter().all(|&t| t == 0.0));
+        assert!(q.force.iter().all(|f| f.x != 0.0) && q.torque.iter().all(|&t| t != 0.0));
+        assert!(p.v.iter().all(|v| v.x > 0.0), "every force was used before it was cleared");
     }
 
     #[test]

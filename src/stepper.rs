@@ -74,9 +74,13 @@ pub fn step(world: &mut World) -> Result<(), EngineError> {
         rotation: world.rotation,
         damping: implicit.then_some(&world.contacts.self_damping[..]),
         verlet_ref: world.verlet.reference(n),
+        // The semi-implicit evaluation writes every force rather than adding into zeros.
+        clear_forces: world.time_step.dashpot == Dashpot::Explicit,
     };
     let s = crate::integrate::leapfrog(&mut world.particles, &kick);
-    let (measured_drift, kick_s) = (kick.verlet_ref.is_some(), kick.kick_s);
+    let (measured_drift, kick_s, forces_cleared) = (kick.verlet_ref.is_some(), kick.kick_s, kick.clear_forces);
+    // The forces were used up (and maybe cleared): they no longer describe the positions.
+    world.forces_current = false;
     world.dt_prev_s = dt;
     world.step += 1;
     world.time_s += dt;
@@ -119,7 +123,7 @@ pub fn step(world: &mut World) -> Result<(), EngineError> {
         rebuild(world)?;
     }
     let dashpot = world.time_step.dashpot;
-    let advance = Some(Advance { dt_s: dt, kick_s });
+    let advance = Some(Advance { dt_s: dt, kick_s, forces_cleared });
     let f = world.contacts.compute_forces(&mut world.particles, &mut world.walls, &world.laws, advance, dashpot);
     world.energy.dissipated_normal_j += f.dissipated_normal_j;
     world.energy.dissipated_tangential_j += f.dissipated_tangential_j;
