@@ -412,9 +412,10 @@ impl<'a> PairPass<'a> {
     }
 
     /// Every disc–wall pair (few): each pair's force into `force[k]`, summed into the particles
-    /// after the pairs; the wall groups' force and contact sums. On several threads, a task of
-    /// its own beside the pairs' (it writes no particle's sums).
-    fn walls(self, advance: bool, state: WallState, walls: &mut Walls) -> ForceSummary {
+    /// after the pairs, and (`implicit`) its dashpots into `damp[k]`; the wall groups' force and
+    /// contact sums. On several threads, a task of its own beside the pairs' (it writes no
+    /// particle's sums).
+    fn walls(self, (advance, implicit): (bool, bool), state: WallState, walls: &mut Walls) -> ForceSummary {
         let (x, v, spin, r, inv_m, mat, ids) = (self.x, self.v, self.w, self.r, self.inv_m, self.mat, self.ids);
         let WallState { wi, wseg, record, spring, force, damp } = state;
         let mut sum = ForceSummary::default();
@@ -428,7 +429,10 @@ impl<'a> PairPass<'a> {
             let a = wi[k] as usize;
             let seg = walls.segments[wseg[k] as usize];
             let group = &mut walls.groups[seg.group as usize];
-            let params = self.laws.wall(mat[a], group.material).resolve_with(|| 1.0 / inv_m[a]);
+            let params = match self.uniform {
+                Some(params) => params,
+                None => self.laws.wall(mat[a], group.material).resolve_with(|| 1.0 / inv_m[a]),
+            };
             let prev = &record[k];
             if advance && prev.active {
                 let dv = group.velocity_m_s - v[a];
@@ -442,7 +446,9 @@ impl<'a> PairPass<'a> {
                 force[k] = PairForce::default();
                 record[k] = PairRecord::default();
                 spring[k] = 0.0;
-                damp[k] = PairDamping::default();
+                if implicit {
+                    damp[k] = PairDamping::default();
+                }
                 continue;
             };
             let dv = group.velocity_m_s - v[a];
@@ -461,7 +467,9 @@ impl<'a> PairPass<'a> {
             let on_wall = g.normal * out.normal_n + t * out.tangential_n;
             force[k] = PairForce { on_j: on_wall, torque_i: -g.arm1_m * out.tangential_n, torque_j: 0.0 };
             record[k] = PairRecord::new(&g, &out, rate, slip);
-            damp[k] = PairDamping { eta_n: out.eta_n_eff, eta_s: out.eta_s_eff, arm_i_m: g.arm1_m, arm_j_m: 0.0 };
+            if implicit {
+                damp[k] = PairDamping { eta_n: out.eta_n_eff, eta_s: out.eta_s_eff, arm_i_m: g.arm1_m, arm_j_m: 0.0 };
+            }
             group.force_n += on_wall;
             group.contact_stiffness_n_m += params.kn;
             group.contact_damping_n_s_m += params.eta_n;
@@ -918,7 +926,7 @@ impl ContactStore {
                 true => pass.sum_into::<true>((pi, pj), state, (f, tq)),
                 false => pass.sum_into::<false>((pi, pj), state, (f, tq)),
             };
-            sums.push(pass.walls(advance, wall_state, walls));
+            sums.push(pass.walls((advance, false), wall_state, walls));
             sums
         } else if !implicit {
             // Several threads, explicit dashpots: each segment's task adds straight into the
@@ -959,7 +967,7 @@ impl ContactStore {
                             false => pass.segment::<false>(s as u32, pairs, state, force, owners, &sums),
                         }
                     }
-                    Task::Walls(state, walls) => vec![pass.walls(advance, state, walls)],
+                    Task::Walls(state, walls) => vec![pass.walls((advance, false), state, walls)],
                 })
             };
             // The particles near a cut are gathered below, after the wall pairs.
@@ -981,7 +989,7 @@ impl ContactStore {
                         false => pass.chunk::<false>(pairs, (record, spring, pdamp), force),
                     }
                 }
-                Task::Walls(state, walls) => pass.walls(advance, state, walls),
+                Task::Walls(state, walls) => pass.walls((advance, true), state, walls),
             })
         };
 
