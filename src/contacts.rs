@@ -926,7 +926,7 @@ impl ContactStore {
                 true => pass.sum_into::<true>((pi, pj), state, (f, tq)),
                 false => pass.sum_into::<false>((pi, pj), state, (f, tq)),
             };
-            sums.push(pass.walls((advance, false), wall_state, walls));
+            sums.push(pass.walls((advance, implicit), wall_state, walls));
             sums
         } else if !implicit {
             // Several threads, explicit dashpots: each segment's task adds straight into the
@@ -935,8 +935,8 @@ impl ContactStore {
             let seg = &mut self.segments;
             seg.ensure(rayon::current_num_threads(), n, pi, pj);
             let (f, tq) = (&mut p.force[..n], &mut p.torque[..n]);
-            // Zeroed here only if the kick did not (it has the lines at hand), by the team: by
-            // the main thread alone, the others waited (+1.5 % measured).
+            // Zeroed here only if the kick did not (it clears them while it has their lines at
+            // hand); by the team, since the main thread alone kept the others waiting (+1.5 %).
             if !forces_cleared {
                 let zero: Vec<_> = f.chunks_mut(CHUNK).zip(tq.chunks_mut(CHUNK)).collect();
                 crate::team::map(zero, |_, (f, tq)| {
@@ -967,7 +967,7 @@ impl ContactStore {
                             false => pass.segment::<false>(s as u32, pairs, state, force, owners, &sums),
                         }
                     }
-                    Task::Walls(state, walls) => vec![pass.walls((advance, false), state, walls)],
+                    Task::Walls(state, walls) => vec![pass.walls((advance, implicit), state, walls)],
                 })
             };
             // The particles near a cut are gathered below, after the wall pairs.
@@ -989,7 +989,7 @@ impl ContactStore {
                         false => pass.chunk::<false>(pairs, (record, spring, pdamp), force),
                     }
                 }
-                Task::Walls(state, walls) => pass.walls((advance, true), state, walls),
+                Task::Walls(state, walls) => pass.walls((advance, implicit), state, walls),
             })
         };
 

@@ -243,8 +243,8 @@ pub struct Kick<'a> {
     /// Positions at the last neighbour rebuild: the drift reports the largest displacement.
     pub verlet_ref: Option<&'a [Vec2]>,
     /// Zero each particle's force and torque once they are used, for the force evaluation
-    /// that follows: the kick has their cache lines at hand (a pass of its own cost ≈ 2 % of
-    /// a step on two threads, and a synchronisation).
+    /// that follows: the kick has their cache lines at hand (a pass of its own was ≈ 2 % of a
+    /// step on two threads, with a synchronisation, and more on one).
     pub clear_forces: bool,
 }
 
