@@ -120,9 +120,16 @@ fn skip(c: &mut Criterion) {
                 }
             })
         });
-        // A case whose discs move more rebuilds more often: say so next to its figure.
+        // A case whose discs move more rebuilds more often, and a packing that rearranges (the
+        // frictionless one packs denser) has more pairs to evaluate: say so next to its figure.
         let per_1000 = 1000.0 * (w.verlet.rebuilds - rebuilds0) as f64 / (w.step - steps0).max(1) as f64;
-        eprintln!("{name}: {per_1000:.1} neighbour rebuilds per 1000 steps while measured");
+        let active = w.contacts.record.iter().filter(|r| r.active).count();
+        eprintln!(
+            "{name}: {per_1000:.1} neighbour rebuilds per 1000 steps while measured; at the end {:.2} candidate \
+             pairs and {:.2} contacts per disc",
+            w.contacts.pair_count() as f64 / n as f64,
+            active as f64 / n as f64
+        );
     }
     g.finish();
 }
