@@ -13,6 +13,7 @@
 //! (`lanes`), with the scalar loop's bits, and still add them one pair at a time.
 
 use std::collections::HashMap;
+use std::sync::atomic::{AtomicU64, Ordering};
 
 use rayon::prelude::*;
 
@@ -22,7 +23,7 @@ use crate::geometry::{disc_disc, disc_segment, ContactGeometry};
 use crate::integrate::{Dashpot, SelfDamping};
 use crate::math::Vec2;
 use crate::neighbor::{candidate_pairs, wall_candidates, Grid};
-use crate::owners::{Segments, SharedSums, MIXED};
+use crate::owners::{Segments, SharedBuffer, SharedSums};
 use crate::particles::Particles;
 
 #[cfg(target_arch = "x86_64")]
@@ -258,6 +259,37 @@ struct WallState<'a> {
 enum Task<'a, P> {
     Pairs(P),
     Walls(WallState<'a>, &'a mut Walls),
+}
+
+/// The force and torque on a particle from its CSR entries `own`, in their order: its pairs
+/// (entry `2q` as pair q's first particle, `2q + 1` as its second), then its wall pairs (entry
+/// `npairs2 + k`), read through `pair(q)` and `wall(k)`. The one place these additions are
+/// written, so every way of summing a particle adds the same terms in the same order.
+#[inline(always)]
+fn gather_forces(
+    own: &[u32],
+    npairs2: u32,
+    pair: impl Fn(usize) -> PairForce,
+    wall: impl Fn(usize) -> PairForce,
+) -> (Vec2, f64) {
+    let (mut f, mut tq) = (Vec2::ZERO, 0.0);
+    for &e in own {
+        if e < npairs2 {
+            let pf = pair((e >> 1) as usize);
+            if e & 1 == 0 {
+                f -= pf.on_j;
+                tq += pf.torque_i;
+            } else {
+                f += pf.on_j;
+                tq += pf.torque_j;
+            }
+        } else {
+            let pf = wall((e - npairs2) as usize);
+            f -= pf.on_j;
+            tq += pf.torque_i;
+        }
+    }
+    (f, tq)
 }
 
 /// `s[k]` for an index the caller has checked against the common length (the pair loop's
@@ -927,13 +959,19 @@ impl ContactStore {
                 false => pass.sum_into::<false>((pi, pj), state, (f, tq)),
             };
             sums.push(pass.walls((advance, implicit), wall_state, walls));
+            // The wall pairs after all pairs, as in each particle's CSR entries.
+            for (pf, &a) in self.wforce.iter().zip(&self.wi) {
+                f[a as usize] -= pf.on_j;
+                tq[a as usize] += pf.torque_i;
+            }
             sums
         } else if !implicit {
             // Several threads, explicit dashpots: each segment's task adds straight into the
             // particles it owns, and only the pairs of the few particles near a cut go through
-            // the buffer and a gather (`owners`). The wall pairs are the last task.
+            // the buffer and a gather. The wall pairs are the last task. The gathers and the wall
+            // pairs' additions run in groups, each as soon as the tasks it reads are done (`owners`).
             let seg = &mut self.segments;
-            seg.ensure(rayon::current_num_threads(), n, pi, pj);
+            seg.ensure(rayon::current_num_threads(), n, (pi, pj), &self.wi);
             let (f, tq) = (&mut p.force[..n], &mut p.torque[..n]);
             // Zeroed here only if the kick did not (it clears them while it has their lines at
             // hand); by the team, since the main thread alone kept the others waiting (+1.5 %).
@@ -945,21 +983,29 @@ impl ContactStore {
                 });
             }
             let mut tasks = Vec::with_capacity(seg.bounds.len() + 1);
-            let (mut force, mut record) = (&mut self.force[..], &mut self.record[..]);
-            let mut spring = &mut self.spring_n[..];
+            let (force, wforce) = (SharedBuffer::new(&mut self.force[..]), SharedBuffer::new(wall_state.force));
+            let (mut record, mut spring) = (&mut self.record[..], &mut self.spring_n[..]);
             for s in seg.bounds.windows(2) {
                 let len = s[1] - s[0];
-                let (f0, f1) = std::mem::take(&mut force).split_at_mut(len);
                 let (r0, r1) = std::mem::take(&mut record).split_at_mut(len);
                 let (s0, s1) = std::mem::take(&mut spring).split_at_mut(len);
-                (force, record, spring) = (f1, r1, s1);
+                (record, spring) = (r1, s1);
+                // SAFETY: the segments do not overlap, nor the wall pairs' buffer this one.
+                let f0 = unsafe { force.slice(s[0], len) };
                 tasks.push(Task::Pairs(((&pi[s[0]..s[1]], &pj[s[0]..s[1]]), (r0, s0), f0)));
             }
+            // SAFETY: the wall pairs' whole buffer, its only slice.
+            let wall_state = WallState { force: unsafe { wforce.slice(0, self.wi.len()) }, ..wall_state };
             tasks.push(Task::Walls(wall_state, walls));
+            let seg = &self.segments;
             let (owner, interior, bounds) = (&seg.owner[..], &seg.interior[..], &seg.bounds[..]);
-            let per_task = {
-                let sums = SharedSums::new(f, tq);
-                crate::team::map(tasks, |s, task| match task {
+            let (start, entries, wi) = (&self.start[..], &self.entries[..], &self.wi[..]);
+            let npairs2 = 2 * pi.len() as u32;
+            let sums = SharedSums::new(f, tq);
+            // The tasks done so far, as `Group::need` bits.
+            let done = AtomicU64::new(0);
+            let per_task = crate::team::map(tasks, |s, task| {
+                let out = match task {
                     Task::Pairs((pairs, state, force)) => {
                         let owners = (owner, &interior[bounds[s] / 64..]);
                         match advance {
@@ -968,9 +1014,29 @@ impl ContactStore {
                         }
                     }
                     Task::Walls(state, walls) => vec![pass.walls((advance, implicit), state, walls)],
-                })
-            };
-            // The particles near a cut are gathered below, after the wall pairs.
+                };
+                // Publish this task's writes; run the groups it completes (each exactly once:
+                // one `fetch_or` completes a group's set).
+                let bit = seg.task_bit(s);
+                let before = done.fetch_or(bit, Ordering::AcqRel);
+                let now = before | bit;
+                for g in seg.groups.iter().filter(|g| g.need & !now == 0 && g.need & !before != 0) {
+                    // SAFETY (all three): the tasks that wrote what the group reads are done
+                    // (their `fetch_or`s were seen); its particles are owned by a segment that is
+                    // done or by none, and no other group has them; indices are the store's own.
+                    for &k in &seg.wall_pairs[g.walls.0 as usize..g.walls.1 as usize] {
+                        let pf = unsafe { wforce.get(k as usize) };
+                        unsafe { sums.add(wi[k as usize] as usize, -pf.on_j, pf.torque_i) };
+                    }
+                    for &a in &seg.mixed[g.mixed.0 as usize..g.mixed.1 as usize] {
+                        let own = &entries[start[a as usize] as usize..start[a as usize + 1] as usize];
+                        let (f, t) = unsafe { gather_forces(own, npairs2, |q| force.get(q), |k| wforce.get(k)) };
+                        unsafe { sums.set(a as usize, f, t) };
+                    }
+                }
+                out
+            });
+            debug_assert_eq!(done.into_inner(), seg.all_bits(), "every task ran and every group with it");
             per_task.into_iter().flatten().collect()
         } else {
             let chunks = self
@@ -1007,28 +1073,11 @@ impl ContactStore {
         // reversing it (unscaled, the pair would get the trapezoidal `(1 − hc)/(1 + hc)`, which
         // rebounds at large hc). The slip rate's gradient in this particle's (v, ω) is ∓(t, R_i)
         // on side i and ±(t, −R_j) on side j; only its outer product matters.
-        let gather = |a: usize, damping: Option<&mut SelfDamping>| {
-            let (mut f, mut tq) = (Vec2::ZERO, 0.0);
+        let gather = |a: usize, d: &mut SelfDamping| {
+            let own = &entries[start[a] as usize..start[a + 1] as usize];
+            let (f, tq) = gather_forces(own, npairs2, |q| force[q], |k| wforce[k]);
             let mut s = SelfDamping::default();
-            let with_damping = damping.is_some();
-            for &e in &entries[start[a] as usize..start[a + 1] as usize] {
-                if e < npairs2 {
-                    let pf = &force[(e >> 1) as usize];
-                    if e & 1 == 0 {
-                        f -= pf.on_j;
-                        tq += pf.torque_i;
-                    } else {
-                        f += pf.on_j;
-                        tq += pf.torque_j;
-                    }
-                } else {
-                    let pf = &wforce[(e - npairs2) as usize];
-                    f -= pf.on_j;
-                    tq += pf.torque_i;
-                }
-                if !with_damping {
-                    continue;
-                }
+            for &e in own {
                 let (rec, pd, arm, other) = if e < npairs2 {
                     let k = (e >> 1) as usize;
                     let (rec, pd) = (&record[k], &pdamp[k]);
@@ -1050,29 +1099,10 @@ impl ContactStore {
                     s.add(rec.normal, pd.eta_n * (gn + on) / gn, rec.normal.perp(), arm, pd.eta_s * (gt + ot) / gt);
                 }
             }
-            if let Some(d) = damping {
-                *d = s;
-            }
+            *d = s;
             (f, tq)
         };
         if !implicit {
-            // The wall pairs after all pairs, as in each particle's CSR entries; the particles
-            // near a segment cut (several threads) take their whole sum from the gather.
-            let (f, tq) = (&mut p.force[..n], &mut p.torque[..n]);
-            let (owner, mixed) = (&self.segments.owner, &self.segments.mixed);
-            for (pf, &a) in wforce.iter().zip(&self.wi) {
-                let a = a as usize;
-                if !fused && owner[a] == MIXED {
-                    continue;
-                }
-                f[a] -= pf.on_j;
-                tq[a] += pf.torque_i;
-            }
-            if !fused {
-                for &a in mixed {
-                    (f[a as usize], tq[a as usize]) = gather(a as usize, None);
-                }
-            }
             self.self_damping.clear();
             return sum;
         }
@@ -1086,7 +1116,7 @@ impl ContactStore {
             .collect();
         crate::team::map(chunks, |c, ((f_out, t_out), d_out)| {
             for q in 0..f_out.len() {
-                (f_out[q], t_out[q]) = gather(c * CHUNK + q, Some(&mut d_out[q]));
+                (f_out[q], t_out[q]) = gather(c * CHUNK + q, &mut d_out[q]);
             }
         });
         sum
