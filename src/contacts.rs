@@ -263,14 +263,15 @@ enum Task<'a, P> {
 
 /// The force and torque on a particle from its CSR entries `own`, in their order: its pairs
 /// (entry `2q` as pair q's first particle, `2q + 1` as its second), then its wall pairs (entry
-/// `npairs2 + k`), read through `pair(q)` and `wall(k)`. The one place these additions are
+/// `npairs2 + k`), read through `pair(q)` and `wall(k)`; `each(e)` after each entry (the
+/// semi-implicit update's dashpots, in the same pass). The one place these additions are
 /// written, so every way of summing a particle adds the same terms in the same order.
 #[inline(always)]
 fn gather_forces(
     own: &[u32],
     npairs2: u32,
-    pair: impl Fn(usize) -> PairForce,
-    wall: impl Fn(usize) -> PairForce,
+    (pair, wall): (impl Fn(usize) -> PairForce, impl Fn(usize) -> PairForce),
+    mut each: impl FnMut(u32),
 ) -> (Vec2, f64) {
     let (mut f, mut tq) = (Vec2::ZERO, 0.0);
     for &e in own {
@@ -288,6 +289,7 @@ fn gather_forces(
             f -= pf.on_j;
             tq += pf.torque_i;
         }
+        each(e);
     }
     (f, tq)
 }
@@ -1030,7 +1032,8 @@ impl ContactStore {
                     }
                     for &a in &seg.mixed[g.mixed.0 as usize..g.mixed.1 as usize] {
                         let own = &entries[start[a as usize] as usize..start[a as usize + 1] as usize];
-                        let (f, t) = unsafe { gather_forces(own, npairs2, |q| force.get(q), |k| wforce.get(k)) };
+                        let (f, t) =
+                            unsafe { gather_forces(own, npairs2, (|q| force.get(q), |k| wforce.get(k)), |_| {}) };
                         unsafe { sums.set(a as usize, f, t) };
                     }
                 }
@@ -1075,9 +1078,8 @@ impl ContactStore {
         // on side i and ±(t, −R_j) on side j; only its outer product matters.
         let gather = |a: usize, d: &mut SelfDamping| {
             let own = &entries[start[a] as usize..start[a + 1] as usize];
-            let (f, tq) = gather_forces(own, npairs2, |q| force[q], |k| wforce[k]);
             let mut s = SelfDamping::default();
-            for &e in own {
+            let (f, tq) = gather_forces(own, npairs2, (|q| force[q], |k| wforce[k]), |e| {
                 let (rec, pd, arm, other) = if e < npairs2 {
                     let k = (e >> 1) as usize;
                     let (rec, pd) = (&record[k], &pdamp[k]);
@@ -1098,7 +1100,7 @@ impl ContactStore {
                     };
                     s.add(rec.normal, pd.eta_n * (gn + on) / gn, rec.normal.perp(), arm, pd.eta_s * (gt + ot) / gt);
                 }
-            }
+            });
             *d = s;
             (f, tq)
         };
