@@ -15,8 +15,6 @@
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicU64, Ordering};
 
-use rayon::prelude::*;
-
 use crate::boundary::Walls;
 use crate::contact::{linear_spring_dashpot, ContactLaw, Damping, KernelInput, KernelOutput, KernelParams};
 use crate::geometry::{disc_disc, disc_segment, ContactGeometry};
@@ -38,11 +36,6 @@ mod lanes {
 
 /// Work items per parallel task: fixed, so reductions have the same shape for any thread count.
 pub const CHUNK: usize = 1024;
-
-/// The fewest chunks a rayon loop (the coordination bound at a rebuild) hands to another thread:
-/// below it waking rayon's pool costs more than the loop. The per-step loops run on `team`,
-/// whose workers are awake. Only the split changes, never the chunks: results stay bit-identical.
-pub const MIN_CHUNKS_PER_TASK: usize = 4;
 
 /// What the force on a pair does to its two bodies (hot: read by the gather).
 #[derive(serde::Serialize, serde::Deserialize, Clone, Copy, Debug, Default, PartialEq)]
@@ -847,46 +840,44 @@ impl ContactStore {
         if start.len() != p.len() + 1 {
             return (f64::INFINITY, 0);
         }
-        let per_chunk: Vec<(f64, u64)> = p
-            .mass_kg
-            .par_chunks(CHUNK)
-            .with_min_len(MIN_CHUNKS_PER_TASK)
-            .enumerate()
-            .map(|(ci, chunk)| {
-                let mut best = (f64::INFINITY, 0u64);
-                for a in ci * CHUNK..ci * CHUNK + chunk.len() {
-                    let (mut stiff, mut damp) = (0.0, 0.0);
-                    let ma = p.mass_kg[a];
-                    for &e in &entries[start[a] as usize..start[a + 1] as usize] {
-                        let (law, mb) = if e < npairs2 {
-                            let k = (e >> 1) as usize;
-                            let b = if e & 1 == 0 { self.j[k] } else { self.i[k] } as usize;
-                            (laws.pair(p.material[a], p.material[b]), p.mass_kg[b])
-                        } else {
-                            let seg = walls.segments[self.wseg[(e - npairs2) as usize] as usize];
-                            (laws.wall(p.material[a], walls.groups[seg.group as usize].material), f64::INFINITY)
-                        };
-                        let reduced = if mb.is_finite() { ma * mb / (ma + mb) } else { ma };
-                        let k = law.resolve(reduced);
-                        let w = 1.0 / ma + 1.0 / (ma * mb).sqrt();
-                        stiff += k.kn * w;
-                        damp += dashpot.limit_damping(k.eta_n) * w;
-                        if k.mu > 0.0 {
-                            stiff += 3.0 * k.ks * w;
-                            damp += 3.0 * dashpot.limit_damping(k.eta_s) * w;
-                        }
-                    }
-                    if stiff > 0.0 {
-                        // `mode_limit_s` with unit mass: the sums are already per unit mass.
-                        let dt = crate::integrate::mode_limit_s(stiff, damp, 1.0);
-                        if dt < best.0 {
-                            best = (dt, p.id[a]);
-                        }
+        // On the team, as the step's loops are: its worker spins between them, and a rayon
+        // loop here would share the second core with it.
+        let n = p.len();
+        let per_chunk: Vec<(f64, u64)> = crate::team::map((0..n.div_ceil(CHUNK)).collect(), |_, ci: usize| {
+            let mut best = (f64::INFINITY, 0u64);
+            for a in ci * CHUNK..((ci + 1) * CHUNK).min(n) {
+                let (mut stiff, mut damp) = (0.0, 0.0);
+                let ma = p.mass_kg[a];
+                let inv_ma = 1.0 / ma;
+                for &e in &entries[start[a] as usize..start[a + 1] as usize] {
+                    let (law, mb) = if e < npairs2 {
+                        let k = (e >> 1) as usize;
+                        let b = if e & 1 == 0 { self.j[k] } else { self.i[k] } as usize;
+                        (laws.pair(p.material[a], p.material[b]), p.mass_kg[b])
+                    } else {
+                        let seg = walls.segments[self.wseg[(e - npairs2) as usize] as usize];
+                        (laws.wall(p.material[a], walls.groups[seg.group as usize].material), f64::INFINITY)
+                    };
+                    // The reduced mass only where the damping model needs it.
+                    let k = law.resolve_with(|| if mb.is_finite() { ma * mb / (ma + mb) } else { ma });
+                    let w = inv_ma + 1.0 / (ma * mb).sqrt();
+                    stiff += k.kn * w;
+                    damp += dashpot.limit_damping(k.eta_n) * w;
+                    if k.mu > 0.0 {
+                        stiff += 3.0 * k.ks * w;
+                        damp += 3.0 * dashpot.limit_damping(k.eta_s) * w;
                     }
                 }
-                best
-            })
-            .collect();
+                if stiff > 0.0 {
+                    // `mode_limit_s` with unit mass: the sums are already per unit mass.
+                    let dt = crate::integrate::mode_limit_s(stiff, damp, 1.0);
+                    if dt < best.0 {
+                        best = (dt, p.id[a]);
+                    }
+                }
+            }
+            best
+        });
         per_chunk.into_iter().fold((f64::INFINITY, 0), |a, b| if b.0 < a.0 { b } else { a })
     }
 
