@@ -21,7 +21,7 @@ fn examples() -> PathBuf {
 }
 
 struct Run {
-    dir: PathBuf,
+    dir: common::Scratch,
     world: World,
     analysis: Analysis,
 }

@@ -446,7 +446,8 @@ fn the_foxglove_channel_draws_every_particles_frame_and_changes_no_table() {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         let (_, r) = pool.install(|| run_logged(DEPOSITION, &with, &dir, true));
         r.unwrap();
-        logs.push((dir.clone(), messages(&dir.join("run.mcap"))));
+        let msgs = messages(&dir.join("run.mcap"));
+        logs.push((dir, msgs));
     }
     assert!(logs[0].1 == logs[1].1, "messages differ between 1 and 2 threads");
     let (dir, msgs) = &logs[0];

@@ -46,13 +46,38 @@ pub fn mass(r: f64) -> f64 {
     RHO * std::f64::consts::PI * r * r
 }
 
-/// A fresh, empty scratch directory for one test (under the system temp dir).
+/// A fresh, empty scratch directory for one test (under the system temp dir), removed when
+/// the test lets go of it — unless the test is failing, so what it wrote can be looked at.
 #[allow(dead_code)]
-pub fn scratch(name: &str) -> std::path::PathBuf {
+pub fn scratch(name: &str) -> Scratch {
     let d = std::env::temp_dir().join(format!("crushdem-test-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).expect("scratch dir");
-    d
+    Scratch(d)
+}
+
+/// `scratch`'s directory: a path, removed on drop unless the thread is panicking.
+pub struct Scratch(std::path::PathBuf);
+
+impl std::ops::Deref for Scratch {
+    type Target = std::path::Path;
+    fn deref(&self) -> &std::path::Path {
+        &self.0
+    }
+}
+
+impl AsRef<std::path::Path> for Scratch {
+    fn as_ref(&self) -> &std::path::Path {
+        &self.0
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        if !std::thread::panicking() {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
 }
 
 /// The default deposition scene, shortened, as a string.
@@ -105,15 +130,19 @@ pub fn read_parquet(path: &std::path::Path) -> arrow_array::RecordBatch {
 /// The small specimen of `examples/shear_small_specimen.toml`, prepared once per test binary and
 /// saved as a real specimen file (what the shear scenes' `particles.specimen` reads).
 pub fn small_specimen_file() -> &'static std::path::PathBuf {
-    static FILE: std::sync::OnceLock<std::path::PathBuf> = std::sync::OnceLock::new();
-    FILE.get_or_init(|| {
-        let examples = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("examples");
-        let scene = crushdem::scene::Scene::from_file(&examples.join("shear_small_specimen.toml"), &[]).unwrap();
-        let mut w = scene.world;
-        crushdem::stages::run(&mut w, &scene.stages, &mut crushdem::sink::NullSink).unwrap();
-        let path = scratch("small-specimen").join("specimen.parquet");
-        let provenance = serde_json::json!({ "spec": scene.specimen.unwrap().spec.describe() });
-        crushdem::specimen_file::write(&path, &w, &provenance).unwrap();
-        path
-    })
+    // The directory lives as long as the test process (a static is never dropped).
+    static FILE: std::sync::OnceLock<(Scratch, std::path::PathBuf)> = std::sync::OnceLock::new();
+    &FILE
+        .get_or_init(|| {
+            let examples = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("examples");
+            let scene = crushdem::scene::Scene::from_file(&examples.join("shear_small_specimen.toml"), &[]).unwrap();
+            let mut w = scene.world;
+            crushdem::stages::run(&mut w, &scene.stages, &mut crushdem::sink::NullSink).unwrap();
+            let dir = scratch("small-specimen");
+            let path = dir.join("specimen.parquet");
+            let provenance = serde_json::json!({ "spec": scene.specimen.unwrap().spec.describe() });
+            crushdem::specimen_file::write(&path, &w, &provenance).unwrap();
+            (dir, path)
+        })
+        .1
 }
