@@ -375,9 +375,47 @@ impl<'a> PairPass<'a> {
 
     /// Segment `s`'s pairs: each pair's force added straight into those of its particles that
     /// `s` owns, and into `force[q]` when one of them is not (a segment starts at a chunk);
-    /// `interior` is the segment's words of `Segments::interior`.
+    /// `interior` is the segment's words of `Segments::interior`, `whole` its chunks' flags of
+    /// `Segments::whole`. A whole chunk (most) adds every pair as one thread does, without
+    /// looking at the bits (they were ≈ 4 % of the segment path's time per pair).
     #[inline(never)]
     fn segment<const ADVANCE: bool>(
+        self,
+        s: u32,
+        (pi, pj): (&[u32], &[u32]),
+        (record, spring): (&mut [PairRecord], &mut [f64]),
+        force: &mut [PairForce],
+        (owner, interior, whole): (&[u32], &[u64], &[bool]),
+        out: &SharedSums,
+    ) -> Vec<ForceSummary> {
+        let npairs = pi.len();
+        let (pj, record, spring, force) =
+            (&pj[..npairs], &mut record[..npairs], &mut spring[..npairs], &mut force[..npairs]);
+        let mut sums = Vec::with_capacity(npairs.div_ceil(CHUNK));
+        for (c, first) in (0..npairs).step_by(CHUNK).enumerate() {
+            let end = (first + CHUNK).min(npairs);
+            let pairs = (&pi[first..end], &pj[first..end]);
+            let state = (&mut record[first..end], &mut spring[first..end]);
+            let chunk = if whole[c] {
+                // SAFETY: s owns both particles of every pair of the chunk (`whole`), and
+                // a, b < n, the sums' length (`by_chunks`).
+                self.by_chunks::<ADVANCE, false>(pairs, state, |_, a, b, pf, _| unsafe {
+                    out.add(a, -pf.on_j, pf.torque_i);
+                    out.add(b, pf.on_j, pf.torque_j);
+                })
+            } else {
+                let words = &interior[first / 64..end.div_ceil(64)];
+                self.mixed_chunk::<ADVANCE>(s, pairs, state, &mut force[first..end], (owner, words), out)
+            };
+            sums.extend(chunk);
+        }
+        sums
+    }
+
+    /// One chunk of `segment` with pairs of particles it does not own: each pair's bit of
+    /// `interior` says whether both are the segment's (then no owner is looked up).
+    #[inline(never)]
+    fn mixed_chunk<const ADVANCE: bool>(
         self,
         s: u32,
         pairs: (&[u32], &[u32]),
@@ -649,6 +687,12 @@ impl ContactStore {
     pub fn pair_count(&self) -> usize {
         self.i.len()
     }
+    /// The multi-thread explicit evaluation's segments as the last one made them (tests and
+    /// benches look at which chunks took which path).
+    pub fn segments(&self) -> &Segments {
+        &self.segments
+    }
+
     pub fn wall_pair_count(&self) -> usize {
         self.wi.len()
     }
@@ -991,7 +1035,7 @@ impl ContactStore {
             let wall_state = WallState { force: unsafe { wforce.slice(0, self.wi.len()) }, ..wall_state };
             tasks.push(Task::Walls(wall_state, walls));
             let seg = &self.segments;
-            let (owner, interior, bounds) = (&seg.owner[..], &seg.interior[..], &seg.bounds[..]);
+            let (owner, interior, whole, bounds) = (&seg.owner[..], &seg.interior[..], &seg.whole[..], &seg.bounds[..]);
             let (start, entries, wi) = (&self.start[..], &self.entries[..], &self.wi[..]);
             let npairs2 = 2 * pi.len() as u32;
             let sums = SharedSums::new(f, tq);
@@ -1000,7 +1044,7 @@ impl ContactStore {
             let per_task = crate::team::map(tasks, |s, task| {
                 let out = match task {
                     Task::Pairs((pairs, state, force)) => {
-                        let owners = (owner, &interior[bounds[s] / 64..]);
+                        let owners = (owner, &interior[bounds[s] / 64..], &whole[bounds[s] / CHUNK..]);
                         match advance {
                             true => pass.segment::<true>(s as u32, pairs, state, force, owners, &sums),
                             false => pass.segment::<false>(s as u32, pairs, state, force, owners, &sums),

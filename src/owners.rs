@@ -64,6 +64,8 @@ pub struct Segments {
     /// so its task adds without looking their owners up. Segments start at whole chunks, so
     /// a segment's pairs start at a whole word.
     pub interior: Vec<u64>,
+    /// Per chunk of pairs: every pair of it is interior.
+    pub whole: Vec<bool>,
 }
 
 impl Segments {
@@ -122,6 +124,11 @@ impl Segments {
                 }
             }
         }
+        self.whole.clear();
+        self.whole.extend((0..chunks).map(|c| {
+            let (first, end) = (c * CHUNK, ((c + 1) * CHUNK).min(npairs));
+            (first..end).all(|q| self.interior[q / 64] >> (q % 64) & 1 != 0)
+        }));
 
         // A particle near a cut waits for its segments, and for the wall task if it has walls.
         for &a in wi {

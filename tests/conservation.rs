@@ -94,14 +94,16 @@ fn bits(w: &World) -> Vec<u64> {
 #[test]
 fn state_is_bit_identical_for_one_and_two_threads() {
     // Enough discs and pairs to span several parallel chunks: under explicit dashpots several
-    // threads then cut the pairs into segments, and the discs near a cut are gathered. The
-    // pair loop one pair at a time (`scalar_loop`) gives the bits of its eight-lane form.
-    let go = |threads: usize, dashpot: crushdem::integrate::Dashpot, scalar_loop: bool| {
+    // threads then cut the pairs into segments, and the discs near a cut are gathered; a
+    // segment's chunks far from its cuts take the path without owner bits (both are checked to
+    // have run). The pair loop one pair at a time (`scalar_loop`) gives the bits of its
+    // eight-lane form.
+    let go = |threads: usize, dashpot: crushdem::integrate::Dashpot, scalar_loop: bool, (nx, steps): (usize, u64)| {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         pool.install(|| {
             // A jammed box: discs start overlapping their neighbours, so thousands of
             // frictional contacts stay closed through the run.
-            let mut w = deposition(60, 40, 9, 0.5, 0.56);
+            let mut w = deposition(nx, 40, 9, 0.5, 0.56);
             w.contacts.scalar_loop = scalar_loop;
             w.time_step.dashpot = dashpot;
             w.gravity_m_s2 = Vec2::new(0.0, -9.81);
@@ -112,18 +114,27 @@ fn state_is_bit_identical_for_one_and_two_threads() {
                 group: g,
             });
             let mut st = stage("deposit", 1.0);
-            st.max_steps = Some(3000);
+            st.max_steps = Some(steps);
             run(&mut w, &[st], &mut NullSink).unwrap();
             assert!(w.contacts.pair_count() > 2 * crushdem::contacts::CHUNK, "{} pairs", w.contacts.pair_count());
+            if nx > 60 && threads > 1 {
+                let whole = &w.contacts.segments().whole;
+                assert!(whole.contains(&true) && whole.contains(&false), "chunks whole: {whole:?}");
+            }
             bits(&w)
         })
     };
-    for dashpot in [crushdem::integrate::Dashpot::Explicit, crushdem::integrate::Dashpot::SemiImplicit] {
-        let one = go(1, dashpot, true);
+    // Both schemes long enough for many rebuilds; the explicit one again on a box twice as
+    // wide, whose segments span several chunks, for fewer steps.
+    let explicit = crushdem::integrate::Dashpot::Explicit;
+    let cases =
+        [(explicit, (60, 3000)), (crushdem::integrate::Dashpot::SemiImplicit, (60, 3000)), (explicit, (120, 600))];
+    for (dashpot, size) in cases {
+        let one = go(1, dashpot, true, size);
         for threads in [1, 2, 3] {
             assert!(
-                one == go(threads, dashpot, false),
-                "scalar loop on 1 thread, lanes on {threads} diverged ({dashpot:?})"
+                one == go(threads, dashpot, false, size),
+                "scalar loop on 1 thread, lanes on {threads} diverged ({dashpot:?}, {size:?})"
             );
         }
     }
