@@ -85,6 +85,15 @@ fn check(scene: &str, sets: &[&str], stops: &[u64]) {
         }
     }
     assert!(!split.join("run.mcap.partial").exists());
+    // Each process's timing counts its own steps: the last one's from the checkpoint it resumed.
+    let timing = |d: &std::path::Path| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(d.join("timing.json")).unwrap()).unwrap()
+    };
+    let (tw, ts) = (timing(&whole), timing(&split));
+    let (first, last_stop) = (ts["first_step"].as_u64().unwrap(), *stops.last().unwrap());
+    assert_eq!(tw["first_step"], 0);
+    assert!(first > 0 && first <= last_stop, "resumed from step {first}, stopped at {last_stop}");
+    assert_eq!(first + ts["steps"].as_u64().unwrap(), tw["steps"].as_u64().unwrap());
     let kept = std::fs::read_dir(split.join("checkpoints")).unwrap().count();
     assert_eq!(kept, 2, "the newest two checkpoints are kept");
 }

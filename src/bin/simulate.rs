@@ -415,7 +415,7 @@ fn real_main() -> Result<i32> {
         last_stage: p.stage_count - 1,
         captured: None,
     });
-    let t0 = Instant::now();
+    let (t0, step0) = (Instant::now(), scene.world.step);
     let result = {
         let mut sinks = Tee(vec![&mut progress, &mut logger]);
         if let Some(c) = capture.as_mut() {
@@ -428,8 +428,8 @@ fn real_main() -> Result<i32> {
         let _ = std::fs::remove_file(run_dir.join("run.mcap.partial"));
     }
     let wall = t0.elapsed().as_secs_f64();
-    summary(&scene, wall, &run_dir, &names, &logger.stats);
-    write_timing(&run_dir, &scene, wall);
+    summary(&scene, (wall, step0), &run_dir, &names, &logger.stats);
+    write_timing(&run_dir, &scene, (wall, step0));
     if let (Ok(_), Some(SpecimenCapture { captured: Some((report, world)), spec, .. })) = (&result, &capture) {
         print_specimen(report);
         if let Err(e) = report.check(spec) {
@@ -524,22 +524,31 @@ fn print_specimen(r: &SpecimenReport) {
     println!("                passing (specimen/target): {}", sieve.join("  "));
 }
 
-/// Wall-clock facts of the run, kept beside (not in) the log so the log stays bit-identical.
-fn write_timing(dir: &Path, scene: &Scene, wall_s: f64) {
+/// Wall-clock facts of the run, kept beside (not in) the log so the log stays bit-identical:
+/// this process's wall time and the steps it took (a resumed run's from its checkpoint's step,
+/// `first_step`), so the rate is this process's.
+fn write_timing(dir: &Path, scene: &Scene, (wall_s, first_step): (f64, u64)) {
     let w = &scene.world;
     let t = serde_json::json!({
         "wall_s": wall_s,
         "threads": rayon::current_num_threads(),
-        "steps": w.step,
+        "first_step": first_step,
+        "steps": w.step.saturating_sub(first_step),
         "particles": w.particles.len(),
-        "particle_steps_per_s": w.step as f64 * w.particles.len() as f64 / wall_s.max(1e-9),
+        "particle_steps_per_s": w.step.saturating_sub(first_step) as f64 * w.particles.len() as f64 / wall_s.max(1e-9),
     });
     if let Err(e) = std::fs::write(dir.join("timing.json"), format!("{t:#}\n")) {
         eprintln!("warning: cannot write timing.json: {e}");
     }
 }
 
-fn summary(scene: &Scene, wall_s: f64, run_dir: &Path, logs: &[&str], stats: &crushdem::log::logger::LogStats) {
+fn summary(
+    scene: &Scene,
+    (wall_s, first_step): (f64, u64),
+    run_dir: &Path,
+    logs: &[&str],
+    stats: &crushdem::log::logger::LogStats,
+) {
     let w = &scene.world;
     let e = &w.energy;
     let (have, put_in) = measure::energy_balance(w);
@@ -555,10 +564,11 @@ fn summary(scene: &Scene, wall_s: f64, run_dir: &Path, logs: &[&str], stats: &cr
         "steps           {}   simulated {:.4e} s   Δt {:.3e} s (limit {:.3e} s, {:?})",
         w.step, w.time_s, w.dt_s, w.limit.dt_s, w.limit.mode
     );
+    let resumed = if first_step > 0 { format!("   (this process: from step {first_step})") } else { String::new() };
     println!(
-        "wall time       {:.2} s   {:.3e} particle-steps/s   {} neighbour rebuilds",
+        "wall time       {:.2} s   {:.3e} particle-steps/s   {} neighbour rebuilds{resumed}",
         wall_s,
-        w.step as f64 * w.particles.len() as f64 / wall_s.max(1e-9),
+        w.step.saturating_sub(first_step) as f64 * w.particles.len() as f64 / wall_s.max(1e-9),
         w.verlet.rebuilds
     );
     println!(
