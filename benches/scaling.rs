@@ -8,7 +8,7 @@
 //! ratio moves by ±10 %. Here both worlds start from one state and stay bit-identical (the same
 //! rebuilds at the same steps), so each pair of blocks does the same work.
 //!
-//! `cargo bench --bench scaling` (`SCALING_REPS` pairs of blocks, default 60; `SCALING_THREADS`
+//! `cargo bench --bench scaling` (`SCALING_REPS` pairs of blocks, default 20; `SCALING_THREADS`
 //! the second pool's size, default 2).
 
 mod common;
@@ -17,9 +17,12 @@ use std::time::Instant;
 
 use common::packing;
 
-/// Steps per block: ≈ 0.05–0.1 s of one thread (short, so that both of a pair see the same load).
+/// Steps per block: ≈ 0.3 s of one thread. Shorter blocks see more nearly the load their pair
+/// sees, but 100-step blocks at 20 000 discs gave two threads ≈ 7 % less than whole-process runs
+/// minutes apart (5.07 against 5.48e7): the likely cause is the second core, idle through each
+/// one-thread block, being slow to come back.
 fn block_steps(n: usize) -> u64 {
-    (2e6 / n as f64).round().max(10.0) as u64
+    (1e7 / n as f64).round().max(10.0) as u64
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -40,7 +43,7 @@ fn quartiles(mut v: Vec<f64>) -> (f64, f64) {
 
 fn main() {
     let env = |k: &str, d: usize| std::env::var(k).ok().and_then(|s| s.parse().ok()).unwrap_or(d);
-    let reps = env("SCALING_REPS", 60).max(1);
+    let reps = env("SCALING_REPS", 20).max(1);
     let threads = env("SCALING_THREADS", 2).max(2);
     let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("a one-thread pool");
     let many = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("a pool");
