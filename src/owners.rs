@@ -12,9 +12,11 @@
 //!
 //! Those last additions are `Group`s, each waiting for the tasks it reads: a particle near a cut
 //! for the segments it has pairs in, a wall pair for the wall task and its particle's segment.
-//! The task that completes a group's set runs it at once, so most of them run while the other
-//! thread is still busy instead of after the loop on one thread (they were ≈ 5 % of a two-thread
-//! step at 20 000 discs).
+//! The task that completes a group's set runs it at once, while the other thread may still be
+//! busy, instead of the main thread after the loop (≈ 12–17 µs a step alone at 20 000 discs;
+//! two threads +4.8 % at 2 000 discs, +0.3 % at 20 000, where the work moved to whichever thread
+//! finishes last). A chunk of pairs none of whose particles is near a cut (`whole`) adds as one
+//! thread does, without the per-pair `interior` bit.
 
 use crate::contacts::CHUNK;
 use crate::math::Vec2;
