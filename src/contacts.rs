@@ -1098,8 +1098,13 @@ impl ContactStore {
         };
 
         let sum = sums.into_iter().fold(ForceSummary::default(), ForceSummary::merge);
-        // Gather: each particle sums its own contacts in pair order — forces and, for the
-        // semi-implicit update, its own dashpot matrix in the same pass over its contacts.
+        if !implicit {
+            // Every sum is complete: added in the pair loops, the wall pass and the groups.
+            self.self_damping.clear();
+            return sum;
+        }
+        // Semi-implicit: every particle gathered, each summing its own contacts in pair order —
+        // forces and its own dashpot matrix in the same pass over its contacts.
         let npairs2 = 2 * self.i.len() as u32;
         let (start, entries, force, wforce) = (&self.start, &self.entries, &self.force, &self.wforce);
         let (record, pdamp, wrecord, wdamp) = (&self.record, &self.pdamp, &self.wrecord, &self.wdamp);
@@ -1139,11 +1144,6 @@ impl ContactStore {
             *d = s;
             (f, tq)
         };
-        if !implicit {
-            self.self_damping.clear();
-            return sum;
-        }
-        // Semi-implicit: every particle gathered, with its own dashpot matrix.
         self.self_damping.resize(inv_m.len(), SelfDamping::default());
         let chunks: Vec<_> = p
             .force

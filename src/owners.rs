@@ -138,41 +138,27 @@ impl Segments {
                 seen[a as usize] |= WALLS_BIT;
             }
         }
-        let mut mixed: Vec<(u64, u32)> =
-            (0..n as u32).filter(|&k| self.owner[k as usize] == MIXED).map(|k| (seen[k as usize], k)).collect();
-        mixed.sort_unstable();
         // The other wall pairs wait for the wall task and their particle's owner (if any).
-        let need_of_wall = |k: usize| match self.owner[wi[k] as usize] {
-            NONE => WALLS_BIT,
-            s => WALLS_BIT | 1 << s,
-        };
-        let mut walls: Vec<(u64, u32)> = (0..wi.len())
-            .filter(|&k| self.owner[wi[k] as usize] != MIXED)
-            .map(|k| (need_of_wall(k), k as u32))
-            .collect();
-        walls.sort_unstable();
+        // Items as (need, is a wall pair, index): sorted, each need's run is one group, its
+        // particles and its wall pairs each ascending.
+        let mixed = (0..n as u32).filter(|&k| self.owner[k as usize] == MIXED).map(|k| (seen[k as usize], false, k));
+        let walls = (0..wi.len() as u32).filter_map(|k| match self.owner[wi[k as usize] as usize] {
+            MIXED => None,
+            NONE => Some((WALLS_BIT, true, k)),
+            s => Some((WALLS_BIT | 1 << s, true, k)),
+        });
+        let mut items: Vec<(u64, bool, u32)> = mixed.chain(walls).collect();
+        items.sort_unstable();
         self.mixed.clear();
         self.wall_pairs.clear();
         self.groups.clear();
-        let (mut m, mut w) = (mixed.iter().peekable(), walls.iter().peekable());
-        loop {
-            let need = match (m.peek(), w.peek()) {
-                (None, None) => break,
-                (Some(a), Some(b)) => a.0.min(b.0),
-                (Some(a), None) => a.0,
-                (None, Some(b)) => b.0,
-            };
+        for run in items.chunk_by(|a, b| a.0 == b.0) {
             let (m0, w0) = (self.mixed.len() as u32, self.wall_pairs.len() as u32);
-            while let Some(&&(_, k)) = m.peek().filter(|e| e.0 == need) {
-                self.mixed.push(k);
-                m.next();
-            }
-            while let Some(&&(_, k)) = w.peek().filter(|e| e.0 == need) {
-                self.wall_pairs.push(k);
-                w.next();
+            for &(_, is_wall, k) in run {
+                if is_wall { &mut self.wall_pairs } else { &mut self.mixed }.push(k);
             }
             let (m1, w1) = (self.mixed.len() as u32, self.wall_pairs.len() as u32);
-            self.groups.push(Group { need, walls: (w0, w1), mixed: (m0, m1) });
+            self.groups.push(Group { need: run[0].0, walls: (w0, w1), mixed: (m0, m1) });
         }
     }
 }
