@@ -150,6 +150,27 @@ pub fn linear_spring_dashpot(inp: &KernelInput, p: &KernelParams) -> KernelOutpu
     let (v_t, s0) = (inp.slip_m_s, inp.spring_n);
     let trial = s0 - p.ks * v_t * inp.dt_s;
     let limit = p.mu * elastic_n;
+    // An evaluation without a step (a run's start, a stage that changes the laws, the
+    // re-evaluation after a breakage) gives the spring no increment, so the spring test alone
+    // would call a sliding contact stuck and add the full dashpot to it (hundreds of times
+    // μF_n for a disc sliding on a floor). There the cap holds for spring and dashpot together,
+    // as LAMMPS's: over the cap the contact slides at ±μk_nδ, the side its total force pushes.
+    if inp.dt_s == 0.0 {
+        let total = trial - p.eta_s * v_t;
+        if total.abs() > limit {
+            let s = limit.copysign(total);
+            return KernelOutput {
+                normal_n: normal,
+                tangential_n: s,
+                spring_n: s,
+                sliding: true,
+                damping_n,
+                spring_energy_change_j: (s * s - s0 * s0) / (2.0 * p.ks),
+                eta_n_eff,
+                eta_s_eff: 0.0,
+            };
+        }
+    }
     // The spring's energy change (s² − s0²)/2k_s: while it sticks s − s0 = −k_s v_t Δt, so
     // the change is −v_t Δt (s + s0)/2 with no division (the hot loop's most expensive op).
     let (spring, tangential, sliding, eta_s_eff, spring_energy_change_j) = if trial.abs() > limit {
@@ -217,6 +238,27 @@ mod tests {
         assert_eq!(out.tangential_n, -0.5 * 1e6 * 1e-4);
         // The spring gave up energy (from 80 N to the 50 N cap): dissipated, with the slip's work.
         assert!(out.spring_energy_change_j < 0.0);
+    }
+
+    #[test]
+    fn an_evaluation_without_a_step_keeps_the_coulomb_cap() {
+        let p = params();
+        let at_rest = |slip: f64, spring: f64| KernelInput { dt_s: 0.0, ..input(1e-4, 0.0, slip, spring) };
+        let cap = 0.5 * 1e6 * 1e-4;
+        // A disc sliding with no history yet (a run's start): the dashpot alone, 5 N·s/m × 30 m/s =
+        // 3 μk_nδ, is capped, against the slip.
+        let out = linear_spring_dashpot(&at_rest(30.0, 0.0), &p);
+        assert!(out.sliding);
+        assert_eq!((out.tangential_n, out.spring_n, out.eta_s_eff), (-cap, -cap, 0.0));
+        // A contact that was sliding (its spring at the cap) and still slips: it stays at the cap
+        // instead of gaining the dashpot on top.
+        let out = linear_spring_dashpot(&at_rest(0.01, -cap), &p);
+        assert!(out.sliding);
+        assert_eq!(out.tangential_n, -cap);
+        // Below the cap, spring and dashpot as ever; the spring takes no increment.
+        let out = linear_spring_dashpot(&at_rest(0.01, -10.0), &p);
+        assert!(!out.sliding);
+        assert_eq!((out.spring_n, out.tangential_n), (-10.0, -10.0 - 5.0 * 0.01));
     }
 
     #[test]

@@ -963,7 +963,9 @@ impl ContactStore {
             // One law with constant dashpots (the study): resolved once, not per pair (the
             // table lookup and the match on the damping model were ~3 % of a step).
             uniform: laws.uniform(),
-            lanes: !self.scalar_loop && lanes::available(n),
+            // An evaluation without a step is rare (a run's start, a breakage) and takes the
+            // kernel's cap on spring and dashpot together, which the lanes leave out.
+            lanes: advance && !self.scalar_loop && lanes::available(n),
             spring_dt,
             kick_s,
         }

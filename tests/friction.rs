@@ -125,3 +125,97 @@ fn sliding_disc_settles_into_rolling() {
     let lost = w.energy.dissipated_tangential_j;
     assert!((lost / (m * v0 * v0 / 6.0) - 1.0).abs() < 2e-2, "friction dissipated {lost} J");
 }
+
+/// A disc of radius R sliding at `v0` on the floor at its static overlap, under gravity, with
+/// the study's dashpots (η_s = 1.6e3 N·s/m: at 1 m/s the dashpot alone is ≈ 2 000 μF_n).
+fn sliding_on_the_floor(w: &mut crushdem::world::World, x: f64, v0: f64) -> u64 {
+    let m = mass(R);
+    disc(w, Vec2::new(x, R - m * 9.81 / KN), R, Vec2::new(v0, 0.0), 0.0)
+}
+
+#[test]
+fn a_disc_sliding_at_a_runs_start_feels_only_coulomb_friction() {
+    for eta_n in [0.0, 2.7e3] {
+        let mut w = floor_world(KN / 3.0, 0.4, eta_n, 1.6e3);
+        w.gravity_m_s2 = Vec2::new(0.0, -9.81);
+        sliding_on_the_floor(&mut w, 0.0, 1.0);
+        // The forces a run starts from (no step yet): the tangential force is μ k_n δ against the slip.
+        crushdem::stages::run(&mut w, &[], &mut NullSink).unwrap();
+        let c = w.contacts.wrecord[0];
+        assert!(c.active && c.sliding, "the disc slides on the floor");
+        let cap = 0.4 * KN * c.overlap_m;
+        assert!((c.tangential_n.abs() - cap).abs() <= 1e-12 * cap, "|F_t| = {} against μk_nδ = {cap}", c.tangential_n.abs());
+        // Against the slip: the floor pushes the disc back (the force on the wall is along +x).
+        assert!(c.on_j().x > 0.0);
+        // The first step decelerates it by μ g over the first half-step kick, within one step's
+        // change of the overlap (δ moves by less than v_y Δt = 0 here).
+        let v0 = w.particles.v[0].x;
+        step(&mut w).unwrap();
+        let dv = v0 - w.particles.v[0].x;
+        let expected = 0.4 * 9.81 * 0.5 * w.dt_s;
+        assert!((dv / expected - 1.0).abs() < 1e-6, "Δv = {dv}, expected μ g Δt/2 = {expected}");
+    }
+}
+
+/// Records the sliding disc's velocity at every step, and the steps of breakages.
+struct Track(u64, Vec<(u64, f64)>, Vec<u64>);
+
+impl crushdem::sink::EventSink for Track {
+    fn step_done(&mut self, w: &crushdem::world::World) -> crushdem::sink::SinkResult {
+        let k = w.particles.id.iter().position(|&id| id == self.0).expect("the sliding disc");
+        self.1.push((w.step, w.particles.v[k].x));
+        Ok(())
+    }
+    fn breakage(&mut self, w: &crushdem::world::World, _e: &crushdem::events::BreakageEvent) -> crushdem::sink::SinkResult {
+        self.2.push(w.step);
+        Ok(())
+    }
+}
+
+#[test]
+fn a_breakage_elsewhere_leaves_a_sliding_disc_alone() {
+    // A disc slides on the floor while, 0.5 m away, a grain is crushed between the floor and a
+    // platen. The breakage re-evaluates every force at an unchanged state; the sliding disc
+    // touches nothing but the floor, so its velocity must be, step for step, that of the same run
+    // without crushing — to rounding: the breakage brings every velocity to the breaking instant
+    // (half a kick, μ g Δt/2 = 4.9e-6 m/s here, seen at that one step) and the next kick is the
+    // other half. The uncapped dashpot the re-evaluation used to add, η_s v_t ≈ 2 800 N on a
+    // 0.15 kg disc, would change it by ≈ 0.04 m/s in that kick.
+    let run = |crushing: bool| {
+        let study = law(3.5e7, 1.2e7, Damping::Constant { normal_n_s_m: 2.7e3, tangential_n_s_m: 1.6e3 }, 0.5, false);
+        let mut w = world(study);
+        fixed_wall(&mut w, "floor", &[(Vec2::new(-1.0, 0.0), Vec2::new(1.0, 0.0))]);
+        let rg = 8e-3;
+        fixed_wall(&mut w, "platen", &[(Vec2::new(0.45, 2.0 * rg), Vec2::new(0.55, 2.0 * rg))]);
+        w.walls.groups[1] = crushdem::boundary::WallGroup::new(
+            "platen",
+            crushdem::boundary::WallMotion::Velocity { velocity_m_s: Vec2::new(0.0, -0.02) },
+            0,
+        );
+        w.gravity_m_s2 = Vec2::new(0.0, -9.81);
+        let m = mass(R);
+        let id = disc(&mut w, Vec2::new(0.0, R - m * 9.81 / 3.5e7), R, Vec2::new(2.0, 0.0), 0.0);
+        disc(&mut w, Vec2::new(0.5, rg), rg, Vec2::ZERO, 0.0);
+        // One Δt throughout: the fragments would otherwise lower it, and the runs would part there.
+        w.time_step.fixed_dt_s = Some(2e-6);
+        if crushing {
+            w.breakage = Some(crushdem::breakage::BreakageSettings::study(1));
+        }
+        let mut track = Track(id, Vec::new(), Vec::new());
+        let travel = 2.0 * 1.2 * std::f64::consts::PI * 5.0e6 * 1e-3 / 3.5e7;
+        crushdem::stages::run(&mut w, &[common::stage("crush", travel / 0.02)], &mut track).unwrap();
+        (track.1, track.2)
+    };
+    let (with, breakages) = run(true);
+    let (without, none) = run(false);
+    assert_eq!((breakages.len(), none.len()), (1, 0), "the grain breaks once, and only in the crushing run");
+    let shared = with.len().min(without.len());
+    assert!(shared > 1000 && breakages[0] + 100 < shared as u64, "the run goes on after the breakage");
+    for (a, b) in with[..shared].iter().zip(&without[..shared]) {
+        assert_eq!(a.0, b.0);
+        let tolerance = if a.0 == breakages[0] { 0.6 * 0.5 * 9.81 * 2e-6 } else { 1e-12 };
+        assert!((a.1 - b.1).abs() <= tolerance, "the sliding disc's velocity at step {}: {} against {}", a.0, a.1, b.1);
+    }
+    // Still sliding at the end (v − ω r > 0 throughout): the test covers a sliding contact.
+    assert!(with[shared - 1].1 > 1.5);
+}
