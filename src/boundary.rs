@@ -101,6 +101,14 @@ pub struct Walls {
 }
 
 impl WallGroup {
+    /// A servo's measured force along its direction and its target (N); `None` for other motions.
+    pub fn servo_force_and_target_n(&self) -> Option<(f64, f64)> {
+        match self.motion {
+            WallMotion::Servo { direction, target_force_n, .. } => Some((-self.force_n.dot(direction), target_force_n)),
+            _ => None,
+        }
+    }
+
     pub fn new(name: &str, motion: WallMotion, material: u16) -> Self {
         let mut g = WallGroup {
             name: name.to_string(),
@@ -292,11 +300,9 @@ impl Walls {
     /// True when every servo's measured force is within `tolerance` of its target (a stage's
     /// `servo_within` criterion: the consolidation of a shear box).
     pub fn servos_within(&self, tolerance: f64) -> bool {
-        self.groups.iter().all(|g| match g.motion {
-            WallMotion::Servo { direction, target_force_n, .. } => {
-                (-g.force_n.dot(direction) - target_force_n).abs() <= tolerance * target_force_n
-            }
-            _ => true,
+        self.groups.iter().all(|g| {
+            g.servo_force_and_target_n()
+                .is_none_or(|(measured, target)| (measured - target).abs() <= tolerance * target)
         })
     }
 

@@ -19,6 +19,34 @@ pub const FRAGMENT_SCALE: f64 = 1.095_445_115_010_332_2;
 /// same whatever the order of tests or the thread count).
 const STRENGTH_STREAM: u64 = 0x57E6_1417;
 
+/// How the eight fragments enter the packing. Each conserves the parent's mass exactly; they
+/// differ in the room the fragments take at first.
+#[derive(serde::Serialize, serde::Deserialize, Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Insertion {
+    /// The study's (SPEC §4): the tangent pattern scaled by √(6/5) at the material's density.
+    /// The fragments reach 1.048 r and overlap each other and the neighbours at once.
+    #[default]
+    Enlarged,
+    /// The tangent pattern inside the parent, each fragment with the mass of its enlarged
+    /// size (a density 6/5 of the material's): no new overlap, 5/6 of the parent's area.
+    Inscribed,
+    /// Inserted as `Inscribed`, then grown at fixed mass to the enlarged size during the
+    /// relaxation that follows, under the constant external load (the study's supplementary
+    /// cycling): the packing makes room for the fragments instead of being pushed apart at once.
+    Growing,
+}
+
+impl Insertion {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Insertion::Enlarged => "enlarged",
+            Insertion::Inscribed => "inscribed",
+            Insertion::Growing => "growing",
+        }
+    }
+}
+
 /// What the study calls the crushing model, as scene parameters.
 #[derive(serde::Serialize, serde::Deserialize, Clone, Debug, PartialEq)]
 pub struct BreakageSettings {
@@ -41,6 +69,11 @@ pub struct BreakageSettings {
     pub relaxation_unbalanced_force_ratio_below: f64,
     pub relaxation_max_steps: u64,
     pub relaxation_check_interval_steps: u64,
+    /// How the fragments enter the packing.
+    pub insertion: Insertion,
+    /// `Insertion::Growing`: steps over which the fragments grow to their final size (the
+    /// relaxation lasts at least this long).
+    pub growth_steps: u64,
 }
 
 impl BreakageSettings {
@@ -57,6 +90,8 @@ impl BreakageSettings {
             relaxation_unbalanced_force_ratio_below: 0.01,
             relaxation_max_steps: 50_000,
             relaxation_check_interval_steps: 100,
+            insertion: Insertion::Enlarged,
+            growth_steps: 2000,
         }
     }
 
@@ -191,11 +226,11 @@ fn check_one(w: &World, s: &BreakageSettings, k: usize) -> Option<Candidate> {
 }
 
 /// Replaces each found disc by its fragments, in the order found (id order, so new ids do not
-/// depend on the thread count). Returns one event per breakage.
-pub fn replace(w: &mut World, found: &[Candidate]) -> Vec<BreakageEvent> {
+/// depend on the thread count), inserted as `insertion` says. Returns one event per breakage.
+pub fn replace(w: &mut World, found: &[Candidate], insertion: Insertion) -> Vec<BreakageEvent> {
     let mut events = Vec::with_capacity(found.len());
     // Record everything first (indices move when parents are removed).
-    let staged: Vec<(BreakageEvent, NewParticleBatch)> = found.iter().map(|f| stage_one(w, f)).collect();
+    let staged: Vec<(BreakageEvent, NewParticleBatch)> = found.iter().map(|f| stage_one(w, f, insertion)).collect();
     let mut parents: Vec<usize> = found.iter().map(|f| f.index).collect();
     parents.sort_unstable_by(|a, b| b.cmp(a));
     for k in parents {
@@ -213,12 +248,22 @@ pub fn replace(w: &mut World, found: &[Candidate]) -> Vec<BreakageEvent> {
 type NewParticleBatch = [NewParticle; 8];
 
 /// The event and the fragments of one breakage, from the state before any replacement.
-fn stage_one(w: &World, f: &Candidate) -> (BreakageEvent, NewParticleBatch) {
+fn stage_one(w: &World, f: &Candidate, insertion: Insertion) -> (BreakageEvent, NewParticleBatch) {
     let p = &w.particles;
     let k = f.index;
     let (x, r, v, omega) = (p.x[k], p.radius_m[k], p.v[k], p.omega[k]);
-    let pattern = fragment_pattern(x, r, f.e_f, FRAGMENT_SCALE);
+    let pattern = match insertion {
+        Insertion::Enlarged => fragment_pattern(x, r, f.e_f, FRAGMENT_SCALE),
+        Insertion::Inscribed | Insertion::Growing => fragment_pattern(x, r, f.e_f, 1.0),
+    };
+    // Inscribed fragments carry their share of the parent's mass, (r_f / r)² · 6/5 of it, so the
+    // eight sum to the parent's mass whatever its density (a fragment of a fragment too).
+    let mass_of = |rf: f64| match insertion {
+        Insertion::Enlarged => None,
+        Insertion::Inscribed | Insertion::Growing => Some(p.mass_kg[k] * (rf / r) * (rf / r) * 1.2),
+    };
     let batch = pattern.map(|(c, rf)| NewParticle {
+        mass_kg: mass_of(rf),
         // Rigid-body motion of the parent at the fragment's centre.
         v: v + (c - x).perp() * omega,
         omega,

@@ -20,11 +20,24 @@ pub struct NewParticle {
     pub generation: u32,
     /// Keep this id (a particle loaded from a saved specimen); `None` takes the next free one.
     pub id: Option<u64>,
+    /// This mass instead of the material's density times the area (a fragment inserted smaller
+    /// than its mass-conserving size keeps its share of the parent's mass).
+    pub mass_kg: Option<f64>,
 }
 
 impl NewParticle {
     pub fn at(x: Vec2, radius_m: f64) -> Self {
-        NewParticle { x, v: Vec2::ZERO, omega: 0.0, radius_m, material: 0, parent: NO_PARENT, generation: 0, id: None }
+        NewParticle {
+            x,
+            v: Vec2::ZERO,
+            omega: 0.0,
+            radius_m,
+            material: 0,
+            parent: NO_PARENT,
+            generation: 0,
+            id: None,
+            mass_kg: None,
+        }
     }
 }
 
@@ -73,7 +86,7 @@ impl Particles {
     pub fn push(&mut self, p: NewParticle, density_kg_m3: f64) -> u64 {
         let id = p.id.unwrap_or(self.next_id);
         self.next_id = self.next_id.max(id + 1);
-        let m = disc_mass(density_kg_m3, p.radius_m);
+        let m = p.mass_kg.unwrap_or_else(|| disc_mass(density_kg_m3, p.radius_m));
         let inertia = 0.5 * m * p.radius_m * p.radius_m;
         self.id.push(id);
         self.parent.push(p.parent);
@@ -116,6 +129,13 @@ impl Particles {
         self.mass_kg[index] = m;
         self.inv_mass[index] = 1.0 / m;
         self.inv_inertia[index] = 2.0 / (m * radius_m * radius_m);
+    }
+
+    /// Changes a radius at constant mass (a fragment growing into its mass-conserving size):
+    /// the inertia follows the radius, `m r² / 2`.
+    pub fn set_radius_keep_mass(&mut self, index: usize, radius_m: f64) {
+        self.radius_m[index] = radius_m;
+        self.inv_inertia[index] = 2.0 / (self.mass_kg[index] * radius_m * radius_m);
     }
 
     /// Index of the particle with this id (linear scan: for tools and tests, not the hot loop).

@@ -131,6 +131,12 @@ pub struct ShearBox {
     pub initial_breakage_potential: f64,
     /// Cap displacement when shearing started (γ and ε_v count from it).
     pub shear_start_m: Option<Vec2>,
+    /// The floor and the cap's starting height (m): the specimen's area for its void ratio.
+    pub floor_y_m: f64,
+    pub cap_y0_m: f64,
+    /// What the relaxations after breakages have done to the volume so far, as a volumetric
+    /// strain over H (contraction positive): the part of ε_v that is not the shear's.
+    pub relaxation_volumetric_strain: f64,
 }
 
 impl ShearBox {
@@ -209,6 +215,9 @@ pub fn add_apparatus(walls: &mut Walls, spec: &ShearBoxSpec) -> ShearBox {
         top_bottom_y0_m: top_bottom,
         initial_breakage_potential: 0.0,
         shear_start_m: None,
+        floor_y_m: lo.y,
+        cap_y0_m: hi.y,
+        relaxation_volumetric_strain: 0.0,
     }
 }
 
@@ -225,6 +234,8 @@ pub fn stages(spec: &ShearBoxSpec, cap: usize, crushable: bool) -> Vec<Stage> {
             stop_when: StopWhen {
                 unbalanced_force_ratio_below: Some(c.unbalanced_force_ratio_below),
                 servo_within: Some(c.stress_tolerance),
+                // A consolidation that has not reached σ_y is not sheared (SPEC §5).
+                required: true,
                 ..Default::default()
             },
             check_interval_steps: c.check_interval_steps,
@@ -274,6 +285,10 @@ pub struct ShearState {
     pub d50_m: f64,
     /// I = γ̇ d₅₀ √(ρ / σ_y), γ̇ from the cap's drive speed (0 while not driven).
     pub inertial_number: f64,
+    /// The specimen's void ratio e = (A − Σπr²) / Σπr², A the width times the floor-to-cap height.
+    pub void_ratio: f64,
+    /// The relaxations' share of the volume change so far (`ShearBox::relaxation_volumetric_strain`).
+    pub relaxation_volumetric_strain: f64,
 }
 
 /// Measures the shear quantities, or `None` when the world has no shear box.
@@ -293,8 +308,10 @@ pub fn measure(w: &World) -> Option<ShearState> {
     let sigma_y = cap.force_n.y / width;
     let p = &w.particles;
     let diameters: Vec<f64> = p.radius_m.iter().map(|r| 2.0 * r).collect();
-    let d50 = crate::psd::mass_median(&diameters);
+    // By the particles' masses: an inscribed fragment is denser than its material.
+    let d50 = crate::psd::mass_quantile(&crate::psd::mass_psd_of(&diameters, &p.mass_kg), 0.5);
     let area: f64 = p.radius_m.iter().map(|r| std::f64::consts::PI * r * r).sum();
+    let specimen_area = sb.width_m * (sb.cap_y0_m + cap.displacement_m.y - sb.floor_y_m);
     let density = p.mass_kg.iter().sum::<f64>() / (area * THICKNESS_M);
     let rate = match cap.motion {
         WallMotion::Servo { drive_m_s, .. } => drive_m_s.norm() / sb.zone_height_m,
@@ -310,9 +327,15 @@ pub fn measure(w: &World) -> Option<ShearState> {
         zone_stress_xx_pa: lw.xx,
         zone_stress_yy_pa: lw.yy,
         zone_stress_xy_pa: 0.5 * (lw.xy + lw.yx),
-        relative_breakage: if b0 > 0.0 { (b0 - crate::psd::hardin_potential(&diameters)) / b0 } else { 0.0 },
+        relative_breakage: if b0 > 0.0 {
+            (b0 - crate::psd::hardin_potential_of(&diameters, &p.mass_kg)) / b0
+        } else {
+            0.0
+        },
         d50_m: d50,
         inertial_number: if sigma_y > 0.0 { rate * d50 * (density / sigma_y).sqrt() } else { f64::NAN },
+        void_ratio: (specimen_area - area) / area,
+        relaxation_volumetric_strain: sb.relaxation_volumetric_strain,
     })
 }
 

@@ -4,6 +4,7 @@
 //! limit or its stop criteria hold. Criteria are checked every `check_interval_steps`.
 
 use crate::boundary::WallMotion;
+use crate::breakage::{Insertion, FRAGMENT_SCALE};
 use crate::math::Vec2;
 use crate::measure::{stored_energy, unbalanced_force_ratio};
 use crate::sink::EventSink;
@@ -27,6 +28,10 @@ pub struct StopWhen {
     pub servo_within: Option<f64>,
     /// Criteria are not checked before this much stage time has passed.
     pub min_time_s: f64,
+    /// The criteria must hold before the stage's limits end it: a stage that runs out of time
+    /// or steps is then an error, not the start of the next stage (a consolidation that never
+    /// reached its stress must not be sheared).
+    pub required: bool,
 }
 
 impl StopWhen {
@@ -136,22 +141,53 @@ impl Stage {
     }
 }
 
+/// What a required stop criterion measured when the stage ran out: each criterion with its
+/// value and what it wanted.
+fn unsettled_state(w: &World, s: &StopWhen) -> String {
+    let mut parts = Vec::new();
+    if let Some(tol) = s.servo_within {
+        for g in &w.walls.groups {
+            if let Some((measured, target)) = g.servo_force_and_target_n() {
+                parts.push(format!(
+                    "servo {} at {:.4e} N of its {:.4e} N target (off by {:.2} %, wanted within {:.2} %)",
+                    g.name,
+                    measured,
+                    target,
+                    100.0 * (measured / target - 1.0).abs(),
+                    100.0 * tol
+                ));
+            }
+        }
+    }
+    if let Some(r) = s.unbalanced_force_ratio_below {
+        parts.push(format!("unbalanced-force ratio {:.3e} (wanted < {r:.3e})", unbalanced_force_ratio(w)));
+    }
+    if let Some(e) = s.kinetic_energy_below_j {
+        parts.push(format!("kinetic energy {:.3e} J (wanted < {e:.3e} J)", w.energy.kinetic_j));
+    }
+    if s.walls_arrived {
+        parts.push("walls still travelling".into());
+    }
+    parts.join("; ")
+}
+
 /// Breaks every disc that meets the criterion now (if the stage allows it and a check is due)
-/// and reports each breakage; true when any broke.
-fn crush(w: &mut World, sink: &mut dyn EventSink) -> Result<bool, EngineError> {
+/// and reports each breakage; the new fragments' ids (empty when nothing broke).
+fn crush(w: &mut World, sink: &mut dyn EventSink) -> Result<Vec<u64>, EngineError> {
     // Nothing is cloned or allocated per step: the settings are borrowed for the search, and the
     // energies are only taken around an actual replacement.
     let found = match &w.breakage {
         Some(s) if w.breakage_on && w.step.is_multiple_of(s.check_interval_steps.max(1)) => crate::breakage::find(w, s),
-        _ => return Ok(false),
+        _ => return Ok(Vec::new()),
     };
     let before = |w: &World| crate::measure::kinetic_energy_j(w) + stored_energy(w);
     if found.is_empty() {
-        return Ok(false);
+        return Ok(Vec::new());
     }
     w.synchronize_velocities();
     let energy0 = before(w);
-    let events = crate::breakage::replace(w, &found);
+    let insertion = w.breakage.as_ref().map_or(Insertion::Enlarged, |s| s.insertion);
+    let events = crate::breakage::replace(w, &found, insertion);
     // The fragments' forces, so the state the sink sees is consistent again. The guard's overlap
     // check waits for the relaxation, which allows the insertion's overlaps.
     w.refresh_time_step()?;
@@ -166,16 +202,31 @@ fn crush(w: &mut World, sink: &mut dyn EventSink) -> Result<bool, EngineError> {
     for e in &events {
         sink.breakage(w, e).map_err(|e| EngineError::Sink { step: w.step, message: e.to_string() })?;
     }
-    Ok(true)
+    Ok(events.iter().flat_map(|e| e.fragments.iter().map(|f| f.id)).collect())
 }
 
 /// The study's supplementary cycles after a breakage (SPEC §4): prescribed wall motions paused,
 /// servos and free walls still acting, no breakage, Δt from the new smallest masses, until the
 /// unbalanced-force ratio is below the threshold or the step cap ends it (with a warning).
-fn relax(w: &mut World, sink: &mut dyn EventSink) -> Result<(), EngineError> {
+///
+/// With `Insertion::Growing` the fragments (`fragments`, by id) grow at fixed mass from their
+/// inscribed to their mass-conserving size over the first `growth_steps`, and the relaxation
+/// lasts at least that long. What the relaxation did to the specimen's volume is added to the
+/// shear box's `relaxation_volumetric_strain`.
+fn relax(w: &mut World, sink: &mut dyn EventSink, fragments: &[u64]) -> Result<(), EngineError> {
     let Some(s) = w.breakage.clone() else { return Ok(()) };
     let saved = w.walls.pause_prescribed();
     let was_on = std::mem::replace(&mut w.breakage_on, false);
+    let cap_y0 = w.shear.as_ref().map(|sb| w.walls.groups[sb.cap].displacement_m.y);
+    let growing = s.insertion == Insertion::Growing && !fragments.is_empty();
+    let saved_growth = if growing {
+        let members: Vec<usize> = fragments.iter().filter_map(|&id| w.particles.index_of(id)).collect();
+        let duration_s = s.growth_steps.max(1) as f64 * w.dt_s;
+        w.growth.replace(RadiusGrowth::of_members(&w.particles, members, FRAGMENT_SCALE, duration_s))
+    } else {
+        w.growth.take()
+    };
+    let grown = |w: &World| w.growth.as_ref().is_none_or(|g| g.finished());
     // The enlarged fragments start overlapped (SPEC §4: up to ≈ 0.1 of a parent radius, more for a
     // small fragment next to a loaded contact). That is geometry, not instability: the guard
     // allows what the insertion made (+10 %) while it relaxes, and catches any growth beyond.
@@ -185,7 +236,11 @@ fn relax(w: &mut World, sink: &mut dyn EventSink) -> Result<(), EngineError> {
     let check = s.relaxation_check_interval_steps.max(1);
     let mut n = 0u64;
     let result = loop {
-        if n.is_multiple_of(check) && n > 0 && unbalanced_force_ratio(w) < s.relaxation_unbalanced_force_ratio_below {
+        if n.is_multiple_of(check)
+            && n > 0
+            && grown(w)
+            && unbalanced_force_ratio(w) < s.relaxation_unbalanced_force_ratio_below
+        {
             break Ok(());
         }
         if n >= s.relaxation_max_steps {
@@ -212,6 +267,11 @@ fn relax(w: &mut World, sink: &mut dyn EventSink) -> Result<(), EngineError> {
     };
     w.breakage_on = was_on;
     w.guard.max_overlap_ratio = guard;
+    w.growth = saved_growth;
+    if let (Some(y0), Some(sb)) = (cap_y0, w.shear.as_mut()) {
+        // Contraction positive, as ε_v.
+        sb.relaxation_volumetric_strain -= (w.walls.groups[sb.cap].displacement_m.y - y0) / sb.zone_height_m;
+    }
     let result = match result {
         Ok(()) if w.max_overlap_ratio > guard => Err(EngineError::UnrelaxedBreakage {
             step: w.step,
@@ -301,18 +361,30 @@ fn run_stage_from(
             break StopReason::Settled;
         }
         step(w)?;
-        let broke = crush(w, sink)?;
+        let fragments = crush(w, sink)?;
         sink.step_done(w).map_err(|e| sink_err(w, e))?;
         if sink.interrupted() {
             return Err(EngineError::Interrupted { step: w.step, time_s: w.time_s });
         }
-        if broke {
+        if !fragments.is_empty() {
             let (s0, t) = (w.step, w.time_s);
-            relax(w, sink)?;
+            relax(w, sink, &fragments)?;
             at.paused_steps += w.step - s0;
             at.paused_s += w.time_s - t;
         }
     };
+    if stage.stop_when.required && reason != StopReason::Settled {
+        return Err(EngineError::Unsettled {
+            step: w.step,
+            time_s: w.time_s,
+            stage: stage.name.clone(),
+            limit: match reason {
+                StopReason::MaxSteps => format!("{} steps", stage.max_steps.unwrap_or_default()),
+                _ => format!("{} s", stage.max_time_s.unwrap_or_default()),
+            },
+            state: unsettled_state(w, &stage.stop_when),
+        });
+    }
     w.growth = None;
     w.kinetic_damping = false;
     w.breakage_on = false;

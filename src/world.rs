@@ -102,6 +102,11 @@ pub enum EngineError {
          breakage.d_min_break_m (its fragments are 0.18 × the parent's diameter) or guard.max_overlap_ratio"
     )]
     UnrelaxedBreakage { step: u64, particle_id: u64, overlap_ratio: f64, limit: f64 },
+    #[error(
+        "stage `{stage}` ran out ({limit}) at step {step} (t = {time_s:.6e} s) before its stop criteria held: {state}; \
+         the run stops here rather than go on from an unfinished state (raise the stage's time limit, or loosen its criteria)"
+    )]
+    Unsettled { step: u64, time_s: f64, stage: String, limit: String, state: String },
     #[error("output failed at step {step}: {message}")]
     Sink { step: u64, message: String },
     #[error("interrupted at step {step} (t = {time_s:.6e} s)")]
@@ -147,16 +152,21 @@ pub struct World {
     pub shear: Option<crate::shear::ShearBox>,
 }
 
-/// Radius growth at fixed density: `r = r₀ · factor^min(1, t/T)`, evaluated from the start
-/// radii at every step so the end radii carry no accumulated rounding.
+/// Radius growth: `r = r₀ · factor^min(1, t/T)`, evaluated from the start radii at every step
+/// so the end radii carry no accumulated rounding. Either every disc grows at fixed density (a
+/// specimen's compaction), or a few grow at fixed mass (fragments inserted inscribed in their
+/// parent, growing into their mass-conserving size while the packing relaxes).
 #[derive(serde::Serialize, serde::Deserialize, Clone, Debug, PartialEq)]
 pub struct RadiusGrowth {
     pub factor: f64,
     pub duration_s: f64,
     pub elapsed_s: f64,
-    /// Radii at the start, by particle index (nothing is added or removed while growing).
+    /// Radii at the start, by particle index, or by entry of `members` when it is set (nothing is
+    /// added or removed while growing).
     pub start_radius_m: Vec<f64>,
-    /// This step's radius increments (kept to avoid an allocation per step).
+    /// The indices of the discs that grow, at fixed mass; `None`: every disc, at fixed density.
+    pub members: Option<Vec<usize>>,
+    /// This step's radius increments by particle index (kept to avoid an allocation per step).
     dr_m: Vec<f64>,
 }
 
@@ -167,8 +177,26 @@ impl RadiusGrowth {
             duration_s,
             elapsed_s: 0.0,
             start_radius_m: p.radius_m.clone(),
+            members: None,
             dr_m: vec![0.0; p.len()],
         }
+    }
+
+    /// The discs at `members` grow by `factor` over `duration_s`, each keeping its mass.
+    pub fn of_members(p: &Particles, members: Vec<usize>, factor: f64, duration_s: f64) -> Self {
+        RadiusGrowth {
+            factor,
+            duration_s,
+            elapsed_s: 0.0,
+            start_radius_m: members.iter().map(|&k| p.radius_m[k]).collect(),
+            members: Some(members),
+            dr_m: vec![0.0; p.len()],
+        }
+    }
+
+    /// The growth has reached its end radii.
+    pub fn finished(&self) -> bool {
+        self.elapsed_s >= self.duration_s
     }
 
     /// Advances the growth by `dt_s`; returns the work done against the elastic part of the
@@ -182,7 +210,11 @@ impl RadiusGrowth {
         c: &ContactStore,
         dt_s: f64,
     ) -> f64 {
-        if self.elapsed_s >= self.duration_s || self.start_radius_m.len() != particles.len() {
+        let count_changed = match &self.members {
+            None => self.start_radius_m.len() != particles.len(),
+            Some(_) => self.dr_m.len() != particles.len(),
+        };
+        if self.finished() || count_changed {
             return 0.0;
         }
         // Within half a step of the end counts as the end (a stage of that duration stops there).
@@ -192,11 +224,22 @@ impl RadiusGrowth {
         }
         let s = self.factor.powf(self.elapsed_s / self.duration_s);
         let dr = &mut self.dr_m;
-        for (k, d) in dr.iter_mut().enumerate() {
-            let r = self.start_radius_m[k] * s;
-            *d = r - particles.radius_m[k];
-            let rho = materials[particles.material[k] as usize].density_kg_m3;
-            particles.set_radius(k, r, rho);
+        match &self.members {
+            None => {
+                for (k, d) in dr.iter_mut().enumerate() {
+                    let r = self.start_radius_m[k] * s;
+                    *d = r - particles.radius_m[k];
+                    let rho = materials[particles.material[k] as usize].density_kg_m3;
+                    particles.set_radius(k, r, rho);
+                }
+            }
+            Some(members) => {
+                for (&k, &r0) in members.iter().zip(&self.start_radius_m) {
+                    let r = r0 * s;
+                    dr[k] = r - particles.radius_m[k];
+                    particles.set_radius_keep_mass(k, r);
+                }
+            }
         }
         let mut work = 0.0;
         let mat = &particles.material;

@@ -204,7 +204,7 @@ fn area_and_momentum_are_conserved_through_many_breakages() {
     for _ in 0..300 {
         let k = (rng.uniform() * w.particles.len() as f64) as usize;
         let c = breaks(&w, k, rng.range(0.0, std::f64::consts::TAU));
-        let events = breakage::replace(&mut w, &[c]);
+        let events = breakage::replace(&mut w, &[c], breakage::Insertion::Enlarged);
         assert_eq!(events[0].fragments.len(), 8);
     }
     assert_eq!(w.particles.len(), 20 + 300 * 7);
@@ -223,7 +223,7 @@ fn hardin_potential_drops_by_what_one_breakage_predicts() {
     let rk = w.particles.radius_m[k];
     let before = hardin_potential(&diameters(&w));
     let c = breaks(&w, k, 0.3);
-    breakage::replace(&mut w, &[c]);
+    breakage::replace(&mut w, &[c], breakage::Insertion::Enlarged);
     let after = hardin_potential(&diameters(&w));
     // Fragment mass fractions s²(r_f/r)²: 0.6 at D/2, 4/15 at D/3, 2/15 at D/6 (each × s):
     // B_p falls by (m_p/M) Σ w_f log₁₀(1 / (s k_f)), whatever the parent's size (above 0.074 mm).
@@ -345,4 +345,100 @@ fn a_fragment_left_squeezed_after_relaxing_is_named_as_such() {
     let text = e.to_string();
     assert!(matches!(e, crushdem::world::EngineError::UnrelaxedBreakage { .. }), "{text}");
     assert!(text.contains("breakage.d_min_break_m"), "{text}");
+}
+
+const INSERTIONS: [breakage::Insertion; 3] =
+    [breakage::Insertion::Enlarged, breakage::Insertion::Inscribed, breakage::Insertion::Growing];
+
+#[test]
+fn every_insertion_conserves_mass_and_momentum_exactly_through_many_breakages() {
+    // Secondary breakage included: a fragment of an inscribed (denser) fragment still splits its
+    // own mass. Area: all of it enlarged, 5/6 of every parent's inscribed (before any growth).
+    for insertion in INSERTIONS {
+        let mut w = cloud(20, 3);
+        let mass = |w: &World| w.particles.mass_kg.iter().sum::<f64>();
+        let momentum = |w: &World| {
+            let p = &w.particles;
+            (0..p.len()).fold(Vec2::ZERO, |a, k| a + p.v[k] * p.mass_kg[k])
+        };
+        let (m0, p0) = (mass(&w), momentum(&w));
+        let mut rng = Rng::new(4);
+        for _ in 0..300 {
+            let k = (rng.uniform() * w.particles.len() as f64) as usize;
+            let (mk, rk) = (w.particles.mass_kg[k], w.particles.radius_m[k]);
+            let c = breaks(&w, k, rng.range(0.0, std::f64::consts::TAU));
+            let events = breakage::replace(&mut w, &[c], insertion);
+            let ids: Vec<u64> = events[0].fragments.iter().map(|f| f.id).collect();
+            let frag = |id: u64| w.particles.index_of(id).unwrap();
+            let fm: f64 = ids.iter().map(|&id| w.particles.mass_kg[frag(id)]).sum();
+            // Eight additions of shares summing to one: a few ulps of the parent's mass.
+            assert!((fm / mk - 1.0).abs() < 4.0 * f64::EPSILON, "{insertion:?}: fragments hold {fm} of {mk} kg");
+            let fa: f64 = ids.iter().map(|&id| w.particles.radius_m[frag(id)].powi(2)).sum();
+            let area_share = if insertion == breakage::Insertion::Enlarged { 1.0 } else { 5.0 / 6.0 };
+            assert!((fa / (rk * rk) / area_share - 1.0).abs() < 1e-14, "{insertion:?}: area {}", fa / (rk * rk));
+        }
+        assert!((mass(&w) / m0 - 1.0).abs() < 1e-13, "{insertion:?}: mass drifted by {:e}", mass(&w) / m0 - 1.0);
+        let dp = momentum(&w) - p0;
+        assert!(dp.norm() < 1e-12 * p0.norm().max(1.0), "{insertion:?}: {dp:?}");
+    }
+}
+
+/// The die at the study's force law, broken once and relaxed, with `insertion`: the recorder and
+/// the world after a loading stage of `t` s.
+fn die_once(insertion: breakage::Insertion, t: f64) -> (World, Recorder) {
+    // d_min above every fragment's diameter: only the parent breaks, however the fragments load.
+    let settings = BreakageSettings { insertion, growth_steps: 3000, d_min_break_m: 30e-3, ..die_settings() };
+    let mut w = platens(20e-3, pressing(0.05), true, settings);
+    let mut rec = Recorder::default();
+    run(&mut w, &[stage("crush", t)], &mut rec).unwrap();
+    (w, rec)
+}
+
+#[test]
+fn growing_fragments_reach_their_mass_conserving_size_at_fixed_mass() {
+    // Loaded just past the first breakage (the platen needs ≈ 2 × 15.7 kN / k_n of travel).
+    let t = 1.05 * 2.0 * F_STUDY / 3.5e7 / 0.05;
+    let (w, rec) = die_once(breakage::Insertion::Growing, t);
+    assert_eq!(rec.events.len(), 1, "one breakage");
+    let e = &rec.events[0];
+    let parent_mass = 1900.0 * std::f64::consts::PI * e.parent_radius_m.powi(2);
+    let mut mass = 0.0;
+    for f in &e.fragments {
+        let k = w.particles.index_of(f.id).expect("every fragment is there");
+        // Logged at insertion: the inscribed radius. Now: × √(6/5), its mass unchanged.
+        let grown = w.particles.radius_m[k];
+        assert!((grown / (f.radius_m * FRAGMENT_SCALE) - 1.0).abs() < 1e-14, "{grown} vs {}", f.radius_m);
+        let m = w.particles.mass_kg[k];
+        assert!(
+            (m / (1900.0 * std::f64::consts::PI * grown * grown) - 1.0).abs() < 1e-14,
+            "the material's density again"
+        );
+        // I = m r²/2 at the grown radius.
+        assert!((w.particles.inertia(k) / (0.5 * m * grown * grown) - 1.0).abs() < 1e-14);
+        mass += m;
+    }
+    assert!((mass / parent_mass - 1.0).abs() < 1e-14);
+    // The relaxation lasted at least the growth: the platen stood still for 3 000 steps.
+    let k = e.step as usize;
+    assert_eq!(rec.platen_y_m[k], rec.platen_y_m[k + 2999], "the platen moved while the fragments grew");
+}
+
+#[test]
+fn inscribed_fragments_start_without_overlap_and_stay_denser() {
+    let t = 1.05 * 2.0 * F_STUDY / 3.5e7 / 0.05;
+    let (w, rec) = die_once(breakage::Insertion::Inscribed, t);
+    let e = &rec.events[0];
+    for f in &e.fragments {
+        let k = w.particles.index_of(f.id).unwrap();
+        assert_eq!(w.particles.radius_m[k], f.radius_m, "no growth");
+        let rho = w.particles.mass_kg[k] / (std::f64::consts::PI * f.radius_m * f.radius_m);
+        assert!((rho / (1.2 * 1900.0) - 1.0).abs() < 1e-14, "density {rho}");
+    }
+    // The pattern is tangent inside the parent: at insertion no two fragments overlap.
+    for (a, fa) in e.fragments.iter().enumerate() {
+        for fb in &e.fragments[..a] {
+            let d = ((fa.x_m - fb.x_m).powi(2) + (fa.y_m - fb.y_m).powi(2)).sqrt();
+            assert!(d >= fa.radius_m + fb.radius_m - 1e-15, "fragments overlap at insertion");
+        }
+    }
 }

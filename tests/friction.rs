@@ -144,7 +144,11 @@ fn a_disc_sliding_at_a_runs_start_feels_only_coulomb_friction() {
         let c = w.contacts.wrecord[0];
         assert!(c.active && c.sliding, "the disc slides on the floor");
         let cap = 0.4 * KN * c.overlap_m;
-        assert!((c.tangential_n.abs() - cap).abs() <= 1e-12 * cap, "|F_t| = {} against μk_nδ = {cap}", c.tangential_n.abs());
+        assert!(
+            (c.tangential_n.abs() - cap).abs() <= 1e-12 * cap,
+            "|F_t| = {} against μk_nδ = {cap}",
+            c.tangential_n.abs()
+        );
         // Against the slip: the floor pushes the disc back (the force on the wall is along +x).
         assert!(c.on_j().x > 0.0);
         // The first step decelerates it by μ g over the first half-step kick, within one step's
@@ -166,7 +170,11 @@ impl crushdem::sink::EventSink for Track {
         self.1.push((w.step, w.particles.v[k].x));
         Ok(())
     }
-    fn breakage(&mut self, w: &crushdem::world::World, _e: &crushdem::events::BreakageEvent) -> crushdem::sink::SinkResult {
+    fn breakage(
+        &mut self,
+        w: &crushdem::world::World,
+        _e: &crushdem::events::BreakageEvent,
+    ) -> crushdem::sink::SinkResult {
         self.2.push(w.step);
         Ok(())
     }

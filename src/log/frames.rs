@@ -203,5 +203,7 @@ pub fn macro_sample(w: &World, stage_index: u32, stage: &str) -> MacroSample {
         relative_breakage: of(|s| s.relative_breakage),
         d50_m: of(|s| s.d50_m),
         inertial_number: of(|s| s.inertial_number),
+        void_ratio: of(|s| s.void_ratio),
+        relaxation_volumetric_strain: of(|s| s.relaxation_volumetric_strain),
     }
 }

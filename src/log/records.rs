@@ -65,6 +65,8 @@ pub struct MacroSample {
     pub relative_breakage: Option<f64>,
     pub d50_m: Option<f64>,
     pub inertial_number: Option<f64>,
+    pub void_ratio: Option<f64>,
+    pub relaxation_volumetric_strain: Option<f64>,
 }
 
 /// `/run/stage`: a stage started or ended.

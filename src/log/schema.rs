@@ -9,7 +9,7 @@ use arrow_schema::{DataType, Field, Schema, SchemaRef};
 use serde_json::{json, Map, Value};
 
 /// Bumped on any change of a field list; `schemas/CHANGELOG.md` says what changed.
-pub const SCHEMA_VERSION: u32 = 3;
+pub const SCHEMA_VERSION: u32 = 4;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum FieldType {
@@ -183,6 +183,19 @@ pub const MACRO: &[FieldSpec] = &[
     ),
     opt("d50_m", F64, "m", "Simple shear: mass-median diameter now."),
     opt("inertial_number", F64, "1", "Simple shear: I = γ̇ d₅₀ √(ρ / σ_y), γ̇ from the top ring's drive speed."),
+    opt(
+        "void_ratio",
+        F64,
+        "1",
+        "Simple shear: the specimen's void ratio e = (A − Σπr²) / Σπr², A = width × floor-to-cap height.",
+    ),
+    opt(
+        "relaxation_volumetric_strain",
+        F64,
+        "1",
+        "Simple shear: the volume change of every relaxation after a breakage so far, over H (contraction positive; \
+         from the run's start, so it includes consolidation's): the part of the volume change that is not the loading's.",
+    ),
 ];
 
 pub const STAGES: &[FieldSpec] = &[

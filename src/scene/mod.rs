@@ -84,6 +84,7 @@ struct RawBreakage {
     d_min_break_m: Option<f64>,
     weibull_modulus: Option<f64>,
     check_interval_steps: Option<u64>,
+    insertion: Option<String>,
     #[serde(default)]
     relaxation: RawRelaxation,
 }
@@ -94,6 +95,7 @@ struct RawRelaxation {
     unbalanced_force_ratio_below: Option<f64>,
     max_steps: Option<u64>,
     check_interval_steps: Option<u64>,
+    growth_steps: Option<u64>,
 }
 
 #[derive(Deserialize, Debug)]
@@ -283,6 +285,8 @@ struct RawStopWhen {
     servo_within: Option<f64>,
     #[serde(default)]
     min_time_s: f64,
+    #[serde(default)]
+    required: bool,
 }
 
 #[derive(Deserialize, Debug, Default)]
@@ -720,9 +724,7 @@ fn build(raw: RawScene, file: &str, base_dir: Option<&Path>, toml_text: String) 
             };
             let centres: Vec<(Vec2, f64)> = new_particles.iter().map(|p| (p.x, p.radius_m)).collect();
             let spec = shear_spec(&c, s, material, specimen_box, &centres)?;
-            let mut sb = crate::shear::add_apparatus(&mut walls, &spec);
-            let diameters: Vec<f64> = new_particles.iter().map(|p| 2.0 * p.radius_m).collect();
-            sb.initial_breakage_potential = crate::psd::hardin_potential(&diameters);
+            let sb = crate::shear::add_apparatus(&mut walls, &spec);
             stages = crate::shear::stages(&spec, sb.cap, raw.breakage.is_some());
             Some((spec, sb))
         }
@@ -772,6 +774,7 @@ fn build(raw: RawScene, file: &str, base_dir: Option<&Path>, toml_text: String) 
                 load_free_settles: sw.load_free_settles,
                 servo_within: sw.servo_within.map(|v| c.positive(&k("stop_when.servo_within"), v)).transpose()?,
                 min_time_s: c.non_negative(&k("stop_when.min_time_s"), sw.min_time_s)?,
+                required: sw.required,
             },
             check_interval_steps: s.check_interval_steps.max(1),
             actions: StageActions {
@@ -851,6 +854,13 @@ fn build(raw: RawScene, file: &str, base_dir: Option<&Path>, toml_text: String) 
     });
     for p in new_particles {
         world.add_particle(p);
+    }
+    if let Some(sb) = world.shear.as_mut() {
+        // From the particles' own masses, as every later B_r: the same sum, so an unbroken
+        // specimen's B_r is exactly 0.
+        let p = &world.particles;
+        let diameters: Vec<f64> = p.radius_m.iter().map(|r| 2.0 * r).collect();
+        sb.initial_breakage_potential = crate::psd::hardin_potential_of(&diameters, &p.mass_kg);
     }
     world
         .refresh_time_step()
@@ -952,6 +962,16 @@ fn breakage_settings(c: &Ctx, b: &RawBreakage, seed: u64) -> Result<crate::break
             "a number in [0, 1) (A_f lies in [1/18, 1])",
         ));
     }
+    use crate::breakage::Insertion;
+    let insertion = match b.insertion.as_deref() {
+        None => d.insertion,
+        Some(name) => [Insertion::Enlarged, Insertion::Inscribed, Insertion::Growing]
+            .into_iter()
+            .find(|i| i.as_str() == name)
+            .ok_or_else(|| {
+                c.invalid("breakage.insertion", format!("{name:?}"), "\"enlarged\", \"inscribed\" or \"growing\"")
+            })?,
+    };
     let r = &b.relaxation;
     Ok(crate::breakage::BreakageSettings {
         strength_1mm_pa: c.positive("breakage.strength_1mm_pa", b.strength_1mm_pa.unwrap_or(d.strength_1mm_pa))?,
@@ -971,6 +991,8 @@ fn breakage_settings(c: &Ctx, b: &RawBreakage, seed: u64) -> Result<crate::break
             r.check_interval_steps,
             d.relaxation_check_interval_steps,
         )?,
+        insertion,
+        growth_steps: whole("breakage.relaxation.growth_steps", r.growth_steps, d.growth_steps)?,
     })
 }
 
