@@ -78,7 +78,9 @@ impl ShearBoxSpec {
             consolidation: Consolidation {
                 stress_tolerance: 0.01,
                 unbalanced_force_ratio_below: 2e-3,
-                max_time_s: 0.2,
+                // A loose specimen (e₀ = 0.20, no contacts) travels ≈ 14 mm at the servo's 0.05 m/s
+                // cap before it carries σ_y: 0.3 s; the cap is a limit, reaching σ_y is required.
+                max_time_s: 1.0,
                 check_interval_steps: 200,
                 breakage: true,
             },

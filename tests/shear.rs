@@ -342,3 +342,20 @@ fn the_largest_servo_gain_still_holds_the_vertical_stress() {
     let err = Scene::from_file(&examples().join("shear_small.toml"), &o).unwrap_err().to_string();
     assert!(err.contains("simple_shear.servo.gain") && err.contains("0.9"), "{err}");
 }
+
+#[test]
+fn a_consolidation_that_cannot_reach_its_stress_in_time_stops_the_run_before_any_shear() {
+    // 2 ms is far too short for the cap (at most 0.05 m/s) to bring the small box to 200 kPa.
+    let mut o = vec![format!("particles.specimen = \"{}\"", common::small_specimen_file().display())];
+    o.push("simple_shear.consolidation.max_time_s = 0.002".into());
+    let scene = Scene::from_file(&examples().join("shear_small.toml"), &o).unwrap();
+    let mut w = scene.world.clone();
+    let mut rec = Recorder { every: 10, ..Default::default() };
+    let e = run(&mut w, &scene.stages, &mut rec).unwrap_err();
+    let text = e.to_string();
+    assert!(matches!(e, crushdem::world::EngineError::Unsettled { .. }), "{text}");
+    assert!(text.contains("consolidate") && text.contains("servo cap"), "{text}");
+    // Not one sample of the shear stage: the drive never started.
+    assert!(rec.samples.iter().all(|s| s.stage == 0), "the run sheared an unconsolidated specimen");
+    assert!(w.shear.as_ref().unwrap().shear_start_m.is_none());
+}
