@@ -41,8 +41,9 @@ pub enum WallMotion {
     /// (mass, damper to ground); vertically it spans the share [`lo`, `hi`] of the gap between
     /// `base_y_m` and the bottom of group `leader` (`leader_bottom_y0_m` + its displacement), so
     /// the stack follows the specimen height and never jams or opens. Its segments are vertical
-    /// (the inner faces) or horizontal (flanges at its two ends, which close the step to a
-    /// neighbouring ring that has moved relative to it).
+    /// (the inner faces, stopping `chamfer_m` short of each end), horizontal (flanges at its two
+    /// ends, which close the step to a neighbouring ring that has moved relative to it), or the
+    /// 45° chamfers between the two.
     Ring {
         mass_kg: f64,
         damping_n_s_m: f64,
@@ -51,6 +52,8 @@ pub enum WallMotion {
         leader_bottom_y0_m: f64,
         lo: f64,
         hi: f64,
+        #[serde(default)]
+        chamfer_m: f64,
     },
     /// Travel `distance_m` along `direction` (unit) at up to `max_speed_m_s`, arriving exactly,
     /// never backing off; with `max_force_n`, a servo slows the wall so the particles' force on
@@ -246,22 +249,27 @@ impl Walls {
             let g = &self.groups[s.group as usize];
             let step = g.velocity_m_s * dt_s;
             match g.motion {
-                WallMotion::Ring { base_y_m, leader_bottom_y0_m, leader, lo, hi, .. } => {
+                WallMotion::Ring { base_y_m, leader_bottom_y0_m, leader, lo, hi, chamfer_m, .. } => {
                     // Set from the leader's position, not accumulated: the stack stays exact.
                     let l = &self.groups[leader as usize];
                     let ends = |top: f64| (base_y_m + lo * (top - base_y_m), base_y_m + hi * (top - base_y_m));
                     let (y_lo, y_hi) = ends(leader_bottom_y0_m + l.displacement_m.y);
                     s.a.x += step.x;
                     s.b.x += step.x;
-                    if s.a.y == s.b.y {
-                        // A flange: it stays at the end of the ring it was at before this step.
+                    if s.a.y == s.b.y || s.a.x != s.b.x {
+                        // A flange or a chamfer: each end stays at the ring end it was nearer
+                        // before this step, on it or `chamfer_m` inside it.
                         let (lo0, hi0) = ends(leader_bottom_y0_m + l.displacement_m.y - l.velocity_m_s.y * dt_s);
-                        let y = if (s.a.y - hi0).abs() < (s.a.y - lo0).abs() { y_hi } else { y_lo };
-                        (s.a.y, s.b.y) = (y, y);
+                        for p in [&mut s.a, &mut s.b] {
+                            let at_hi = (p.y - hi0).abs() < (p.y - lo0).abs();
+                            let (end0, end, inward) = if at_hi { (hi0, y_hi, -1.0) } else { (lo0, y_lo, 1.0) };
+                            let inset = (p.y - end0).abs() > 0.5 * chamfer_m && chamfer_m > 0.0;
+                            p.y = if inset { end + inward * chamfer_m } else { end };
+                        }
                     } else {
                         let (low, high) = if s.a.y < s.b.y { (&mut s.a, &mut s.b) } else { (&mut s.b, &mut s.a) };
-                        low.y = y_lo;
-                        high.y = y_hi;
+                        low.y = y_lo + chamfer_m;
+                        high.y = y_hi - chamfer_m;
                     }
                 }
                 _ => {

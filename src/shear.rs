@@ -47,6 +47,9 @@ pub struct ShearBoxSpec {
     pub ring_count: u32,
     pub ring_mass_kg: f64,
     pub ring_damping_n_s_m: f64,
+    /// A 45° chamfer of this size at every ring end that meets another ring (0: square ends, the
+    /// default): the inner corner a displaced ring presents to the specimen becomes two obtuse ones.
+    pub ring_end_chamfer_m: f64,
     pub vertical_stress_pa: f64,
     /// α of `G = α / (K_c Δt)`.
     pub servo_gain: f64,
@@ -70,6 +73,7 @@ impl ShearBoxSpec {
             ring_count: 8,
             ring_mass_kg: 1.0,
             ring_damping_n_s_m: 50.0,
+            ring_end_chamfer_m: 0.0,
             vertical_stress_pa,
             servo_gain: 0.5,
             servo_max_speed_m_s: 0.05,
@@ -166,14 +170,25 @@ pub fn add_apparatus(walls: &mut Walls, spec: &ShearBoxSpec) -> ShearBox {
     let v = Vec2::new;
     let base_floor = group(walls, BASE_FLOOR, WallMotion::Fixed, &[(v(lo.x, lo.y), v(hi.x, lo.y))]);
     let f = spec.width_m();
-    // Flanges at height y: outward from the left and right inner faces.
-    let flanges = |y: f64| [(v(lo.x - f, y), v(lo.x, y)), (v(hi.x, y), v(hi.x + f, y))];
-    let base_ring = group(
-        walls,
-        BASE_RING,
-        WallMotion::Fixed,
-        &[[(v(lo.x, lo.y), v(lo.x, base_top)), (v(hi.x, lo.y), v(hi.x, base_top))], flanges(base_top)].concat(),
-    );
+    let c = spec.ring_end_chamfer_m;
+    // A ring's side faces over [y0, y1]: the two inner faces, and at each end that meets another
+    // ring (`ends`: bottom, top) a flange reaching outward from the face — through a 45° chamfer
+    // of size c when c > 0 (the face then stops c short of that end).
+    let sides = |y0: f64, y1: f64, ends: [bool; 2]| {
+        let (f0, f1) = (y0 + if ends[0] { c } else { 0.0 }, y1 - if ends[1] { c } else { 0.0 });
+        let mut segs = vec![(v(lo.x, f0), v(lo.x, f1)), (v(hi.x, f0), v(hi.x, f1))];
+        for (on, y, face_y) in [(ends[0], y0, f0), (ends[1], y1, f1)] {
+            if !on {
+                continue;
+            }
+            if c > 0.0 {
+                segs.extend([(v(lo.x - c, y), v(lo.x, face_y)), (v(hi.x, face_y), v(hi.x + c, y))]);
+            }
+            segs.extend([(v(lo.x - f, y), v(lo.x - c, y)), (v(hi.x + c, y), v(hi.x + f, y))]);
+        }
+        segs
+    };
+    let base_ring = group(walls, BASE_RING, WallMotion::Fixed, &sides(lo.y, base_top, [false, true]));
     // The cap leads the rings; its index is known before it is added (rings, top ring, cap).
     let n = spec.ring_count as usize;
     let cap_index = (walls.groups.len() + n + 1) as u16;
@@ -189,20 +204,12 @@ pub fn add_apparatus(walls: &mut Walls, spec: &ShearBoxSpec) -> ShearBox {
             leader_bottom_y0_m: top_bottom,
             lo: f0,
             hi: f1,
+            chamfer_m: spec.ring_end_chamfer_m,
         };
-        rings.push(group(
-            walls,
-            &format!("ring_{}", i + 1),
-            motion,
-            &[[(v(lo.x, y0), v(lo.x, y1)), (v(hi.x, y0), v(hi.x, y1))], flanges(y0), flanges(y1)].concat(),
-        ));
+        rings.push(group(walls, &format!("ring_{}", i + 1), motion, &sides(y0, y1, [true, true])));
     }
-    let top_ring = group(
-        walls,
-        TOP_RING,
-        WallMotion::Follow { leader: cap_index },
-        &[[(v(lo.x, top_bottom), v(lo.x, hi.y)), (v(hi.x, top_bottom), v(hi.x, hi.y))], flanges(top_bottom)].concat(),
-    );
+    let top_ring =
+        group(walls, TOP_RING, WallMotion::Follow { leader: cap_index }, &sides(top_bottom, hi.y, [true, false]));
     let cap = group(walls, CAP, spec.cap_motion(false), &[(v(lo.x, hi.y), v(hi.x, hi.y))]);
     debug_assert_eq!(cap, cap_index as usize);
     ShearBox {

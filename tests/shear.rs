@@ -359,3 +359,57 @@ fn a_consolidation_that_cannot_reach_its_stress_in_time_stops_the_run_before_any
     assert!(rec.samples.iter().all(|s| s.stage == 0), "the run sheared an unconsolidated specimen");
     assert!(w.shear.as_ref().unwrap().shear_start_m.is_none());
 }
+
+#[test]
+fn chamfered_ring_ends_stay_closed_outlines_as_the_stack_follows_the_cap() {
+    let c = 1e-3;
+    let (_, w, _) = shear(&["simple_shear.ring_end_chamfer_m = 0.001", "simple_shear.target_shear_strain = 0.02"]);
+    let sb = w.shear.as_ref().unwrap();
+    let tol = 1e-12;
+    let mut ends_of = Vec::new();
+    for &g in &sb.rings {
+        let segs: Vec<_> = w.walls.segments.iter().filter(|s| s.group as usize == g).collect();
+        let flanges: Vec<_> = segs.iter().filter(|s| s.a.y == s.b.y).collect();
+        let faces: Vec<_> = segs.iter().filter(|s| s.a.x == s.b.x).collect();
+        let chamfers: Vec<_> = segs.iter().filter(|s| s.a.x != s.b.x && s.a.y != s.b.y).collect();
+        assert_eq!((faces.len(), flanges.len(), chamfers.len()), (2, 4, 4), "ring {g}");
+        let (lo, hi) = flanges.iter().fold((f64::MAX, f64::MIN), |(l, h), s| (l.min(s.a.y), h.max(s.a.y)));
+        ends_of.push((lo, hi));
+        for f in &faces {
+            let (fl, fh) = (f.a.y.min(f.b.y), f.a.y.max(f.b.y));
+            assert!((fl - (lo + c)).abs() < tol && (fh - (hi - c)).abs() < tol, "face [{fl}, {fh}] in [{lo}, {hi}]");
+        }
+        // Each chamfer joins a face's end to a flange's inner end: the outline has no gap.
+        for ch in &chamfers {
+            for p in [ch.a, ch.b] {
+                let on_face = faces.iter().any(|f| (f.a - p).norm() < tol || (f.b - p).norm() < tol);
+                let on_flange = flanges.iter().any(|f| (f.a - p).norm() < tol || (f.b - p).norm() < tol);
+                assert!(on_face != on_flange, "chamfer end {p:?} of ring {g} joins nothing (or both)");
+            }
+            assert!(
+                ((ch.a.x - ch.b.x).abs() - c).abs() < tol && ((ch.a.y - ch.b.y).abs() - c).abs() < tol,
+                "45°, size c"
+            );
+        }
+    }
+    // The stack still tiles the zone: each ring starts where the one below ends.
+    for k in 1..ends_of.len() {
+        assert!((ends_of[k].0 - ends_of[k - 1].1).abs() < tol, "rings {} and {k}: {:?}", k - 1, ends_of);
+    }
+    // Nothing left the box (the chamfers reach only outward).
+    for x in &w.particles.x {
+        assert!(x.x > sb_left(&w) - 0.05 && x.x < sb_left(&w) + sb.width_m + 0.05, "a particle at {x:?} left");
+    }
+}
+
+fn sb_left(w: &World) -> f64 {
+    let sb = w.shear.as_ref().unwrap();
+    w.walls.groups[sb.cap].displacement_m.x.min(0.0)
+        + w.walls
+            .segments
+            .iter()
+            .filter(|s| s.group as usize == sb.base_ring && s.a.x == s.b.x)
+            .map(|s| s.a.x)
+            .fold(f64::MAX, f64::min)
+}
+

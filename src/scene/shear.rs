@@ -21,6 +21,7 @@ pub(super) struct RawSimpleShear {
     top_ring_height_m: Option<f64>,
     ring_mass_kg: Option<f64>,
     ring_damping_n_s_m: Option<f64>,
+    ring_end_chamfer_m: Option<f64>,
     #[serde(default)]
     servo: RawServo,
     #[serde(default)]
@@ -106,6 +107,8 @@ pub(super) fn shear_spec(
         ring_mass_kg: c.positive(&k("ring_mass_kg"), s.ring_mass_kg.unwrap_or(d.ring_mass_kg))?,
         ring_damping_n_s_m: c
             .non_negative(&k("ring_damping_n_s_m"), s.ring_damping_n_s_m.unwrap_or(d.ring_damping_n_s_m))?,
+        ring_end_chamfer_m: c
+            .non_negative(&k("ring_end_chamfer_m"), s.ring_end_chamfer_m.unwrap_or(d.ring_end_chamfer_m))?,
         vertical_stress_pa: c.positive(&k("vertical_stress_pa"), s.vertical_stress_pa)?,
         servo_gain: gain,
         servo_max_speed_m_s: c
@@ -136,6 +139,16 @@ pub(super) fn shear_spec(
                 spec.top_ring_height_m,
                 hi.y - lo.y
             ),
+        ));
+    }
+    // A chamfer takes at most a quarter of the thinnest ring at each end (the consolidated zone is
+    // a few per cent shorter than drawn, so the face keeps a length).
+    let thinnest = (zone / ring_count as f64).min(spec.base_ring_height_m).min(spec.top_ring_height_m);
+    if spec.ring_end_chamfer_m > 0.25 * thinnest {
+        return Err(c.invalid(
+            &k("ring_end_chamfer_m"),
+            spec.ring_end_chamfer_m,
+            &format!("a chamfer of at most a quarter of the thinnest ring ({:.4} m)", 0.25 * thinnest),
         ));
     }
     let top_travel = strain * zone;
