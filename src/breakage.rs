@@ -95,6 +95,22 @@ impl BreakageSettings {
         }
     }
 
+    /// A lower bound of every breakable disc's breaking force F = σ_max(r) π r t, or `None` when
+    /// the strengths have no floor (Weibull: any disc may be weak). F ∝ r^(1−k) is monotone, so
+    /// its least value over the breakable radii is at one end; a hair below, for rounding.
+    pub fn breaking_force_floor_n(&self, radii_m: &[f64]) -> Option<f64> {
+        if self.weibull_modulus.is_some() {
+            return None;
+        }
+        let (r_min, r_max) = radii_m.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), &r| (lo.min(r), hi.max(r)));
+        let r_lo = r_min.max(0.5 * self.d_min_break_m);
+        if !(r_lo > 0.0 && r_lo <= r_max) {
+            return None;
+        }
+        let force = |r: f64| self.strength_pa(0, r) * std::f64::consts::PI * r * THICKNESS_M;
+        Some(force(r_lo).min(force(r_max)) * (1.0 - 1e-9))
+    }
+
     /// The strength particle `id` of radius `r` is tested against (Pa).
     pub fn strength_pa(&self, id: u64, radius_m: f64) -> f64 {
         // k = 1 (the study) without a powf: this runs for every loaded disc at every check.
@@ -173,6 +189,28 @@ pub struct Candidate {
 /// any thread count (the contact forces are).
 pub fn find(w: &World, s: &BreakageSettings) -> Vec<Candidate> {
     let p = &w.particles;
+    if let Some(floor) = s.breaking_force_floor_n(&p.radius_m) {
+        // Only a disc with a contact at or above the least breaking force can break: one pass
+        // over the contact records (in memory order) names those few, and the criterion runs on
+        // them alone — the same verdicts as asking every disc, at a fraction of the cost.
+        let c = &w.contacts;
+        let mut loaded: Vec<usize> = Vec::new();
+        for (k, rec) in c.record.iter().enumerate() {
+            if rec.active && rec.normal_n >= floor {
+                loaded.extend([c.i[k] as usize, c.j[k] as usize]);
+            }
+        }
+        for (k, rec) in c.wrecord.iter().enumerate() {
+            if rec.active && rec.normal_n >= floor {
+                loaded.push(c.wi[k] as usize);
+            }
+        }
+        loaded.sort_unstable();
+        loaded.dedup();
+        let mut found: Vec<Candidate> = loaded.into_iter().filter_map(|k| check_one(w, s, k)).collect();
+        found.sort_by_key(|f| p.id[f.index]);
+        return found;
+    }
     // In parallel by chunks of discs; each disc's verdict is its own, and the list is put in id
     // order below, so the result does not depend on the thread count.
     let chunks: Vec<std::ops::Range<usize>> =
@@ -191,8 +229,8 @@ pub fn find(w: &World, s: &BreakageSettings) -> Vec<Candidate> {
     found
 }
 
-/// The criterion for disc `k`: `Some` if it breaks now.
-fn check_one(w: &World, s: &BreakageSettings, k: usize) -> Option<Candidate> {
+/// The criterion for disc `k`: `Some` if it breaks now (`find` asks it of the loaded discs only).
+pub fn check_one(w: &World, s: &BreakageSettings, k: usize) -> Option<Candidate> {
     let (p, c) = (&w.particles, &w.contacts);
     let r = p.radius_m[k];
     if 2.0 * r < s.d_min_break_m {

@@ -413,3 +413,39 @@ fn sb_left(w: &World) -> f64 {
             .fold(f64::MAX, f64::min)
 }
 
+#[test]
+fn breakage_finds_what_asking_every_disc_finds_whatever_the_size_law() {
+    // The consolidated and sheared small specimen carries a spread of contact forces; with the
+    // strength set near them, many discs are at the margin. `find` screens by the least
+    // breaking force and must name exactly the discs the criterion passes when asked of each.
+    let (_, w, _) = uncrushable();
+    let forces: Vec<f64> = w.contacts.record.iter().filter(|r| r.active).map(|r| r.normal_n).collect();
+    let f_mean = forces.iter().sum::<f64>() / forces.len() as f64;
+    let mut tried = 0;
+    for k in [0.5, 1.0, 2.0] {
+        for d_min in [0.0, 0.006, 0.009] {
+            for scale in [0.5, 1.0, 2.0] {
+                // σ_1mm such that a 5 mm disc breaks at `scale` × the mean contact force.
+                let r = 5e-3;
+                let sigma =
+                    scale * f_mean / (std::f64::consts::PI * r * crushdem::math::THICKNESS_M) / (1e-3 / r).powf(k);
+                let s = crushdem::breakage::BreakageSettings {
+                    strength_1mm_pa: sigma,
+                    size_exponent: k,
+                    d_min_break_m: d_min,
+                    anisotropy_threshold: 0.2,
+                    ..crushdem::breakage::BreakageSettings::study(1)
+                };
+                let every: Vec<usize> = (0..w.particles.len())
+                    .filter_map(|i| crushdem::breakage::check_one(w, &s, i))
+                    .map(|c| c.index)
+                    .collect();
+                let mut found: Vec<usize> = crushdem::breakage::find(w, &s).into_iter().map(|c| c.index).collect();
+                found.sort_unstable();
+                assert_eq!(found, every, "k = {k}, d_min = {d_min}, scale = {scale}");
+                tried += usize::from(!every.is_empty());
+            }
+        }
+    }
+    assert!(tried >= 10, "only {tried} settings broke anything: the comparison says little");
+}
