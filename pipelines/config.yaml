@@ -16,3 +16,29 @@ preemption_drill_step: 0
 # The sweep's parameter table (tab-separated): run, scene, specimen_scene, seed, then any scene
 # keys as columns (each becomes `--set KEY=VALUE` and a Hive partition `KEY=VALUE`).
 sweep_table: "pipelines/sweeps/stress_seed_strength.tsv"
+# The study's ensemble: one specimen per seed, the four cases on each.
+study_seeds: [2017, 2018, 2019, 2020, 2021]
+# Extra KEY=VALUE for every study run, e.g. ["simple_shear.target_shear_strain=0.02"] (CI).
+study_set: []
+# Single-seed variants (on the first seed), each one change to one case; `run_experiments: false`
+# leaves them out.
+run_experiments: true
+study_experiments:
+  insertion_enlarged_400kpa:
+    case: 400kpa_crushable
+    set: ['breakage.insertion="enlarged"']
+  insertion_inscribed_400kpa:
+    case: 400kpa_crushable
+    set: ['breakage.insertion="inscribed"']
+  d_min_12mm_400kpa:
+    case: 400kpa_crushable
+    set: ["breakage.d_min_break_m=0.012", 'breakage.insertion="enlarged"', "guard.max_overlap_ratio=0.5"]
+  rings_16_200kpa:
+    case: 200kpa_crushable
+    set: ["simple_shear.ring_count=16"]
+  chamfer_4mm_200kpa:
+    case: 200kpa_crushable
+    set: ["simple_shear.ring_end_chamfer_m=0.004"]
+# What `results` writes: the report and its figures.
+report: "docs/results.md"
+report_figures: "docs/figures/study"
