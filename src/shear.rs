@@ -34,6 +34,9 @@ pub struct Consolidation {
     pub check_interval_steps: u64,
     /// Discs may break while consolidating (when the scene has a crushing model).
     pub breakage: bool,
+    /// (consolidation μ, working μ): consolidate at the first and shear at the second — a
+    /// preparation control (a higher μ locks a looser packing in); `None`: the scene's μ throughout.
+    pub friction: Option<(f64, f64)>,
 }
 
 /// Everything that defines the apparatus and its loading; SPEC §5 defaults in `ShearBoxSpec::study`.
@@ -87,6 +90,7 @@ impl ShearBoxSpec {
                 max_time_s: 1.0,
                 check_interval_steps: 200,
                 breakage: true,
+                friction: None,
             },
             material: 0,
         }
@@ -251,6 +255,7 @@ pub fn stages(spec: &ShearBoxSpec, cap: usize, crushable: bool) -> Vec<Stage> {
             actions: StageActions {
                 wall_motions: vec![(cap, spec.cap_motion(false))],
                 breakage: Some(crushable && c.breakage),
+                friction: c.friction.map(|(consolidating, _)| consolidating),
                 ..Default::default()
             },
         },
@@ -263,6 +268,7 @@ pub fn stages(spec: &ShearBoxSpec, cap: usize, crushable: bool) -> Vec<Stage> {
             actions: StageActions {
                 wall_motions: vec![(cap, spec.cap_motion(true))],
                 breakage: Some(crushable),
+                friction: c.friction.map(|(_, working)| working),
                 shear_start: true,
                 ..Default::default()
             },

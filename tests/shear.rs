@@ -449,3 +449,19 @@ fn breakage_finds_what_asking_every_disc_finds_whatever_the_size_law() {
     }
     assert!(tried >= 10, "only {tried} settings broke anything: the comparison says little");
 }
+
+#[test]
+fn a_higher_consolidation_friction_leaves_a_looser_specimen_and_shearing_restores_the_working_one() {
+    let consolidated_e = |o: &[&str]| {
+        let (_, w, rec) = shear(o);
+        let mu: Vec<f64> = w.materials.iter().map(|m| m.law.friction).collect();
+        (rec.stage_end[0].state.void_ratio, mu)
+    };
+    let (e_working, mu_working) = consolidated_e(&["simple_shear.target_shear_strain = 0.002"]);
+    let (e_rough, mu_after) =
+        consolidated_e(&["simple_shear.consolidation.friction = 1.5", "simple_shear.target_shear_strain = 0.002"]);
+    // Friction resists the rearrangements that densify: a measurably looser packing (the small
+    // box's e moves by a few thousandths; its consolidation scatter at one seed is nil).
+    assert!(e_rough > e_working + 1e-3, "e = {e_rough} at μ 1.5 vs {e_working} at the working μ");
+    assert_eq!(mu_after, mu_working, "shearing runs at the material's μ");
+}

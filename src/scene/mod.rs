@@ -723,7 +723,8 @@ fn build(raw: RawScene, file: &str, base_dir: Option<&Path>, toml_text: String) 
                 None => default_material,
             };
             let centres: Vec<(Vec2, f64)> = new_particles.iter().map(|p| (p.x, p.radius_m)).collect();
-            let spec = shear_spec(&c, s, material, specimen_box, &centres)?;
+            let frictions: Vec<f64> = materials.iter().map(|m| m.law.friction).collect();
+            let spec = shear_spec(&c, s, material, &frictions, specimen_box, &centres)?;
             let sb = crate::shear::add_apparatus(&mut walls, &spec);
             stages = crate::shear::stages(&spec, sb.cap, raw.breakage.is_some());
             Some((spec, sb))

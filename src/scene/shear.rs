@@ -43,6 +43,7 @@ struct RawConsolidation {
     max_time_s: Option<f64>,
     check_interval_steps: Option<u64>,
     breakage: Option<bool>,
+    friction: Option<f64>,
 }
 
 impl RawSimpleShear {
@@ -57,6 +58,7 @@ pub(super) fn shear_spec(
     c: &Ctx,
     s: &RawSimpleShear,
     material: u16,
+    frictions: &[f64],
     specimen_box: Option<[f64; 4]>,
     particles: &[(Vec2, f64)],
 ) -> Result<ShearBoxSpec, SceneError> {
@@ -125,6 +127,17 @@ pub(super) fn shear_spec(
                 .positive(&k("consolidation.max_time_s"), s.consolidation.max_time_s.unwrap_or(dc.max_time_s))?,
             check_interval_steps: check,
             breakage: s.consolidation.breakage.unwrap_or(dc.breakage),
+            friction: match (s.consolidation.friction, frictions) {
+                (None, _) => None,
+                (Some(mu), &[working]) => Some((c.non_negative(&k("consolidation.friction"), mu)?, working)),
+                (Some(mu), _) => {
+                    return Err(c.invalid(
+                        &k("consolidation.friction"),
+                        mu,
+                        "a scene with one material (shearing restores that material's friction)",
+                    ))
+                }
+            },
         },
         material,
     };
