@@ -24,6 +24,9 @@ study_set: []
 # leaves them out.
 run_experiments: true
 study_experiments:
+  consolidation_mu_0p5_400kpa:
+    case: 400kpa_crushable
+    set: ["simple_shear.consolidation.friction=0.5"]
   insertion_enlarged_400kpa:
     case: 400kpa_crushable
     set: ['breakage.insertion="enlarged"']
