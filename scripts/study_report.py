@@ -413,10 +413,11 @@ def main():
     w("`scripts/study_report.py` on the ensemble's logs); every number and figure below is printed by")
     w("that command at the revision the logs name. Do not edit by hand.")
     w("")
-    revs = sorted({table(r["run"], "run")["git_revision"][0] for rs in by_case.values() for r in rs})
+    revs = sorted({table(r["run"], "run")["git_revision"][0] for rs in list(by_case.values()) + [list(experiments.values())] for r in rs})
     w(f"- **Ensemble**: {n_seeds} specimen seeds ({', '.join(map(str, a.seeds))}) × the four cases "
       f"(`examples/shear_{{200,400}}kpa_{{crushable,uncrushable}}.toml` on `examples/specimen.toml`), "
-      f"sheared to γ = {gamma_target:.3f}. Engine revision(s): {', '.join(revs)}.")
+      f"sheared to γ = {gamma_target:.3f}. Engine revision(s) the logs name: {', '.join(revs)} "
+      "(`-dirty`: built with uncommitted changes).")
     w("- **Curves** are the mean over seeds with a band of ± one standard deviation; numbers are "
       "mean ± standard deviation over seeds. A difference between cases counts as a trend only "
       "when it exceeds twice its standard error (s.e., from the two ensembles' scatter).")
@@ -424,6 +425,8 @@ def main():
     w(f"- **Cost**: the {len(walls_s)} shear runs took {sum(walls_s):.0f} s of simulation in all "
       f"({min(walls_s):.0f}–{max(walls_s):.0f} s each, one thread each, two at a time: ≈ "
       f"{sum(walls_s) / 2 / 60:.1f} min on 2 cores), on {machine()}.")
+    unfinished = [f"{r['run']} ({r['status']}: {r['message']})" for rs in by_case.values() for r in rs if r["status"] != "completed"]
+    w("- **Runs that did not finish**: " + ("; ".join(unfinished) if unfinished else "none; every ensemble run reached its target strain."))
     w("")
 
     # ---- the fidelity table
@@ -431,8 +434,9 @@ def main():
     w("")
     w("Nothing below was calibrated: the study's stated parameters (k_n, k_s, η, μ, ρ, σ_max,1mm, k, the")
     w("A_f threshold, d_min_break = 2.5 mm) are used as given. The unknowns of the study — the stand-in")
-    w("grading, the preparation (drawn at e₀ = 0.20 so that the consolidated specimen is looser than")
-    w("critical), the fragments' insertion (inscribed, growing at fixed mass) and the overlap guard —")
+    w("grading, the preparation (drawn unjammed at e₀ = 0.20 and consolidated at μ = 1.0, so that the")
+    w("sheared specimen starts looser than critical), the fragments' insertion (inscribed, growing at")
+    w("fixed mass) and the overlap guard —")
     w("were chosen on the specimen's state and the fragments' sanity, never on the particle counts or")
     w("B_r. The study's particle counts and B_r are therefore validation targets, not fits.")
     w("")
