@@ -33,6 +33,8 @@ fn good_scenes_load_and_run() {
         // Only the first stage, briefly: the fixtures test loading, not physics.
         scene.stages.truncate(1);
         scene.stages[0].max_steps = Some(20);
+        // A stage that must meet its criteria (a shear box's consolidation) cannot in 20 steps.
+        scene.stages[0].stop_when.required = false;
         crushdem::stages::run(&mut scene.world, &scene.stages, &mut NullSink)
             .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     }
