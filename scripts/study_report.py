@@ -82,8 +82,8 @@ def box_of_specimen():
     return scene["specimen"]["box_m"]
 
 
-def boundary_offsets(walls, stage_start_step):
-    """Per step, the side walls' x displacement as a function of height: (steps, [(y_centre, dx)])."""
+def boundary_offsets(walls):
+    """The rings' and cap's displacements at every wall sample: (sorted steps, {step: {name: (dx, dy)}})."""
     rings = walls.filter(pl.col("name").str.starts_with("ring_") | (pl.col("name") == "cap"))
     out = {}
     for (step,), g in rings.group_by(["step"], maintain_order=True):
@@ -99,7 +99,7 @@ def event_locations(run, d50_m):
     if ev is None or ev.height == 0 or walls is None:
         return 0, 0, []
     x0, y0, x1, y1 = box_of_specimen()
-    steps, at = boundary_offsets(walls, 0)
+    steps, at = boundary_offsets(walls)
     n_rings = sum(1 for k in at[steps[0]] if k.startswith("ring_"))
     base_top = y0 + 0.07
     rows = []
