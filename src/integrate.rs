@@ -151,6 +151,22 @@ pub enum LimitingMode {
     None,
 }
 
+impl std::fmt::Display for LimitingMode {
+    /// What limits the stable step, in the words a summary uses ("set by …").
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            LimitingMode::DiscDiscNormal => f.write_str("the normal contact of the lightest disc pair"),
+            LimitingMode::DiscDiscTangential => f.write_str("the tangential contact of the lightest disc pair"),
+            LimitingMode::DiscWallNormal => f.write_str("the normal contact of the lightest disc with a wall"),
+            LimitingMode::DiscWallTangential => f.write_str("the tangential contact of the lightest disc with a wall"),
+            LimitingMode::Coordination { particle_id } => {
+                write!(f, "the contacts of particle {particle_id} together (its coordination)")
+            }
+            LimitingMode::None => f.write_str("nothing (no contact can form)"),
+        }
+    }
+}
+
 #[derive(serde::Serialize, serde::Deserialize, Clone, Copy, Debug, PartialEq)]
 pub struct StepLimit {
     pub dt_s: f64,
@@ -228,6 +244,8 @@ pub struct StepSummary {
     pub implicit_tangential_j: f64,
     /// Largest squared displacement from the Verlet reference (see `VerletTracker`), m².
     pub max_drift2_m2: f64,
+    /// Largest squared displacement of this step, m² (the guard's tunnelling test).
+    pub max_step2_m2: f64,
 }
 
 /// What the kick needs besides the particles.
@@ -266,6 +284,7 @@ pub fn leapfrog(p: &mut Particles, k: &Kick) -> StepSummary {
         implicit_normal_j: a.implicit_normal_j + b.implicit_normal_j,
         implicit_tangential_j: a.implicit_tangential_j + b.implicit_tangential_j,
         max_drift2_m2: a.max_drift2_m2.max(b.max_drift2_m2),
+        max_step2_m2: a.max_step2_m2.max(b.max_step2_m2),
     })
 }
 
@@ -324,6 +343,10 @@ fn kick_chunk(
         }
         s.kinetic_j += ke;
         s.gravity_work_j += m * gravity.dot(step);
+        let step2 = step.norm2();
+        if step2 > s.max_step2_m2 {
+            s.max_step2_m2 = step2;
+        }
         if let Some(r) = verlet_ref {
             // A compare, not `f64::max` (whose NaN handling took five instructions): a NaN
             // drift is caught below either way.

@@ -42,9 +42,18 @@ pub fn candidate_pairs(x: &[Vec2], r: &[f64], margin_m: f64, grid: &mut Grid, ou
     let (_, median, _) = grid.scratch.select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
     let mut h = 2.0 * *median;
     let (w, ht) = ((hi.x - lo.x).max(h), (hi.y - lo.y).max(h));
+    // At most ≈ 4 cells per disc, however long and thin (or far-flung) the cloud: the area
+    // bound alone lets a strip of width < h have w/h cells.
     let max_cells = 4.0 * n as f64 + 16.0;
-    if (w / h).ceil() * (ht / h).ceil() > max_cells {
-        h = (w * ht / max_cells).sqrt() * 1.001;
+    let cells = |h: f64| (w / h).ceil() * (ht / h).ceil();
+    if cells(h) > max_cells {
+        h = (w * ht / max_cells).sqrt().max(w.max(ht) / max_cells) * 1.001;
+        for _ in 0..64 {
+            if cells(h) <= max_cells {
+                break;
+            }
+            h *= 1.25;
+        }
     }
     let nx = ((w / h).ceil() as usize).max(1);
     let ny = ((ht / h).ceil() as usize).max(1);
@@ -238,6 +247,22 @@ impl VerletTracker {
 mod tests {
     use super::*;
     use crate::math::Rng;
+
+    #[test]
+    fn the_grid_stays_small_for_thin_and_far_flung_clouds() {
+        // A strip 10⁵ radii long and one disc 10¹⁰⁰ m away: a few cells per disc, the pairs exact.
+        let mut x: Vec<Vec2> = (0..64).map(|k| Vec2::new(k as f64 * 1e-3 * 1.9, 0.0)).collect();
+        let mut r = vec![1e-3; 64];
+        x.push(Vec2::new(1e2, 0.0));
+        r.push(1e-3);
+        for far in [1e2, 1e16, 1e100, 1e300] {
+            x[64] = Vec2::new(far, -far * 1e-3);
+            let (mut grid, mut got) = (Grid::default(), Vec::new());
+            candidate_pairs(&x, &r, 2e-4, &mut grid, &mut got);
+            assert_eq!(got, brute_force_pairs(&x, &r, 2e-4), "disc at {far:e}");
+            assert!(grid.cell_start.len() <= 4 * x.len() + 17, "{} cells for a disc at {far:e}", grid.cell_start.len());
+        }
+    }
 
     #[test]
     fn grid_matches_brute_force_for_wide_size_ratios() {

@@ -24,6 +24,21 @@ pub fn ensure_forces(world: &mut World) -> Result<(), EngineError> {
 }
 
 fn rebuild(world: &mut World) -> Result<(), EngineError> {
+    // The guard's length scale, and a particle that flew off (a rebuild follows every skin of
+    // travel, so one is caught within a skin of the bound).
+    let p = &world.particles;
+    world.min_radius_m = p.radius_m.iter().copied().fold(f64::INFINITY, f64::min);
+    let bound = crate::world::DOMAIN_RADII * world.min_radius_m;
+    if let Some(k) = p.x.iter().position(|x| x.x.abs() > bound || x.y.abs() > bound) {
+        return Err(EngineError::LeftDomain {
+            step: world.step,
+            time_s: world.time_s,
+            particle_id: p.id[k],
+            x_m: p.x[k].x,
+            y_m: p.x[k].y,
+            bound_m: bound,
+        });
+    }
     let skin = world.verlet.skin_m;
     world.contacts.rebuild(&world.particles, &world.walls, skin);
     world.verlet.record(&world.particles.x, &world.particles.radius_m, &world.walls);
@@ -65,6 +80,7 @@ pub fn step(world: &mut World) -> Result<(), EngineError> {
 
     // Walls take their new velocities from the forces at this step, then move.
     let wall_work = world.walls.advance(dt);
+    let moved_walls = world.walls.groups.iter().map(|g| g.velocity_m_s.norm() * dt).fold(0.0, f64::max);
     let n = world.particles.len();
     let implicit = world.time_step.dashpot == Dashpot::SemiImplicit && world.contacts.self_damping.len() == n;
     let kick = Kick {
@@ -113,6 +129,11 @@ pub fn step(world: &mut World) -> Result<(), EngineError> {
         });
     }
 
+    let reach = world.guard.max_step_ratio * world.min_radius_m;
+    if s.max_step2_m2 > reach * reach || moved_walls > reach {
+        return Err(tunnelling(world, moved_walls, reach));
+    }
+
     let stale = if measured_drift {
         let grows = world.growth.is_some();
         world.verlet.needs_rebuild_moved(s.max_drift2_m2, &world.particles.radius_m, grows, &world.walls)
@@ -143,6 +164,29 @@ pub fn step(world: &mut World) -> Result<(), EngineError> {
         ));
     }
     Ok(())
+}
+
+/// The guard's report of the particle or wall that moved farthest in the step just taken.
+fn tunnelling(world: &World, moved_walls: f64, reach: f64) -> EngineError {
+    let (dt, p) = (world.dt_s, &world.particles);
+    let k = (0..p.len()).max_by(|&a, &b| p.v[a].norm2().total_cmp(&p.v[b].norm2())).unwrap_or(0);
+    let disc = p.v.get(k).map_or(0.0, |v| v.norm()) * dt;
+    let (what, distance_m) = if disc > reach || moved_walls <= reach {
+        (format!("particle {}", p.id[k]), disc)
+    } else {
+        let g = world.walls.groups.iter().max_by(|a, b| a.velocity_m_s.norm2().total_cmp(&b.velocity_m_s.norm2()));
+        (format!("wall group `{}`", g.map_or("", |g| g.name.as_str())), moved_walls)
+    };
+    EngineError::Tunnelling {
+        step: world.step,
+        time_s: world.time_s,
+        what,
+        distance_m,
+        speed_m_s: distance_m / dt,
+        dt_s: dt,
+        ratio: world.guard.max_step_ratio,
+        min_radius_m: world.min_radius_m,
+    }
 }
 
 /// Index of the particle with the largest kinetic energy (reported by the guard).

@@ -34,6 +34,11 @@ impl Default for TimeStepPolicy {
     }
 }
 
+/// A coordinate resolves displacements only to |x| × 2.2e-16: beyond this many smallest radii
+/// from the origin the contact overlaps (≈ 1e-6 of a radius) are lost in round-off, and a grid
+/// spanning such a domain is mostly empty cells. Scenes are refused, and runs stopped, beyond it.
+pub const DOMAIN_RADII: f64 = 1e6;
+
 /// Thresholds of the instability guard.
 #[derive(serde::Serialize, serde::Deserialize, Clone, Copy, Debug, PartialEq)]
 pub struct GuardSettings {
@@ -41,11 +46,14 @@ pub struct GuardSettings {
     pub max_overlap_ratio: f64,
     /// Stop when the kinetic energy exceeds this multiple of all energy put in so far.
     pub energy_factor: f64,
+    /// Stop when a particle or a wall moves more than this fraction of the smallest radius in
+    /// one step: contacts would then be missed (discs pass through walls and each other).
+    pub max_step_ratio: f64,
 }
 
 impl Default for GuardSettings {
     fn default() -> Self {
-        GuardSettings { max_overlap_ratio: 0.5, energy_factor: 2.0 }
+        GuardSettings { max_overlap_ratio: 0.5, energy_factor: 2.0, max_step_ratio: 1.0 }
     }
 }
 
@@ -107,6 +115,28 @@ pub enum EngineError {
          the run stops here rather than go on from an unfinished state (raise the stage's time limit, or loosen its criteria)"
     )]
     Unsettled { step: u64, time_s: f64, stage: String, limit: String, state: String },
+    #[error(
+        "at step {step} (t = {time_s:.6e} s) {what} moved {distance_m:.3e} m in one step of Δt = {dt_s:.3e} s \
+         ({speed_m_s:.3e} m/s), more than guard.max_step_ratio = {ratio} of the smallest radius \
+         ({min_radius_m:.3e} m): its contacts would be missed and it would pass through walls and discs; check the \
+         scene's velocities, gravity_m_s2 and wall motions"
+    )]
+    Tunnelling {
+        step: u64,
+        time_s: f64,
+        what: String,
+        distance_m: f64,
+        speed_m_s: f64,
+        dt_s: f64,
+        ratio: f64,
+        min_radius_m: f64,
+    },
+    #[error(
+        "at step {step} (t = {time_s:.6e} s) particle {particle_id} is at ({x_m:.4e}, {y_m:.4e}) m, outside the \
+         domain ±{bound_m:.3e} m (10⁶ smallest radii) where positions resolve contacts: it left the scene \
+         (no wall held it)"
+    )]
+    LeftDomain { step: u64, time_s: f64, particle_id: u64, x_m: f64, y_m: f64, bound_m: f64 },
     #[error("output failed at step {step}: {message}")]
     Sink { step: u64, message: String },
     #[error("interrupted at step {step} (t = {time_s:.6e} s)")]
@@ -126,6 +156,8 @@ pub struct World {
     pub time_step: TimeStepPolicy,
     pub guard: GuardSettings,
     pub verlet: VerletTracker,
+    /// The smallest radius present at the last neighbour rebuild (the guard's length scale).
+    pub min_radius_m: f64,
     pub dt_s: f64,
     /// Δt of the previous step: the kick spans the mean of the two when Δt changes. Zero
     /// before the first step, so the first kick is the half step `v(Δt/2) = v(0) + a Δt/2`.
@@ -273,6 +305,7 @@ impl World {
             time_step: TimeStepPolicy::default(),
             guard: GuardSettings::default(),
             verlet: VerletTracker::new(skin_m),
+            min_radius_m: f64::INFINITY,
             dt_s: 0.0,
             dt_prev_s: 0.0,
             limit: StepLimit { dt_s: f64::INFINITY, mode: crate::integrate::LimitingMode::None },
@@ -348,7 +381,7 @@ impl World {
                 return Err(EngineError::TimeStepTooLarge {
                     fixed_dt_s: dt,
                     limit_dt_s: self.limit.dt_s,
-                    mode: format!("{:?}", self.limit.mode),
+                    mode: self.limit.mode.to_string(),
                 })
             }
             Some(dt) => dt,
