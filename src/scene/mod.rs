@@ -48,7 +48,7 @@ struct RawScene {
     format_version: u32,
     #[serde(default)]
     name: Option<String>,
-    #[serde(default)]
+    #[serde(default, deserialize_with = "seed_value")]
     seed: u64,
     #[serde(default)]
     gravity_m_s2: Option<[f64; 2]>,
@@ -138,6 +138,29 @@ struct RawTimeStep {
 struct RawGuard {
     max_overlap_ratio: Option<f64>,
     energy_factor: Option<f64>,
+    max_step_ratio: Option<f64>,
+}
+
+/// A seed is any u64: TOML integers stop at 2⁶³ − 1, so larger ones come as decimal strings
+/// (`--seed` writes them so).
+fn seed_value<'de, D: serde::Deserializer<'de>>(d: D) -> Result<u64, D::Error> {
+    struct Seed;
+    impl serde::de::Visitor<'_> for Seed {
+        type Value = u64;
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            write!(f, "an integer in 0 ..= {} (as a string above 2⁶³ − 1)", u64::MAX)
+        }
+        fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<u64, E> {
+            Ok(v)
+        }
+        fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<u64, E> {
+            u64::try_from(v).map_err(|_| E::invalid_value(serde::de::Unexpected::Signed(v), &self))
+        }
+        fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<u64, E> {
+            v.trim().parse().map_err(|_| E::invalid_value(serde::de::Unexpected::Str(v), &self))
+        }
+    }
+    d.deserialize_any(Seed)
 }
 
 #[derive(Deserialize, Debug, Default)]
@@ -550,7 +573,10 @@ fn build(raw: RawScene, file: &str, base_dir: Option<&Path>, toml_text: String) 
         None => 0,
     };
     let mut new_particles = Vec::new();
+    // Where each run of particles came from: (first index, the key that placed them).
+    let mut sources: Vec<(usize, String)> = Vec::new();
     for (i, p) in raw.particles.list.iter().enumerate() {
+        sources.push((new_particles.len(), format!("particles.list[{i}]")));
         new_particles.push(particle(&c, &format!("particles.list[{i}]"), p, default_material, &names)?);
     }
     if let Some(f) = &raw.particles.file {
@@ -558,6 +584,7 @@ fn build(raw: RawScene, file: &str, base_dir: Option<&Path>, toml_text: String) 
             Some(d) if Path::new(f).is_relative() => d.join(f),
             _ => PathBuf::from(f),
         };
+        sources.push((new_particles.len(), format!("particles.file (\"{}\")", path.display())));
         for p in read_particle_csv(&c, &path, default_material, &names)? {
             new_particles.push(p);
         }
@@ -572,6 +599,7 @@ fn build(raw: RawScene, file: &str, base_dir: Option<&Path>, toml_text: String) 
         let loaded = crate::specimen_file::read(&path).map_err(|e| {
             c.invalid("particles.specimen", format!("\"{}\"", path.display()), &format!("a specimen file: {e}"))
         })?;
+        sources.push((new_particles.len(), format!("particles.specimen (\"{}\")", path.display())));
         for (p, material) in &loaded.particles {
             let m = match &raw.particles.material {
                 Some(_) => default_material,
@@ -610,6 +638,9 @@ fn build(raw: RawScene, file: &str, base_dir: Option<&Path>, toml_text: String) 
             Some(n) => c.material(&k("material"), n, &names)?,
             None => default_material,
         };
+        let count = u64::from(l.nx) * u64::from(l.ny);
+        check_particle_budget(&c, &k("nx"), format!("{} (× ny = {} → {count} discs)", l.nx, l.ny), count)?;
+        sources.push((new_particles.len(), format!("particles.lattice[{i}]")));
         // One random stream per lattice, so adding a lattice never changes another's radii.
         let mut rng = Rng::stream(raw.seed, 0x1A77_1CE0 + i as u64);
         for row in 0..l.ny {
@@ -692,6 +723,7 @@ fn build(raw: RawScene, file: &str, base_dir: Option<&Path>, toml_text: String) 
                     ),
                 )
             })?;
+            sources.push((new_particles.len(), "specimen".to_string()));
             let first_box_group = crate::specimen::add_box(&mut walls, &layout, spec.material);
             stages = crate::specimen::stages(&spec, &layout, first_box_group + 3);
             new_particles.extend(layout.particles.iter().copied());
@@ -838,6 +870,20 @@ fn build(raw: RawScene, file: &str, base_dir: Option<&Path>, toml_text: String) 
         }
         guard.energy_factor = e;
     }
+    if let Some(r) = raw.guard.max_step_ratio {
+        guard.max_step_ratio = c.positive("guard.max_step_ratio", r)?;
+    }
+    let source_of = |k: usize| {
+        let at = sources.partition_point(|(first, _)| *first <= k).saturating_sub(1);
+        let (first, key) = sources.get(at).map_or((0, "particles"), |(f, key)| (*f, key.as_str()));
+        if key.starts_with("particles.list[") {
+            key.to_string()
+        } else {
+            format!("{key}, its particle {}", k - first)
+        }
+    };
+    check_domain(&c, &new_particles, &walls, min_radius, &source_of)?;
+    check_initial_overlaps(&c, &new_particles, &walls, guard.max_overlap_ratio, &source_of)?;
 
     let breakage = raw.breakage.as_ref().map(|b| breakage_settings(&c, b, raw.seed)).transpose()?;
     let mut world = World::new(materials, skin);
@@ -881,6 +927,117 @@ fn build(raw: RawScene, file: &str, base_dir: Option<&Path>, toml_text: String) 
         source_specimen,
         shear,
     })
+}
+
+/// The engine holds about this much per particle (tests/engine_memory.rs keeps it under it).
+const BYTES_PER_PARTICLE: u64 = 1024;
+
+/// Memory this machine can give a run now: Linux's `MemAvailable`, else a fixed 16 GiB.
+fn available_memory_bytes() -> u64 {
+    std::fs::read_to_string("/proc/meminfo")
+        .ok()
+        .and_then(|m| {
+            let line = m.lines().find(|l| l.starts_with("MemAvailable:"))?;
+            line.split_whitespace().nth(1)?.parse::<u64>().ok().map(|kib| kib * 1024)
+        })
+        .unwrap_or(16 << 30)
+}
+
+/// Refuses a request for more particles than this machine's memory holds, before any is made.
+pub(super) fn check_particle_budget(c: &Ctx, key: &str, value: String, count: u64) -> Result<(), SceneError> {
+    let available = available_memory_bytes();
+    if count.saturating_mul(BYTES_PER_PARTICLE) > available {
+        return Err(c.invalid(
+            key,
+            value,
+            &format!(
+                "at most {} discs: the engine holds ≈ 1 KiB per disc and this machine has {:.1} GiB available",
+                available / BYTES_PER_PARTICLE,
+                available as f64 / f64::from(1u32 << 30)
+            ),
+        ));
+    }
+    Ok(())
+}
+
+fn check_domain(
+    c: &Ctx,
+    particles: &[NewParticle],
+    walls: &crate::boundary::Walls,
+    min_radius: f64,
+    source_of: &dyn Fn(usize) -> String,
+) -> Result<(), SceneError> {
+    if !min_radius.is_finite() {
+        return Ok(());
+    }
+    let bound = crate::world::DOMAIN_RADII * min_radius;
+    let expected = format!(
+        "coordinates within ±{bound:.3e} m ({:e} × the smallest radius {min_radius:.3e} m), where \
+         positions still resolve the contacts: move the scene nearer the origin",
+        crate::world::DOMAIN_RADII
+    );
+    if let Some(k) = particles.iter().position(|p| p.x.x.abs() > bound || p.x.y.abs() > bound) {
+        let p = &particles[k];
+        return Err(c.invalid(&source_of(k), format!("a disc at ({:.4e}, {:.4e}) m", p.x.x, p.x.y), &expected));
+    }
+    if let Some(s) = walls.segments.iter().find(|s| [s.a.x, s.a.y, s.b.x, s.b.y].iter().any(|v| v.abs() > bound)) {
+        let name = &walls.groups[s.group as usize].name;
+        let seg = format!("[{:.4e}, {:.4e}, {:.4e}, {:.4e}]", s.a.x, s.a.y, s.b.x, s.b.y);
+        return Err(c.invalid(&format!("walls.{name}.segments"), seg, &expected));
+    }
+    Ok(())
+}
+
+/// Discs placed (nearly) on top of each other, or centred on a wall, would fail at step 0 as a
+/// "numerical instability": it is the input, so it is refused here, naming both.
+fn check_initial_overlaps(
+    c: &Ctx,
+    particles: &[NewParticle],
+    walls: &crate::boundary::Walls,
+    max_ratio: f64,
+    source_of: &dyn Fn(usize) -> String,
+) -> Result<(), SceneError> {
+    let x: Vec<Vec2> = particles.iter().map(|p| p.x).collect();
+    let r: Vec<f64> = particles.iter().map(|p| p.radius_m).collect();
+    let (mut grid, mut pairs) = (crate::neighbor::Grid::default(), Vec::new());
+    crate::neighbor::candidate_pairs(&x, &r, 0.0, &mut grid, &mut pairs);
+    for &(i, j) in &pairs {
+        let (i, j) = (i as usize, j as usize);
+        let ratio = (r[i] + r[j] - (x[j] - x[i]).norm()) / r[i].min(r[j]);
+        if ratio > max_ratio {
+            return Err(c.invalid(
+                &source_of(j),
+                format!("a disc at ({:.4e}, {:.4e}) m of radius {:.3e} m", x[j].x, x[j].y, r[j]),
+                &format!(
+                    "a place clear of {} (at ({:.4e}, {:.4e}) m, radius {:.3e} m): they overlap {:.0} % of the \
+                     smaller radius at the start, more than guard.max_overlap_ratio = {max_ratio}",
+                    source_of(i),
+                    x[i].x,
+                    x[i].y,
+                    r[i],
+                    100.0 * ratio
+                ),
+            ));
+        }
+    }
+    crate::neighbor::wall_candidates(&x, &r, walls, 0.0, &mut pairs);
+    for &(k, s) in &pairs {
+        let (k, seg) = (k as usize, &walls.segments[s as usize]);
+        let ratio = (r[k] - crate::geometry::segment_distance(x[k], seg.a, seg.b)) / r[k];
+        if ratio > max_ratio {
+            return Err(c.invalid(
+                &source_of(k),
+                format!("a disc at ({:.4e}, {:.4e}) m of radius {:.3e} m", x[k].x, x[k].y, r[k]),
+                &format!(
+                    "a place clear of wall `{}`: it overlaps the wall by {:.0} % of its radius at the start, more \
+                     than guard.max_overlap_ratio = {max_ratio}",
+                    walls.groups[seg.group as usize].name,
+                    100.0 * ratio
+                ),
+            ));
+        }
+    }
+    Ok(())
 }
 
 fn output_settings(c: &Ctx, o: &RawOutput, prepares_specimen: bool) -> Result<OutputSettings, SceneError> {

@@ -148,6 +148,24 @@ pub(super) fn specimen_spec(
     if !(s.void_ratio.is_finite() && s.void_ratio > 0.0) {
         return Err(c.invalid("specimen.void_ratio", s.void_ratio, "a void ratio > 0 (e = voids / solids)"));
     }
+    // The draw makes discs until their area fills the box: refuse a count no memory holds
+    // (a tiny D₁ asks for billions) before drawing any.
+    let dist = grading.number_distribution();
+    let quantiles = 4096;
+    let mean_d2 = (0..quantiles).map(|k| dist.quantile((k as f64 + 0.5) / quantiles as f64).powi(2)).sum::<f64>()
+        / quantiles as f64;
+    let area = (b[2] - b[0]) * (b[3] - b[1]) / (1.0 + s.void_ratio);
+    let expected = area / (std::f64::consts::FRAC_PI_4 * mean_d2);
+    let (key, d_min) = match &s.grading {
+        RawGrading::PowerLaw { d_min_m, .. } => ("specimen.grading.d_min_m", *d_min_m),
+        RawGrading::Table { .. } => ("specimen.grading.diameters_m", grading.d_min_m()),
+    };
+    super::check_particle_budget(
+        c,
+        key,
+        format!("{d_min} (≈ {expected:.2e} discs in specimen.box_m at e₀ = {})", s.void_ratio),
+        if expected.is_finite() { expected.ceil() as u64 } else { u64::MAX },
+    )?;
     let sampler = match s.sampler.as_str() {
         "inverse_cdf" => SamplerKind::InverseCdf,
         "acceptance_rejection" => SamplerKind::AcceptanceRejection,
