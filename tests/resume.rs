@@ -157,3 +157,83 @@ fn a_damaged_newest_checkpoint_is_skipped_and_misuse_is_a_clear_error() {
     assert_ne!(code, 0);
     assert!(err.contains("not a crushdem checkpoint"), "{err}");
 }
+
+/// A resume killed at any moment — while it rebuilds the log from the old one, or later — leaves
+/// the run resumable: the only complete copy of the log is never replaced before its successor
+/// is finished, and the final log equals the uninterrupted run's.
+#[test]
+fn a_resume_killed_at_any_moment_loses_nothing() {
+    let scene = example("deposition.toml");
+    let sets = [
+        "--set",
+        "stages.0.max_time_s = 0.1",
+        "--set",
+        "output.checkpoint_interval_steps = 300",
+        "--set",
+        "output.particles.interval_steps = 5",
+    ];
+    let whole = scratch("resume-killed-whole");
+    let mut a = vec![scene.as_str(), "--quiet", "-o", whole.to_str().unwrap()];
+    a.extend(sets);
+    assert_eq!(simulate(&a).0, 0);
+    let dir = scratch("resume-killed");
+    let d = dir.to_str().unwrap();
+    let mut a = vec![scene.as_str(), "--quiet", "-o", d, "--stop-at-step", "4000"];
+    a.extend(sets);
+    assert_eq!(simulate(&a).0, 75);
+    // Kills from the first milliseconds (the log being rebuilt) to late in the resumed run.
+    for delay_ms in [1u64, 3, 6, 10, 15, 25, 40, 60, 90, 130] {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_simulate"))
+            .args(["--quiet", "--resume", d])
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(std::time::Duration::from_millis(delay_ms));
+        let _ = child.kill();
+        let _ = child.wait();
+    }
+    let (code, err) = simulate(&["--quiet", "--resume", d]);
+    assert_eq!(code, 0, "{err}");
+    assert!(log(&dir).0 == log(&whole).0, "the log after the killed resumes differs from the uninterrupted run's");
+    assert!(!dir.join("run.mcap.resuming").exists());
+}
+
+/// A checkpoint of another run (here the same scene with another seed) copied into a run's
+/// checkpoints is never resumed into its log: it is skipped for the run's own, and alone it is
+/// an error naming both runs.
+#[test]
+fn a_checkpoint_of_another_run_is_refused() {
+    let scene = example("single_grain.toml");
+    let sets = ["--set", "output.checkpoint_interval_steps = 200"];
+    let run = |dir: &Path, extra: &[&str]| {
+        let mut a = vec![scene.as_str(), "--quiet", "-o", dir.to_str().unwrap()];
+        a.extend(sets);
+        a.extend(extra);
+        simulate(&a)
+    };
+    let (mine, other, whole) = (scratch("foreign-mine"), scratch("foreign-other"), scratch("foreign-whole"));
+    assert_eq!(run(&mine, &["--stop-at-step", "1100"]).0, 75);
+    assert_eq!(run(&other, &["--seed", "99", "--stop-at-step", "1500"]).0, 75);
+    assert_eq!(run(&whole, &[]).0, 0);
+    let foreign = "step_000000001400.ckpt";
+    std::fs::copy(other.join("checkpoints").join(foreign), mine.join("checkpoints").join(foreign)).unwrap();
+    let (code, err) = simulate(&["--quiet", "--resume", mine.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains(foreign) && err.contains("belongs to another run"), "{err}");
+    assert!(err.contains("step_000000001000.ckpt"), "resumed from its own newest: {err}");
+    assert!(log(&mine).0 == log(&whole).0, "the run resumed past a foreign checkpoint differs");
+
+    // Only the foreign checkpoint: an error, and the log is left as it was.
+    let alone = scratch("foreign-alone");
+    assert_eq!(run(&alone, &["--stop-at-step", "1100"]).0, 75);
+    let before = std::fs::read(alone.join("run.mcap")).unwrap();
+    for e in std::fs::read_dir(alone.join("checkpoints")).unwrap() {
+        std::fs::remove_file(e.unwrap().path()).unwrap();
+    }
+    std::fs::copy(other.join("checkpoints").join(foreign), alone.join("checkpoints").join(foreign)).unwrap();
+    let (code, err) = simulate(&["--quiet", "--resume", alone.to_str().unwrap()]);
+    assert_ne!(code, 0);
+    assert!(err.contains("belongs to another run") && err.contains("seed 99"), "{err}");
+    assert_eq!(std::fs::read(alone.join("run.mcap")).unwrap(), before, "a refused resume leaves the log alone");
+}

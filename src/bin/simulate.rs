@@ -78,6 +78,8 @@ struct Setup {
     scene_sha: String,
     scene_dir: Option<PathBuf>,
     resume: Option<crushdem::stages::Cursor>,
+    /// Held until the process ends.
+    lock: RunLock,
 }
 
 /// Stage lines on stderr, and a progress bar when stderr is a terminal.
@@ -106,7 +108,7 @@ impl Progress {
     }
     fn say(&self, line: String) {
         if self.lines {
-            self.bar.suspend(|| eprintln!("{line}"));
+            self.bar.suspend(|| note(&line));
         }
     }
 }
@@ -120,7 +122,7 @@ impl EventSink for Progress {
         self.bar.reset();
         self.bar.set_position(0);
         self.say(format!(
-            "stage {i} `{}`: {} particles, Δt = {:.3e} s ({:.2} × limit {:.3e} s, {:?})",
+            "stage {i} `{}`: {} particles, Δt = {:.3e} s ({:.2} × the limit {:.3e} s set by {})",
             s.name,
             w.particles.len(),
             w.dt_s,
@@ -172,7 +174,7 @@ impl EventSink for Progress {
     }
     fn warning(&mut self, _w: &World, message: &str) -> SinkResult {
         // Warnings show even with --quiet.
-        self.bar.suspend(|| eprintln!("warning: {message}"));
+        self.bar.suspend(|| note(format!("warning: {message}")));
         Ok(())
     }
     fn run_ended(&mut self, _w: &World, _r: Result<(), &EngineError>) -> SinkResult {
@@ -190,18 +192,16 @@ fn main() {
     match real_main() {
         Ok(code) => std::process::exit(code),
         Err(e) => {
-            eprintln!("error: {e:#}");
+            note(format!("error: {e:#}"));
             std::process::exit(1);
         }
     }
 }
 
 /// Creates the run directory and refuses to overwrite a log unless asked to.
-fn prepare_run_dir(dir: &Path, names: &[&str], force: bool) -> Result<()> {
-    if dir.exists() && !dir.is_dir() {
-        bail!("output {} exists and is not a directory", dir.display());
-    }
-    std::fs::create_dir_all(dir).with_context(|| format!("cannot create the run directory {}", dir.display()))?;
+fn prepare_run_dir(dir: &Path, names: &[&str], force: bool) -> Result<RunLock> {
+    // Locked before anything in it is looked at or replaced.
+    let lock = lock_run_dir(dir)?;
     for n in names {
         let p = dir.join(n);
         if p.exists() && !force {
@@ -214,7 +214,7 @@ fn prepare_run_dir(dir: &Path, names: &[&str], force: bool) -> Result<()> {
             bail!("the run directory {} has only {free} bytes free", dir.display());
         }
     }
-    Ok(())
+    Ok(lock)
 }
 
 #[cfg(not(unix))]
@@ -254,7 +254,7 @@ fn fresh(args: &Args) -> Result<Setup> {
     if want_hdf5 {
         names.push("run.h5");
     }
-    prepare_run_dir(&run_dir, &names, args.force)?;
+    let lock = prepare_run_dir(&run_dir, &names, args.force)?;
     // Checkpoints of an earlier run here must not be resumed into this one.
     let ck_dir = crushdem::log::checkpoint::dir_of(&run_dir);
     if ck_dir.exists() {
@@ -283,18 +283,98 @@ fn fresh(args: &Args) -> Result<Setup> {
     let logger = Logger::new(backends, log_settings, info);
     let scene_dir =
         args.scene.as_ref().and_then(|p| p.canonicalize().ok()).and_then(|p| p.parent().map(Path::to_path_buf));
-    Ok(Setup { scene, run_dir, names, logger, run_id: info_run_id, scene_sha: info_scene_sha, scene_dir, resume: None })
+    Ok(Setup {
+        scene,
+        run_dir,
+        names,
+        logger,
+        run_id: info_run_id,
+        scene_sha: info_scene_sha,
+        scene_dir,
+        resume: None,
+        lock,
+    })
 }
 
-/// The newest checkpoint of `run_dir`, its scene re-read, and the log rebuilt up to it.
-fn resume(run_dir: &Path) -> Result<Setup> {
-    use crushdem::log::checkpoint;
-    let (path, ck, skipped) = checkpoint::newest(&checkpoint::dir_of(run_dir))?;
-    for s in skipped {
-        eprintln!("warning: skipped a newer checkpoint: {s}");
+/// Where a resume builds its log: `run.mcap` stays the only complete copy until this file,
+/// rebuilt from it up to the checkpoint and continued, is finished and renamed over it.
+const RESUMING: &str = "run.mcap.resuming";
+/// The name older builds moved the log aside to while resuming.
+const LEGACY_PARTIAL: &str = "run.mcap.partial";
+
+/// Makes `run.mcap` the longest copy of the run an interrupted resume left: a resume's copy
+/// that holds more messages than `run.mcap` replaces it (a run is deterministic, so the longer
+/// copy of the same run holds the shorter one); one that holds no more is removed.
+fn settle_leftovers(run_dir: &Path) -> Result<()> {
+    use crushdem::log::mcap_log::probe;
+    let log = run_dir.join("run.mcap");
+    for name in [RESUMING, LEGACY_PARTIAL] {
+        let copy = run_dir.join(name);
+        if !copy.exists() {
+            continue;
+        }
+        let (c, l) = (probe(&copy), probe(&log));
+        if let (Some(a), Some(b)) = (&c.run_id, &l.run_id) {
+            if a != b {
+                bail!("{} is a log of run {a}, not of this run {b}: move it away before resuming", copy.display());
+            }
+        }
+        if c.messages > l.messages {
+            std::fs::rename(&copy, &log).with_context(|| format!("cannot rename {} to run.mcap", copy.display()))?;
+            note(format!(
+                "note: kept {name}, left by an interrupted resume: it holds {} messages of the run, run.mcap {}",
+                c.messages, l.messages
+            ));
+        } else {
+            std::fs::remove_file(&copy).with_context(|| format!("cannot remove {}", copy.display()))?;
+            note(format!(
+                "note: removed {name}, left by an interrupted resume: its {} messages are all in run.mcap",
+                c.messages
+            ));
+        }
     }
+    Ok(())
+}
+
+/// The newest checkpoint of `run_dir` that belongs to its log, its scene re-read, and the log
+/// rebuilt up to it in `run.mcap.resuming`.
+fn resume(run_dir: &Path, lock: RunLock) -> Result<Setup> {
+    use crushdem::log::checkpoint;
     if run_dir.join("run.h5").exists() {
         bail!("{}: the run has an HDF5 log; --resume continues MCAP logs only", run_dir.display());
+    }
+    settle_leftovers(run_dir)?;
+    let log = run_dir.join("run.mcap");
+    let ck_dir = checkpoint::dir_of(run_dir);
+    if !log.exists() {
+        // What is wrong with the checkpoints, if anything, is the first thing to say.
+        checkpoint::newest(&ck_dir, |_| Ok(()))?;
+        bail!("{}: no log to resume (no run.mcap)", run_dir.display());
+    }
+    let held = crushdem::log::mcap_log::probe(&log);
+    let Some(run_id) = held.run_id.clone() else {
+        bail!("{}: not a crushdem log (it has no `crushdem.run` record), so it cannot be resumed", log.display());
+    };
+    // Only this run's checkpoints, and only one whose log prefix is there.
+    let (path, ck, skipped) = checkpoint::newest(&ck_dir, |ck| {
+        let theirs = crushdem::log::run_id_of(&ck.scene_toml);
+        if theirs != run_id {
+            Err(format!(
+                "it belongs to another run ({theirs}, seed {}, scene {}), not to this log's run {run_id}",
+                ck.seed, ck.scene_file
+            ))
+        } else if ck.logger.stats.messages > held.messages {
+            Err(format!(
+                "it needs the log's first {} messages and run.mcap holds {} readable ones",
+                ck.logger.stats.messages, held.messages
+            ))
+        } else {
+            Ok(())
+        }
+    })
+    .map_err(|e| anyhow::anyhow!("cannot resume {}: {e}", run_dir.display()))?;
+    for s in skipped {
+        note(format!("warning: skipped a newer checkpoint: {s}"));
     }
     let mut scene = Scene::from_str(&ck.scene_toml, &ck.scene_file, ck.scene_dir.as_deref(), &[])
         .context("re-reading the checkpoint's scene")?;
@@ -309,26 +389,20 @@ fn resume(run_dir: &Path) -> Result<Setup> {
         specimen_source: None,
     };
     let (run_id, scene_sha) = (info.run_id(), info.scene_sha256());
-    // The log so far moves aside; the new one starts with its first messages up to the checkpoint.
-    let (log, partial) = (run_dir.join("run.mcap"), run_dir.join("run.mcap.partial"));
-    if log.exists() {
-        std::fs::rename(&log, &partial).with_context(|| format!("cannot move {} aside", log.display()))?;
-    } else if !partial.exists() {
-        bail!("{}: no log to resume (neither run.mcap nor run.mcap.partial)", run_dir.display());
-    }
+    let next = run_dir.join(RESUMING);
     let settings = scene.output.log.clone();
     let sink_err = |e: crushdem::sink::SinkError| anyhow::anyhow!("{e}");
-    let mut mcap = McapLog::create(&log, &settings).map_err(sink_err)?;
-    mcap.copy_prefix(&partial, ck.logger.stats.messages).map_err(sink_err)?;
+    let mut mcap = McapLog::create(&next, &settings).map_err(sink_err)?;
+    mcap.copy_prefix(&log, ck.logger.stats.messages).map_err(sink_err)?;
     let mut logger = Logger::new(vec![Box::new(mcap)], settings, info);
     logger.restore(ck.logger);
-    eprintln!(
+    note(format!(
         "resuming {} from {} (step {}, stage {}), log rebuilt up to it",
         run_dir.display(),
         path.display(),
         scene.world.step,
         ck.cursor.stage
-    );
+    ));
     Ok(Setup {
         scene,
         run_dir: run_dir.to_path_buf(),
@@ -338,20 +412,85 @@ fn resume(run_dir: &Path) -> Result<Setup> {
         scene_sha,
         scene_dir: ck.scene_dir,
         resume: Some(ck.cursor),
+        lock,
     })
+}
+
+/// A run directory's writer lock, held while this process lives (the OS drops it when the
+/// process ends, however it ends): two writers on one log would interleave their bytes.
+struct RunLock(#[allow(dead_code)] std::fs::File);
+
+const LOCK_FILE: &str = ".crushdem.lock";
+
+fn lock_run_dir(dir: &Path) -> Result<RunLock> {
+    use std::io::Write;
+    if dir.exists() && !dir.is_dir() {
+        bail!("output {} exists and is not a directory", dir.display());
+    }
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create the run directory {}", dir.display()))?;
+    let path = dir.join(LOCK_FILE);
+    let mut f = std::fs::OpenOptions::new()
+        .read(true)
+        .write(true)
+        .create(true)
+        .truncate(false)
+        .open(&path)
+        .with_context(|| format!("cannot open the run directory's lock {}", path.display()))?;
+    match f.try_lock() {
+        Ok(()) => {}
+        Err(std::fs::TryLockError::WouldBlock) => {
+            let holder = std::fs::read_to_string(&path).unwrap_or_default();
+            bail!(
+                "{} is in use: another simulate ({}) is writing this run; wait for it to end, or choose another -o",
+                dir.display(),
+                holder.trim()
+            );
+        }
+        Err(std::fs::TryLockError::Error(e)) => {
+            return Err(e).with_context(|| format!("cannot lock the run directory {}", dir.display()))
+        }
+    }
+    let _ = f.set_len(0);
+    let _ = write!(f, "process {}", std::process::id());
+    Ok(RunLock(f))
+}
+
+/// More worker threads than this only cost time (each is an OS thread with its own stack).
+fn max_threads() -> usize {
+    4 * std::thread::available_parallelism().map_or(1, |p| p.get())
+}
+
+/// A line on stdout; a closed stdout (`simulate | head`) is not an error of the run.
+fn say(line: impl std::fmt::Display) {
+    use std::io::Write;
+    let _ = writeln!(std::io::stdout().lock(), "{line}");
+}
+
+/// A line on stderr, likewise.
+fn note(line: impl std::fmt::Display) {
+    use std::io::Write;
+    let _ = writeln!(std::io::stderr().lock(), "{line}");
 }
 
 fn real_main() -> Result<i32> {
     let args = Args::parse();
+    let threads = match args.threads {
+        Some(n) if n > max_threads() => {
+            note(format!(
+                "warning: --threads {n}: this machine runs {} threads at once; using {} (results do not depend on it)",
+                std::thread::available_parallelism().map_or(1, |p| p.get()),
+                max_threads()
+            ));
+            max_threads()
+        }
+        n => n.unwrap_or(0),
+    };
     // The stepping thread is one of the workers: with one thread every step runs inline, and
     // with more the main thread works instead of waiting for the pool.
-    rayon::ThreadPoolBuilder::new()
-        .num_threads(args.threads.unwrap_or(0))
-        .use_current_thread()
-        .build_global()
-        .context("--threads")?;
+    rayon::ThreadPoolBuilder::new().num_threads(threads).use_current_thread().build_global().context("--threads")?;
     let setup = match &args.resume {
-        Some(dir) => resume(dir)?,
+        Some(dir) if !dir.is_dir() => bail!("--resume {}: no such run directory", dir.display()),
+        Some(dir) => resume(dir, lock_run_dir(dir)?)?,
         None => fresh(&args)?,
     };
     let Setup {
@@ -363,6 +502,7 @@ fn real_main() -> Result<i32> {
         scene_sha: info_scene_sha,
         scene_dir,
         resume,
+        lock: _lock,
     } = setup;
     let resumed = resume.is_some();
     if let Some(n) = scene.output.checkpoint_interval_steps {
@@ -424,27 +564,33 @@ fn real_main() -> Result<i32> {
         crushdem::stages::run_from(&mut scene.world, &scene.stages, &mut sinks, resume)
     };
     if resumed {
-        // The log is whole again; the part it was rebuilt from can go.
-        let _ = std::fs::remove_file(run_dir.join("run.mcap.partial"));
+        // The resumed log is finished: it replaces the one it was rebuilt from. A log that could
+        // not be finished stays beside it, for the next resume to weigh.
+        if matches!(result, Err(EngineError::Sink { .. })) {
+            note(format!("the resumed log stays in {RESUMING}; run.mcap is the log as it was before this resume"));
+        } else {
+            std::fs::rename(run_dir.join(RESUMING), run_dir.join("run.mcap"))
+                .with_context(|| format!("cannot rename {RESUMING} to run.mcap in {}", run_dir.display()))?;
+        }
     }
     let wall = t0.elapsed().as_secs_f64();
-    summary(&scene, (wall, step0), &run_dir, &names, &logger.stats);
     write_timing(&run_dir, &scene, (wall, step0));
+    summary(&scene, (wall, step0), &run_dir, &names, &logger.stats);
     if let (Ok(_), Some(SpecimenCapture { captured: Some((report, world)), spec, .. })) = (&result, &capture) {
         print_specimen(report);
         if let Err(e) = report.check(spec) {
-            eprintln!("error: scene {}: {e}", scene.file);
-            eprintln!("the specimen was not saved; the log in {} holds the whole preparation", run_dir.display());
+            note(format!("error: scene {}: {e}", scene.file));
+            note(format!("the specimen was not saved; the log in {} holds the whole preparation", run_dir.display()));
             return Ok(1);
         }
         if !report.equilibrated {
-            eprintln!(
+            note(format!(
                 "warning: the specimen did not reach specimen.equilibrium.unbalanced_force_ratio_below = {} within \
                  max_time_s = {} s (it has {:.3e}); it is saved as it is",
                 spec.equilibrium.unbalanced_force_ratio_below,
                 spec.equilibrium.max_time_s,
                 report.unbalanced_force_ratio
-            );
+            ));
         }
         if scene.output.save_specimen {
             let path = run_dir.join(SPECIMEN_FILE);
@@ -462,15 +608,15 @@ fn real_main() -> Result<i32> {
                 "report": report,
             });
             specimen_file::write(&path, world, &provenance).map_err(|e| anyhow::anyhow!(e))?;
-            println!("specimen        {}", path.display());
+            say(format!("specimen        {}", path.display()));
         }
     }
     match result {
         Ok(_) => Ok(0),
         Err(e @ EngineError::Interrupted { .. }) => {
-            eprintln!("{e}; the log is complete up to that step");
+            note(format!("{e}; the log is complete up to that step"));
             if scene.output.checkpoint_interval_steps.is_some() {
-                eprintln!("continue it with: simulate --resume {}", run_dir.display());
+                note(format!("continue it with: simulate --resume {}", run_dir.display()));
             }
             Ok(if sigterm.load(Ordering::Relaxed) {
                 143
@@ -481,47 +627,47 @@ fn real_main() -> Result<i32> {
             })
         }
         Err(e) => {
-            eprintln!("error: scene {} failed: {e}", scene.file);
+            note(format!("error: scene {} failed: {e}", scene.file));
             if let (Some(c), EngineError::Instability { .. }) = (&capture, &e) {
                 if c.captured.is_none() {
-                    eprintln!(
+                    note(format!(
                         "hint: this happened while preparing the specimen: specimen.void_ratio = {} may be denser \
                          than this grading packs at specimen.compaction.friction = {} (ask for a looser e₀, a lower \
                          friction, or a slower compaction)",
                         c.spec.void_ratio, c.spec.compaction_friction
-                    );
+                    ));
                 }
             }
-            eprintln!("the log in {} holds everything up to step {}", run_dir.display(), scene.world.step);
+            note(format!("the log in {} holds everything up to step {}", run_dir.display(), scene.world.step));
             Ok(1)
         }
     }
 }
 
 fn print_specimen(r: &SpecimenReport) {
-    println!(
+    say(format!(
         "specimen        {} discs, D {:.3e}–{:.3e} m, {} sampler ({} draws, acceptance {:.4} vs {:.4} expected)",
         r.particle_count, r.d_min_m, r.d_max_m, r.sampler, r.draws, r.acceptance_rate, r.expected_acceptance_rate
-    );
-    println!(
+    ));
+    say(format!(
         "                e₀ {:.5} (target {})   box {:.4} × {:.4} m   {} compaction",
         r.void_ratio, r.target_void_ratio, r.box_width_m, r.box_height_m, r.compaction
-    );
-    println!(
+    ));
+    say(format!(
         "                overlap max {:.3e} mean {:.3e} of a radius   coordination {:.3} (mechanical {:.3}, rattlers {:.1} %)",
         r.max_overlap_ratio,
         r.mean_overlap_ratio,
         r.coordination_number,
         r.mechanical_coordination_number,
         100.0 * r.rattler_fraction
-    );
-    println!(
+    ));
+    say(format!(
         "                σ_xx {:.4e} Pa  σ_yy {:.4e} Pa   UFR {:.3e}   mass PSD vs grading: max |ΔΦ| {:.4}",
         r.stress_xx_pa, r.stress_yy_pa, r.unbalanced_force_ratio, r.mass_psd_deviation
-    );
+    ));
     let sieve: Vec<String> =
         r.sieve.iter().map(|s| format!("{:.1}mm {:.3}/{:.3}", 1e3 * s.size_m, s.passing, s.target_passing)).collect();
-    println!("                passing (specimen/target): {}", sieve.join("  "));
+    say(format!("                passing (specimen/target): {}", sieve.join("  ")));
 }
 
 /// Wall-clock facts of the run, kept beside (not in) the log so the log stays bit-identical:
@@ -538,7 +684,7 @@ fn write_timing(dir: &Path, scene: &Scene, (wall_s, first_step): (f64, u64)) {
         "particle_steps_per_s": w.step.saturating_sub(first_step) as f64 * w.particles.len() as f64 / wall_s.max(1e-9),
     });
     if let Err(e) = std::fs::write(dir.join("timing.json"), format!("{t:#}\n")) {
-        eprintln!("warning: cannot write timing.json: {e}");
+        note(format!("warning: cannot write timing.json: {e}"));
     }
 }
 
@@ -552,57 +698,57 @@ fn summary(
     let w = &scene.world;
     let e = &w.energy;
     let (have, put_in) = measure::energy_balance(w);
-    println!("scene           {} ({})", scene.name, scene.file);
-    println!(
+    say(format!("scene           {} ({})", scene.name, scene.file));
+    say(format!(
         "particles       {}   contacts {} (+{} wall)   coordination {:.2}",
         w.particles.len(),
         w.contacts.record.iter().filter(|r| r.active).count(),
         w.contacts.wrecord.iter().filter(|r| r.active).count(),
         measure::coordination_number(w)
-    );
-    println!(
-        "steps           {}   simulated {:.4e} s   Δt {:.3e} s (limit {:.3e} s, {:?})",
+    ));
+    say(format!(
+        "steps           {}   simulated {:.4e} s   Δt {:.3e} s (limit {:.3e} s, set by {})",
         w.step, w.time_s, w.dt_s, w.limit.dt_s, w.limit.mode
-    );
+    ));
     let resumed = if first_step > 0 { format!("   (this process: from step {first_step})") } else { String::new() };
-    println!(
+    say(format!(
         "wall time       {:.2} s   {:.3e} particle-steps/s   {} neighbour rebuilds{resumed}",
         wall_s,
         w.step.saturating_sub(first_step) as f64 * w.particles.len() as f64 / wall_s.max(1e-9),
         w.verlet.rebuilds
-    );
-    println!(
+    ));
+    say(format!(
         "energy (J)      kinetic {:.4e}  stored {:.4e}  dissipated {:.4e} (normal {:.4e}, tangential {:.4e})",
         e.kinetic_j,
         measure::stored_energy(w),
         e.dissipated_normal_j + e.dissipated_tangential_j,
         e.dissipated_normal_j,
         e.dissipated_tangential_j
-    );
-    println!(
+    ));
+    say(format!(
         "                work of gravity {:.4e}  work of walls {:.4e}  balance error {:.3e}",
         e.gravity_work_j,
         e.wall_work_j,
         if put_in.abs() > 0.0 { (have - put_in) / put_in.abs() } else { 0.0 }
-    );
-    println!(
+    ));
+    say(format!(
         "max overlap     {:.3e} of the smaller radius   unbalanced force ratio {:.3e}",
         w.max_overlap_ratio,
         measure::unbalanced_force_ratio(w)
-    );
+    ));
     for (name, f) in measure::wall_forces(w) {
-        println!("wall `{name}`      force ({:.4e}, {:.4e}) N/m", f.x, f.y);
+        say(format!("wall `{name}`      force ({:.4e}, {:.4e}) N/m", f.x, f.y));
     }
     if let Some(s) = crushdem::shear::measure(w) {
-        println!("simple shear    {}", crushdem::shear::describe(&s));
+        say(format!("simple shear    {}", crushdem::shear::describe(&s)));
     }
     for n in logs {
         let p = run_dir.join(n);
         let size = std::fs::metadata(&p).map(|m| m.len()).unwrap_or(0);
-        println!("log             {}  {:.2} MB", p.display(), size as f64 / 1e6);
+        say(format!("log             {}  {:.2} MB", p.display(), size as f64 / 1e6));
     }
-    println!(
+    say(format!(
         "                {} messages: {} particle / {} contact frames, {} breakage events",
         stats.messages, stats.particle_frames, stats.contact_frames, stats.breakage_events
-    );
+    ));
 }

@@ -16,8 +16,10 @@ use crate::stages::Cursor;
 use crate::world::World;
 
 const MAGIC: &[u8; 16] = b"crushdem.ckpt.1\n";
+/// A world is far below this uncompressed (≈ 1 KiB per particle); more is a damaged stream.
+const MAX_UNCOMPRESSED_BYTES: u64 = 4 << 30;
 /// Bumped when `Checkpoint` or anything in the world changes shape.
-pub const CHECKPOINT_FORMAT: u32 = 3;
+pub const CHECKPOINT_FORMAT: u32 = 4;
 
 #[derive(Serialize, Deserialize)]
 pub struct Checkpoint {
@@ -126,8 +128,12 @@ pub fn read(path: &Path) -> Result<Checkpoint, CheckpointError> {
     if crc32fast::hash(body).to_le_bytes() != crc {
         return Err(invalid("damaged (checksum mismatch)"));
     }
-    // A world is far below 4 GiB uncompressed; the cap keeps a damaged length from allocating more.
-    let raw = zstd::bulk::decompress(&body[MAGIC.len()..], 4 << 30).map_err(|e| invalid(&e.to_string()))?;
+    // Streamed, so memory follows the checkpoint's real size (a bulk decompression reserves its
+    // whole cap up front); the cap stops a damaged stream from growing without end.
+    let mut raw = Vec::new();
+    let decoder = zstd::stream::read::Decoder::new(&body[MAGIC.len()..]).map_err(|e| invalid(&e.to_string()))?;
+    std::io::Read::read_to_end(&mut std::io::Read::take(decoder, MAX_UNCOMPRESSED_BYTES), &mut raw)
+        .map_err(|e| invalid(&e.to_string()))?;
     let ck: Checkpoint = bincode::deserialize(&raw).map_err(|e| invalid(&e.to_string()))?;
     if ck.format != CHECKPOINT_FORMAT {
         return Err(invalid(&format!("format {} (this build reads {CHECKPOINT_FORMAT})", ck.format)));
@@ -135,12 +141,19 @@ pub fn read(path: &Path) -> Result<Checkpoint, CheckpointError> {
     Ok(ck)
 }
 
-/// The newest readable checkpoint of `dir`, with the reasons any newer one was skipped.
-pub fn newest(dir: &Path) -> Result<(PathBuf, Checkpoint, Vec<String>), CheckpointError> {
+/// The newest readable checkpoint of `dir` that `fits` (e.g. belongs to this run), with the
+/// reasons any newer one was skipped.
+pub fn newest(
+    dir: &Path,
+    fits: impl Fn(&Checkpoint) -> Result<(), String>,
+) -> Result<(PathBuf, Checkpoint, Vec<String>), CheckpointError> {
     let mut skipped = Vec::new();
     for p in list(dir)?.into_iter().rev() {
         match read(&p) {
-            Ok(ck) => return Ok((p, ck, skipped)),
+            Ok(ck) => match fits(&ck) {
+                Ok(()) => return Ok((p, ck, skipped)),
+                Err(why) => skipped.push(format!("{}: {why}", p.display())),
+            },
             Err(e) => skipped.push(e.to_string()),
         }
     }

@@ -91,6 +91,30 @@ pub fn bulk_fields(c: Channel) -> Option<&'static [FieldSpec]> {
     }
 }
 
+/// What a log file holds, finished or not: its run id (from the `crushdem.run` record) and how
+/// many messages read back before its end or its first damage (the prefix a resume can use).
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct LogProbe {
+    pub run_id: Option<String>,
+    pub messages: u64,
+}
+
+/// Reads `path` through once (a missing or unreadable file holds nothing).
+pub fn probe(path: &Path) -> LogProbe {
+    use crate::replay::Entry;
+    let mut p = LogProbe::default();
+    let Ok(reader) = crate::replay::McapReader::open_raw(path) else { return p };
+    for e in reader {
+        match e {
+            Ok(Entry::Metadata { name, values }) if name == super::META_RUN => p.run_id = values.get("run_id").cloned(),
+            Ok(Entry::Raw { .. }) => p.messages += 1,
+            Ok(_) => {}
+            Err(_) => break,
+        }
+    }
+    p
+}
+
 impl McapLog {
     /// Creates `path` (truncating it), writes the header and the channel records, and starts
     /// the writer thread.

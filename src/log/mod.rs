@@ -146,12 +146,11 @@ impl RunInfo {
     }
 
     pub fn scene_sha256(&self) -> String {
-        let d = Sha256::digest(self.scene_toml.as_bytes());
-        d.iter().map(|b| format!("{b:02x}")).collect()
+        scene_sha256(&self.scene_toml)
     }
     /// Same scene text (seed included) ⇒ same id: two such runs are bit-identical.
     pub fn run_id(&self) -> String {
-        self.scene_sha256()[..16].to_string()
+        run_id_of(&self.scene_toml)
     }
 
     /// The `crushdem.run` record: deterministic for a scene and seed.
@@ -240,6 +239,16 @@ impl RunInfo {
             ("crushdem.schema_version".into(), schema::SCHEMA_VERSION.to_string()),
         ]
     }
+}
+
+/// SHA-256 of an effective scene text, in hex.
+pub fn scene_sha256(scene_toml: &str) -> String {
+    Sha256::digest(scene_toml.as_bytes()).iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// The run id of an effective scene text: its hash's first 16 hex digits.
+pub fn run_id_of(scene_toml: &str) -> String {
+    scene_sha256(scene_toml)[..16].to_string()
 }
 
 /// How a run ended, as `crushdem.run_end` records it.
