@@ -102,11 +102,11 @@ pub enum EngineError {
          {particle_id}; reduce time_step.safety_factor (Δt = {dt_s:.4e} s, derived limit {limit_dt_s:.4e} s)"
     )]
     NonFinite { step: u64, time_s: f64, particle_id: u64, dt_s: f64, limit_dt_s: f64 },
-    #[error("time_step.fixed_dt_s = {fixed_dt_s:e} s exceeds the stable limit {limit_dt_s:e} s set by {mode}")]
+    #[error("time_step.fixed_dt_s = {fixed_dt_s:e} s exceeds the stable limit {limit_dt_s:.4e} s set by {mode}")]
     TimeStepTooLarge { fixed_dt_s: f64, limit_dt_s: f64, mode: String },
     #[error(
         "after relaxing the breakage at step {step}, particle {particle_id} still overlaps {overlap_ratio:.3} of its \
-         radius (the guard allows {limit}): a fragment squeezed under load, not a numerical instability; raise \
+         radius (the guard allows {limit:.3}): a fragment squeezed under load, not a numerical instability; raise \
          breakage.d_min_break_m (its fragments are 0.18 × the parent's diameter) or guard.max_overlap_ratio"
     )]
     UnrelaxedBreakage { step: u64, particle_id: u64, overlap_ratio: f64, limit: f64 },

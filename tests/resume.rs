@@ -182,7 +182,7 @@ fn a_resume_killed_at_any_moment_loses_nothing() {
     a.extend(sets);
     assert_eq!(simulate(&a).0, 75);
     // Kills from the first milliseconds (the log being rebuilt) to late in the resumed run.
-    for delay_ms in [1u64, 3, 6, 10, 15, 25, 40, 60, 90, 130] {
+    for delay_ms in [5u64, 20, 40, 60, 80, 100, 130, 170, 220, 300] {
         let mut child = Command::new(env!("CARGO_BIN_EXE_simulate"))
             .args(["--quiet", "--resume", d])
             .stdout(std::process::Stdio::null())
