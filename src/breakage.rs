@@ -197,12 +197,12 @@ pub fn find(w: &World, s: &BreakageSettings) -> Vec<Candidate> {
         let mut loaded: Vec<usize> = Vec::new();
         for (k, rec) in c.record.iter().enumerate() {
             if rec.active && rec.normal_n >= floor {
-                loaded.extend([c.i[k] as usize, c.j[k] as usize]);
+                loaded.extend([c.i()[k] as usize, c.j()[k] as usize]);
             }
         }
         for (k, rec) in c.wrecord.iter().enumerate() {
             if rec.active && rec.normal_n >= floor {
-                loaded.push(c.wi[k] as usize);
+                loaded.push(c.wi()[k] as usize);
             }
         }
         loaded.sort_unstable();

@@ -28,9 +28,11 @@ use crate::particles::Particles;
 mod lanes;
 #[cfg(not(target_arch = "x86_64"))]
 mod lanes {
-    /// No lanes off x86-64: the scalar loop.
-    pub(super) fn available(_particles: usize) -> bool {
-        false
+    /// No lanes off x86-64: the scalar loop (no value of this type exists).
+    #[derive(Clone, Copy, Debug)]
+    pub(super) enum Lanes {}
+    pub(super) fn available(_particles: usize) -> Option<Lanes> {
+        None
     }
 }
 
@@ -231,7 +233,7 @@ struct PairPass<'a> {
     uniform: Option<KernelParams>,
     /// The pair loops may run eight pairs at a time (`lanes`): the processor has the lanes,
     /// the law is uniform, and the store does not ask for the scalar loop.
-    lanes: bool,
+    lanes: Option<lanes::Lanes>,
     /// The springs' increment and the kick's span (zero when the evaluation does not follow a
     /// step: the pair loops' `ADVANCE`, compiled for each case).
     spring_dt: f64,
@@ -287,12 +289,15 @@ fn gather_forces(
     (f, tq)
 }
 
-/// `s[k]` for an index the caller has checked against the common length (the pair loop's
-/// bounds checks were ~5 % of its instructions: one check per pair now covers them all).
+/// `s[k]` without a bounds check (the pair loop's were ~5 % of its instructions: one check per
+/// pair now covers them all).
+///
+/// # Safety
+/// `k < s.len()`.
 #[inline(always)]
-fn at<T: Copy>(s: &[T], k: usize) -> T {
+unsafe fn at<T: Copy>(s: &[T], k: usize) -> T {
     debug_assert!(k < s.len());
-    // SAFETY: every caller checks `k` against the length of `s` (see `PairPass::eval`).
+    // SAFETY: `k < s.len()` (the contract).
     unsafe { *s.get_unchecked(k) }
 }
 
@@ -322,9 +327,8 @@ impl<'a> PairPass<'a> {
         take: impl FnMut(usize, usize, usize, PairForce, PairDamping),
     ) -> Vec<ForceSummary> {
         #[cfg(target_arch = "x86_64")]
-        if let (true, Some(params)) = (self.lanes, self.uniform) {
-            // SAFETY: the processor has AVX-512F (`lanes`); the pass is `checked`.
-            return unsafe { self.by_chunks_lanes::<ADVANCE, DAMP>(params, pairs, state, take) };
+        if let (Some(proof), Some(params)) = (self.lanes, self.uniform) {
+            return self.by_chunks_lanes::<ADVANCE, DAMP>(proof, params, pairs, state, take);
         }
         self.by_chunks_scalar::<ADVANCE>(pairs, state, take)
     }
@@ -386,7 +390,7 @@ impl<'a> PairPass<'a> {
         (record, spring): (&mut [PairRecord], &mut [f64]),
         force: &mut [PairForce],
         (owner, interior, whole): (&[u32], &[u64], &[bool]),
-        out: &SharedSums,
+        out: &SharedSums<'_>,
     ) -> Vec<ForceSummary> {
         let npairs = pi.len();
         let (pj, record, spring, force) =
@@ -422,14 +426,14 @@ impl<'a> PairPass<'a> {
         state: (&mut [PairRecord], &mut [f64]),
         force: &mut [PairForce],
         (owner, interior): (&[u32], &[u64]),
-        out: &SharedSums,
+        out: &SharedSums<'_>,
     ) -> Vec<ForceSummary> {
         let owner = &owner[..self.x.len()];
         let force = &mut force[..pairs.0.len()];
         let interior = &interior[..pairs.0.len().div_ceil(64)];
         self.by_chunks::<ADVANCE, false>(pairs, state, |q, a, b, pf, _| {
-            // a, b < n and q < the segment's length (`by_chunks`).
-            if at(interior, q / 64) >> (q % 64) & 1 != 0 {
+            // SAFETY: q < the segment's length, so q / 64 < interior's (`by_chunks`).
+            if unsafe { at(interior, q / 64) } >> (q % 64) & 1 != 0 {
                 // SAFETY: s owns both (`interior`), and a, b < n, the sums' length.
                 unsafe {
                     out.add(a, -pf.on_j, pf.torque_i);
@@ -437,7 +441,8 @@ impl<'a> PairPass<'a> {
                 }
                 return;
             }
-            let (own_a, own_b) = (at(owner, a) == s, at(owner, b) == s);
+            // SAFETY: a, b < n, owner's length (`by_chunks`).
+            let (own_a, own_b) = unsafe { (at(owner, a) == s, at(owner, b) == s) };
             // SAFETY: this task runs segment s, the only one that adds into what s owns, and
             // a, b < n, the sums' length (`compute_forces` makes them from the force array).
             unsafe {
@@ -564,11 +569,14 @@ impl<'a> PairPass<'a> {
         // The one check of both indices: every per-particle array has this length (`checked`).
         let n = self.x.len();
         assert!(a < n && b < n, "pair ({a}, {b}) outside the {n} particles");
-        let (x, v, w, r) = (|k| at(self.x, k), |k| at(self.v, k), |k| at(self.w, k), |k| at(self.r, k));
+        // SAFETY (every `at` below): k is a or b, both < n, and every per-particle array is n long
+        // (`checked`); the closures are called with nothing else.
+        let (x, v, w, r) = unsafe { (|k| at(self.x, k), |k| at(self.v, k), |k| at(self.w, k), |k| at(self.r, k)) };
         let params = match self.uniform {
             Some(k) => k,
             None => {
-                let (m, inv_m) = (|k| at(self.mat, k), |k| at(self.inv_m, k));
+                // SAFETY: as above.
+                let (m, inv_m) = unsafe { (|k| at(self.mat, k), |k| at(self.inv_m, k)) };
                 self.laws.pair(m(a), m(b)).resolve_with(|| 1.0 / (inv_m(a) + inv_m(b)))
             }
         };
@@ -610,7 +618,8 @@ impl<'a> PairPass<'a> {
         sum.dissipated_tangential_j -= out.spring_energy_change_j;
         // The smaller radius (written so that it is one `minsd`).
         let rs = if r(b) < r(a) { r(b) } else { r(a) };
-        sum.note_overlap(g.overlap_m, rs, || at(self.ids, if r(b) < r(a) { b } else { a }));
+        // SAFETY: as above.
+        sum.note_overlap(g.overlap_m, rs, || unsafe { at(self.ids, if r(b) < r(a) { b } else { a }) });
         let force = PairForce {
             on_j: g.normal * out.normal_n + t * out.tangential_n,
             torque_i: -g.arm1_m * out.tangential_n,
@@ -636,9 +645,10 @@ pub struct ContactView {
 
 #[derive(serde::Serialize, serde::Deserialize, Clone, Debug, Default)]
 pub struct ContactStore {
-    /// Disc–disc candidates, oriented so that `id[i] < id[j]`, sorted by (i, j).
-    pub i: Vec<u32>,
-    pub j: Vec<u32>,
+    /// Disc–disc candidates, oriented so that `id[i] < id[j]`, sorted by (i, j). Private, as
+    /// the multi-thread evaluation's segments are made from them and kept while they stand.
+    i: Vec<u32>,
+    j: Vec<u32>,
     /// The pair's ids, the key of its history (indices move when particles are removed).
     pub ids: Vec<(u64, u64)>,
     /// Tangential spring force (the history), along the current tangent.
@@ -647,8 +657,8 @@ pub struct ContactStore {
     /// straight into the particles and leaves this as it was): read `PairRecord::on_j`.
     force: Vec<PairForce>,
     pub record: Vec<PairRecord>,
-    /// Disc–wall candidates: particle index and segment index, sorted.
-    pub wi: Vec<u32>,
+    /// Disc–wall candidates: particle index and segment index, sorted (`wi` private, as `i`).
+    wi: Vec<u32>,
     pub wseg: Vec<u32>,
     pub wids: Vec<u64>,
     pub wspring_n: Vec<f64>,
@@ -684,6 +694,18 @@ pub struct ContactStore {
 }
 
 impl ContactStore {
+    /// Each disc–disc candidate's first particle (index), in pair order.
+    pub fn i(&self) -> &[u32] {
+        &self.i
+    }
+    /// Each disc–disc candidate's second particle (index).
+    pub fn j(&self) -> &[u32] {
+        &self.j
+    }
+    /// Each disc–wall candidate's particle (index); `wseg` holds its segment.
+    pub fn wi(&self) -> &[u32] {
+        &self.wi
+    }
     pub fn pair_count(&self) -> usize {
         self.i.len()
     }
@@ -965,7 +987,7 @@ impl ContactStore {
             uniform: laws.uniform(),
             // An evaluation without a step is rare (a run's start, a breakage) and takes the
             // kernel's cap on spring and dashpot together, which the lanes leave out.
-            lanes: advance && !self.scalar_loop && lanes::available(n),
+            lanes: if advance && !self.scalar_loop { lanes::available(n) } else { None },
             spring_dt,
             kick_s,
         }

@@ -33,7 +33,7 @@ pub fn stored_energy(w: &World) -> f64 {
     for k in 0..c.pair_count() {
         let rec = &c.record[k];
         if rec.active {
-            let (a, b) = (c.i[k] as usize, c.j[k] as usize);
+            let (a, b) = (c.i()[k] as usize, c.j()[k] as usize);
             let params = w.laws.pair(p.material[a], p.material[b]).resolve(1.0 / (p.inv_mass[a] + p.inv_mass[b]));
             e += stored_energy_j(&params, rec.overlap_m, c.spring_n[k]);
         }
@@ -41,7 +41,7 @@ pub fn stored_energy(w: &World) -> f64 {
     for k in 0..c.wall_pair_count() {
         let rec = &c.wrecord[k];
         if rec.active {
-            let a = c.wi[k] as usize;
+            let a = c.wi()[k] as usize;
             let g = w.walls.segments[c.wseg[k] as usize].group as usize;
             let params = w.laws.wall(p.material[a], w.walls.groups[g].material).resolve(p.mass_kg[a]);
             e += stored_energy_j(&params, rec.overlap_m, c.wspring_n[k]);
@@ -89,7 +89,7 @@ pub fn love_weber_stress_of(w: &World, inside: impl Fn(Vec2) -> bool, area_m2: f
         if !rec.active {
             continue;
         }
-        let (a, b) = (c.i[k] as usize, c.j[k] as usize);
+        let (a, b) = (c.i()[k] as usize, c.j()[k] as usize);
         let f = rec.on_j();
         let xc = p.x[a] + rec.normal * rec.arm_m(p.radius_m[a]);
         if inside(p.x[a]) {
@@ -101,7 +101,7 @@ pub fn love_weber_stress_of(w: &World, inside: impl Fn(Vec2) -> bool, area_m2: f
     }
     for k in 0..c.wall_pair_count() {
         let rec = &c.wrecord[k];
-        let a = c.wi[k] as usize;
+        let a = c.wi()[k] as usize;
         if rec.active && inside(p.x[a]) {
             s += Mat2::outer(rec.normal * rec.arm_m(p.radius_m[a]), -rec.on_j());
         }
@@ -119,7 +119,7 @@ pub fn boundary_stress(w: &World, area_m2: f64) -> Mat2 {
     for k in 0..c.wall_pair_count() {
         let rec = &c.wrecord[k];
         if rec.active {
-            let a = c.wi[k] as usize;
+            let a = c.wi()[k] as usize;
             let xc = p.x[a] + rec.normal * rec.arm_m(p.radius_m[a]);
             s += Mat2::outer(xc, -rec.on_j());
         }

@@ -165,21 +165,23 @@ impl Segments {
 
 /// The particles' force and torque arrays, written by several tasks at once: each particle by
 /// the one task whose segment owns it.
-pub struct SharedSums {
+pub struct SharedSums<'a> {
     f: *mut Vec2,
     tq: *mut f64,
     n: usize,
+    /// The arrays stay mutably borrowed, by this alone, for as long as it lives.
+    _arrays: std::marker::PhantomData<(&'a mut [Vec2], &'a mut [f64])>,
 }
 
-// SAFETY: the arrays outlive the pass that holds this (it borrows them mutably for its whole
-// life), and each element is written by one task only (`add`'s contract).
-unsafe impl Send for SharedSums {}
-unsafe impl Sync for SharedSums {}
+// SAFETY: the arrays are borrowed mutably for `'a` (nothing else reaches them meanwhile), and
+// each element is written by one task only (`add`'s contract).
+unsafe impl Send for SharedSums<'_> {}
+unsafe impl Sync for SharedSums<'_> {}
 
-impl SharedSums {
-    pub fn new(f: &mut [Vec2], tq: &mut [f64]) -> SharedSums {
+impl<'a> SharedSums<'a> {
+    pub fn new(f: &'a mut [Vec2], tq: &'a mut [f64]) -> SharedSums<'a> {
         assert_eq!(f.len(), tq.len(), "force and torque arrays of different lengths");
-        SharedSums { f: f.as_mut_ptr(), tq: tq.as_mut_ptr(), n: f.len() }
+        SharedSums { f: f.as_mut_ptr(), tq: tq.as_mut_ptr(), n: f.len(), _arrays: std::marker::PhantomData }
     }
 
     /// Adds `df` and `dt` to particle `k`'s force and torque.

@@ -365,7 +365,7 @@ pub fn shear_force_across(w: &World, sb: &ShearBox, plane_y_m: f64) -> f64 {
         if !c.record[k].active {
             continue;
         }
-        let (a, b) = (c.i[k] as usize, c.j[k] as usize);
+        let (a, b) = (c.i()[k] as usize, c.j()[k] as usize);
         // `on_j` acts on b, its opposite on a.
         match (above(p.x[a]), above(p.x[b])) {
             (false, true) => fx += c.record[k].on_j().x,
@@ -378,7 +378,7 @@ pub fn shear_force_across(w: &World, sb: &ShearBox, plane_y_m: f64) -> f64 {
         if !c.wrecord[k].active {
             continue;
         }
-        let a = c.wi[k] as usize;
+        let a = c.wi()[k] as usize;
         let g = w.walls.segments[c.wseg[k] as usize].group as usize;
         // `on_j` acts on the wall, its opposite on the particle.
         match (above(p.x[a]), upper_walls(g)) {

@@ -392,7 +392,7 @@ pub fn report(w: &World, spec: &SpecimenSpec, draw: &Draw, first_box_group: usiz
     let (mut overlap_sum, mut overlap_n) = (0.0, 0usize);
     for (k, rec) in c.record.iter().enumerate() {
         if rec.active {
-            let (a, b) = (c.i[k] as usize, c.j[k] as usize);
+            let (a, b) = (c.i()[k] as usize, c.j()[k] as usize);
             contacts_of[a] += 1;
             contacts_of[b] += 1;
             overlap_sum += rec.overlap_m / p.radius_m[a].min(p.radius_m[b]);
@@ -401,7 +401,7 @@ pub fn report(w: &World, spec: &SpecimenSpec, draw: &Draw, first_box_group: usiz
     }
     for (k, rec) in c.wrecord.iter().enumerate() {
         if rec.active {
-            let a = c.wi[k] as usize;
+            let a = c.wi()[k] as usize;
             contacts_of[a] += 1;
             overlap_sum += rec.overlap_m / p.radius_m[a];
             overlap_n += 1;

@@ -277,14 +277,14 @@ impl RadiusGrowth {
         let mat = &particles.material;
         for (k, rec) in c.record.iter().enumerate() {
             if rec.active {
-                let (a, b) = (c.i[k] as usize, c.j[k] as usize);
+                let (a, b) = (c.i()[k] as usize, c.j()[k] as usize);
                 let kn = laws.pair(mat[a], mat[b]).normal_stiffness_n_m;
                 work += kn * rec.overlap_m * (dr[a] + dr[b]);
             }
         }
         for (k, rec) in c.wrecord.iter().enumerate() {
             if rec.active {
-                let a = c.wi[k] as usize;
+                let a = c.wi()[k] as usize;
                 let wall = walls.groups[walls.segments[c.wseg[k] as usize].group as usize].material;
                 work += laws.wall(mat[a], wall).normal_stiffness_n_m * rec.overlap_m * dr[a];
             }

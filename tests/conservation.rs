@@ -158,8 +158,8 @@ fn removal_keeps_contacts_and_history_consistent() {
     // No contact refers to the removed id, every index is in range and matches its ids.
     for (k, &(a, b)) in w.contacts.ids.iter().enumerate() {
         assert!(a != victim && b != victim);
-        assert_eq!(w.particles.id[w.contacts.i[k] as usize], a);
-        assert_eq!(w.particles.id[w.contacts.j[k] as usize], b);
+        assert_eq!(w.particles.id[w.contacts.i()[k] as usize], a);
+        assert_eq!(w.particles.id[w.contacts.j()[k] as usize], b);
         assert!(a < b, "pairs are oriented by id");
     }
     // Surviving contacts kept their tangential history across the rebuild.
@@ -220,7 +220,7 @@ fn a_rebuild_carries_every_contacts_history_on_any_team() {
                 let mut carried = 0;
                 for k in 0..c.pair_count() {
                     let (a, b) = c.ids[k];
-                    assert_eq!((after.particles.id[c.i[k] as usize], after.particles.id[c.j[k] as usize]), (a, b));
+                    assert_eq!((after.particles.id[c.i()[k] as usize], after.particles.id[c.j()[k] as usize]), (a, b));
                     let got = format!("{:?} {:?}", c.spring_n[k], c.record[k]);
                     match before.get(&(a, b)) {
                         Some(was) => {

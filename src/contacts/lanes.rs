@@ -24,9 +24,14 @@ const MAX_PARTICLES: usize = (i32::MAX as usize) / size_of::<Vec2>();
 
 const _: () = assert!(CHUNK.is_multiple_of(LANES) && size_of::<Vec2>() == 16 && size_of::<PairRecord>() == 64);
 
-/// Whether this processor runs the lanes (checked once per evaluation: a cached load).
-pub(super) fn available(particles: usize) -> bool {
-    particles <= MAX_PARTICLES && is_x86_feature_detected!("avx512f")
+/// Proof that this processor runs the lanes (AVX-512F): only `available` makes one, so a pass
+/// holding it may call them.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Lanes(());
+
+/// The lanes, if this processor runs them (checked once per evaluation: a cached load).
+pub(super) fn available(particles: usize) -> Option<Lanes> {
+    (particles <= MAX_PARTICLES && is_x86_feature_detected!("avx512f")).then_some(Lanes(()))
 }
 
 /// One block's per-lane results, stored for the scalar part (in pair order).
@@ -70,12 +75,28 @@ struct Masks {
 }
 
 impl PairPass<'_> {
-    /// `by_chunks` over blocks of eight pairs, with the law's coefficients `p`.
-    ///
+    /// `by_chunks` over blocks of eight pairs, with the law's coefficients `p`: sound for any
+    /// pass, as `_lanes` proves the processor and the lengths are checked here.
+    #[inline(always)]
+    pub(super) fn by_chunks_lanes<const ADVANCE: bool, const DAMP: bool>(
+        self,
+        _lanes: Lanes,
+        p: KernelParams,
+        pairs: (&[u32], &[u32]),
+        state: (&mut [PairRecord], &mut [f64]),
+        take: impl FnMut(usize, usize, usize, PairForce, PairDamping),
+    ) -> Vec<ForceSummary> {
+        // The gathers index every per-particle array by the pair's particles, checked against x.
+        let pass = self.checked();
+        assert!(pass.x.len() <= MAX_PARTICLES);
+        // SAFETY: a `Lanes` exists only where the processor has AVX-512F; the pass is checked.
+        unsafe { pass.by_chunks_avx512::<ADVANCE, DAMP>(p, pairs, state, take) }
+    }
+
     /// # Safety
-    /// The processor must have AVX-512F (`available`), and the pass be `checked`.
+    /// The processor must have AVX-512F, and the pass be `checked` with at most `MAX_PARTICLES`.
     #[target_feature(enable = "avx512f")]
-    pub(super) unsafe fn by_chunks_lanes<const ADVANCE: bool, const DAMP: bool>(
+    unsafe fn by_chunks_avx512<const ADVANCE: bool, const DAMP: bool>(
         self,
         p: KernelParams,
         (pi, pj): (&[u32], &[u32]),
@@ -403,7 +424,7 @@ mod tests {
 
     /// What one evaluation did, as exact text (`{:?}` of an `f64` tells every bit apart,
     /// the sign of zero included).
-    fn run(s: &Scene, laws: &LawTable, advance: bool, lanes: bool) -> String {
+    fn run(s: &Scene, laws: &LawTable, advance: bool, lanes: Option<Lanes>) -> String {
         let pass = PairPass {
             x: &s.x,
             v: &s.v,
@@ -432,10 +453,10 @@ mod tests {
 
     #[test]
     fn lanes_give_the_scalar_loops_bits() {
-        if !available(1) {
+        let Some(proof) = available(1) else {
             eprintln!("no AVX-512F on this processor: the lanes are not used, nothing to compare");
             return;
-        }
+        };
         for (friction, tension) in [(0.5, false), (0.0, false), (0.5, true)] {
             let law = ContactLaw {
                 normal_stiffness_n_m: 3.5e7,
@@ -448,7 +469,7 @@ mod tests {
             for seed in 0..3 {
                 let s = scene(seed);
                 for advance in [true, false] {
-                    let (scalar, lanes) = (run(&s, &laws, advance, false), run(&s, &laws, advance, true));
+                    let (scalar, lanes) = (run(&s, &laws, advance, None), run(&s, &laws, advance, Some(proof)));
                     assert!(scalar == lanes, "friction {friction}, tension {tension}, seed {seed}, advance {advance}");
                 }
             }

@@ -77,7 +77,7 @@ pub fn scene_update(w: &World) -> Value {
             } else {
                 0
             };
-            let (a, b) = (p.x[c.i[k] as usize], p.x[c.j[k] as usize]);
+            let (a, b) = (p.x[c.i()[k] as usize], p.x[c.j()[k] as usize]);
             classes[class].push(point(a.x, a.y));
             classes[class].push(point(b.x, b.y));
         }

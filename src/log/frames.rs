@@ -99,7 +99,7 @@ pub fn contacts_batch(w: &World) -> Result<RecordBatch, ArrowError> {
             id_j.push(Some(c.ids[k].1));
             is_wall.push(false);
             group.push(None);
-            push(c.i[k] as usize, rec);
+            push(c.i()[k] as usize, rec);
         }
     }
     for (k, rec) in c.wrecord.iter().enumerate() {
@@ -108,7 +108,7 @@ pub fn contacts_batch(w: &World) -> Result<RecordBatch, ArrowError> {
             id_j.push(None);
             is_wall.push(true);
             group.push(Some(w.walls.segments[c.wseg[k] as usize].group));
-            push(c.wi[k] as usize, rec);
+            push(c.wi()[k] as usize, rec);
         }
     }
     let cols: Vec<ArrayRef> = vec![
