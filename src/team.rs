@@ -206,6 +206,13 @@ impl Drop for Team {
 
 thread_local! {
     static TEAM: RefCell<Option<Team>> = const { RefCell::new(None) };
+    static SPLIT_RUNS: std::cell::Cell<u64> = const { std::cell::Cell::new(0) };
+}
+
+/// How many `run`s this thread has handed to its team (split over threads), so a test of
+/// "the same bits on any thread count" can show that the parallel paths ran at all.
+pub fn split_runs() -> u64 {
+    SPLIT_RUNS.with(|c| c.get())
 }
 
 /// Whether `run(n_tasks, …)` runs every task on the calling thread, in order (one thread, or
@@ -223,6 +230,7 @@ pub fn run(n_tasks: usize, f: impl Fn(usize) + Sync) {
     }
     TEAM.with(|cell| match cell.try_borrow_mut() {
         Ok(mut team) => {
+            SPLIT_RUNS.with(|c| c.set(c.get() + 1));
             if team.as_ref().map(Team::threads) != Some(threads) {
                 *team = Some(Team::new(threads));
             }

@@ -1,7 +1,7 @@
 //! Grain crushing against its model: a disc between platens breaks at π t σ_max,1mm · 1 mm for
 //! any radius and not below it, fragments break again, discs below d_min never break, area is
 //! conserved through any number of replacements, Hardin's B_p drops by what one breakage
-//! predicts, and crushing is bit-identical on one and two threads.
+//! predicts, and crushing is bit-identical on one and two threads (here at 22 discs, which run serially on any thread count; tests/shear.rs compares a crushing shear large enough to split).
 
 mod common;
 

@@ -146,12 +146,29 @@ fn messages(path: &std::path::Path) -> Vec<(String, u64, Vec<u8>)> {
 
 #[test]
 fn logs_are_bit_identical_for_any_thread_count() {
+    // Settled until the candidate pairs span several chunks: on two threads the pair loop is
+    // split (counted), so the comparison is of a parallel run with a serial one.
+    let args = [
+        "particles.lattice.0.nx=30",
+        "particles.lattice.0.ny=40",
+        "particles.lattice.0.spacing_m=0.0095",
+        "stages.0.max_time_s=0.2",
+        "output.particles.interval_steps=500",
+        "output.contacts.interval_steps=500",
+        "output.macro.interval_steps=50",
+    ];
     let mut logs = Vec::new();
     for threads in [1, 2] {
         let dir = scratch(&format!("threads{threads}"));
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-        let (_, r) = pool.install(|| run_logged(DEPOSITION, SHORT, &dir, false));
-        r.unwrap();
+        let (pairs, split) = pool.install(|| {
+            let before = crushdem::team::split_runs();
+            let (scene, r) = run_logged(DEPOSITION, &args, &dir, false);
+            r.unwrap();
+            (scene.world.contacts.pair_count(), crushdem::team::split_runs() - before)
+        });
+        assert!(pairs > crushdem::contacts::CHUNK, "{pairs} candidate pairs: the loop would not split");
+        assert_eq!(split > 0, threads > 1, "{threads} threads: {split} runs split over the team");
         logs.push(messages(&dir.join("run.mcap")));
     }
     assert!(logs[0].len() > 50);
@@ -167,7 +184,8 @@ fn a_truncated_log_yields_every_complete_chunk() {
     r.unwrap();
     let n = scene.world.particles.len();
     let full = std::fs::read(dir.join("run.mcap")).unwrap();
-    let mut last_steps = Vec::new();
+    write_tables(&dir, &dir.join("analysis")).unwrap();
+    let (mut last_steps, mut recovered) = (Vec::new(), Vec::new());
     for frac in [0.1, 0.3, 0.6, 0.9, 0.999] {
         let cut = (full.len() as f64 * frac) as usize;
         let sub = dir.join(format!("cut{cut}"));
@@ -179,6 +197,16 @@ fn a_truncated_log_yields_every_complete_chunk() {
         let table = sub.join("analysis/particles.parquet");
         let rows = if table.exists() { read_parquet(&table).num_rows() } else { 0 };
         assert_eq!(rows % n, 0, "only whole frames");
+        // Exactly the frames of the chunks that lie whole before the cut, as an independent
+        // walk of the file's records counts them, and equal to the whole log's first ones.
+        let whole_chunk_frames = particle_frames_in_whole_chunks(&full, cut);
+        assert_eq!(rows / n, whole_chunk_frames, "cut at {cut}: frames recovered vs frames in whole chunks");
+        recovered.push(whole_chunk_frames);
+        if rows > 0 {
+            let got = read_parquet(&table);
+            let want = read_parquet(&dir.join("analysis/particles.parquet"));
+            assert!(got == want.slice(0, rows), "cut at {cut}: the recovered frames differ from the whole log's");
+        }
         // Cut inside the summary, the run's end record may survive; before it, the run is "truncated".
         if rep.run_end.is_none() {
             let run = read_parquet(&sub.join("analysis/run.parquet"));
@@ -190,6 +218,57 @@ fn a_truncated_log_yields_every_complete_chunk() {
     }
     assert!(last_steps.windows(2).all(|w| w[0] <= w[1]), "{last_steps:?}");
     assert!(*last_steps.last().unwrap() > 0);
+    // The cuts fall in different chunks, the later ones after whole chunks of frames.
+    assert!(recovered.windows(2).all(|w| w[0] <= w[1]) && recovered[0] < recovered[4], "{recovered:?}");
+}
+
+/// How many `/frame/particles` messages the chunks lying whole in `bytes[..cut]` hold, by a walk
+/// of the MCAP records written for this test (opcode, length, content; chunks decompressed with
+/// zstd), so the reader under test is not its own judge.
+fn particle_frames_in_whole_chunks(bytes: &[u8], cut: usize) -> usize {
+    let u16_at = |b: &[u8], o: usize| u16::from_le_bytes(b[o..o + 2].try_into().unwrap());
+    let u32_at = |b: &[u8], o: usize| u32::from_le_bytes(b[o..o + 4].try_into().unwrap()) as usize;
+    let u64_at = |b: &[u8], o: usize| u64::from_le_bytes(b[o..o + 8].try_into().unwrap()) as usize;
+    let (mut at, mut channel, mut frames) = (8, None, 0);
+    let records = |b: &[u8], inner: bool, frames: &mut usize, channel: &mut Option<u16>| {
+        let mut o = 0;
+        while o + 9 <= b.len() {
+            let (op, len) = (b[o], u64_at(b, o + 1));
+            if o + 9 + len > b.len() {
+                break;
+            }
+            let c = &b[o + 9..o + 9 + len];
+            match op {
+                // Channel: id, schema id, topic.
+                0x04 if &c[8..8 + u32_at(c, 4)] == b"/frame/particles" => *channel = Some(u16_at(c, 0)),
+                0x05 if inner && Some(u16_at(c, 0)) == *channel => *frames += 1,
+                _ => {}
+            }
+            o += 9 + len;
+        }
+    };
+    while at + 9 <= cut {
+        let (op, len) = (bytes[at], u64_at(bytes, at + 1));
+        if at + 9 + len > cut {
+            break;
+        }
+        let c = &bytes[at + 9..at + 9 + len];
+        match op {
+            0x04 => records(&bytes[at..at + 9 + len], false, &mut frames, &mut channel),
+            0x06 => {
+                // Chunk: start and end time, uncompressed size and CRC, compression, records.
+                let name_len = u32_at(c, 28);
+                let body_at = 32 + name_len + 8;
+                let body = &c[body_at..body_at + u64_at(c, 32 + name_len)];
+                let plain =
+                    if &c[32..32 + name_len] == b"zstd" { zstd::decode_all(body).unwrap() } else { body.to_vec() };
+                records(&plain, true, &mut frames, &mut channel);
+            }
+            _ => {}
+        }
+        at += 9 + len;
+    }
+    frames
 }
 
 #[test]

@@ -465,3 +465,42 @@ fn a_higher_consolidation_friction_leaves_a_looser_specimen_and_shearing_restore
     assert!(e_rough > e_working + 1e-3, "e = {e_rough} at μ 1.5 vs {e_working} at the working μ");
     assert_eq!(mu_after, mu_working, "shearing runs at the material's μ");
 }
+
+/// The study's shear with breakage at a size where the pair loop splits over the team
+/// (counted): one and two threads give the same particles, bit for bit, through the breakages.
+#[test]
+fn a_crushing_shear_is_bit_identical_on_one_and_two_threads() {
+    let sets = ["specimen.box_m=[0.0, 0.0, 0.17, 0.17]".to_string()];
+    let prep = Scene::from_file(&examples().join("shear_small_specimen.toml"), &sets).unwrap();
+    let mut w = prep.world.clone();
+    run(&mut w, &prep.stages, &mut Quiet).unwrap();
+    let dir = common::scratch("shear-threads-specimen");
+    let path = dir.join("specimen.parquet");
+    let provenance = serde_json::json!({ "spec": prep.specimen.unwrap().spec.describe() });
+    crushdem::specimen_file::write(&path, &w, &provenance).unwrap();
+    let on = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| {
+            let before = crushdem::team::split_runs();
+            let o = [
+                format!("particles.specimen = \"{}\"", path.display()),
+                "breakage = { strength_1mm_pa = 5e5, d_min_break_m = 0.010 }".to_string(),
+                "simple_shear.consolidation.breakage = false".to_string(),
+                "simple_shear.target_shear_strain = 0.002".to_string(),
+            ];
+            let scene = Scene::from_file(&examples().join("shear_small.toml"), &o).unwrap();
+            let mut w = scene.world.clone();
+            let mut rec = Recorder { every: 10, ..Default::default() };
+            run(&mut w, &scene.stages, &mut rec).unwrap();
+            let split = crushdem::team::split_runs() - before;
+            assert!(w.contacts.pair_count() > crushdem::contacts::CHUNK, "{} pairs", w.contacts.pair_count());
+            assert_eq!(split > 0, threads > 1, "{threads} threads: {split} runs split");
+            assert!(rec.created > 0, "nothing broke");
+            let p = &w.particles;
+            (0..p.len())
+                .map(|k| (p.id[k], p.x[k].x.to_bits(), p.x[k].y.to_bits(), p.omega[k].to_bits()))
+                .collect::<Vec<_>>()
+        })
+    };
+    assert_eq!(on(1), on(2));
+}
