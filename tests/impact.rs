@@ -1,14 +1,18 @@
 //! Normal impacts against the closed forms of the linear spring–dashpot oscillator.
 //!
-//! Tolerances: the scheme's errors scale with the step measured in the fastest time scale of
-//! the contact, `s = Δt·ω(ζ + √(1+ζ²))` (ω alone when undamped, the dashpot rate 2ζω when
-//! over-damped): the lagged dashpot and the unresolved instant at which the force vanishes
-//! each shift e by O(s). The tests run at ω·Δt = 0.01 and allow |Δe| ≤ s, and on the contact
-//! duration one step at each end plus s·t_c.
+//! Tolerances: both dashpot schemes are first order in the step measured in the contact's
+//! fastest time scale, `s = Δt·ω(ζ + √(1+ζ²))` (ω alone when undamped, the dashpot rate 2ζω when
+//! over-damped): the lagged (or linearised) dashpot and the unresolved instant at which the
+//! force vanishes each shift e by O(s) — measured, the relative error is 0.1–1.2 s at ω·Δt = 0.01
+//! for every case below. So each case is run at ω·Δt = 0.008 … 0.0005 and must keep
+//! |Δe/e| ≤ 2 s at every step (first-order convergence with that constant), and the contact time
+//! within one step at each end (it is counted in whole steps) plus 2 s·t_c. At the finest step
+//! 2 s is below 0.7 % for every ζ here, so a 1 % error in e or t_c fails (e = 0 at ζ = 3 too).
 
 mod common;
 use common::*;
 use crushdem::contact::Damping;
+use crushdem::integrate::Dashpot;
 use crushdem::math::Vec2;
 use crushdem::sink::NullSink;
 use crushdem::stepper::step;
@@ -66,7 +70,7 @@ struct Impact {
 }
 
 /// Runs a disc into a wall (or into an equal disc) and measures the outcome.
-fn run_impact(zeta: f64, clip: bool, disc_disc: bool, omega_dt: f64) -> (Impact, f64) {
+fn run_impact(zeta: f64, clip: bool, disc_disc: bool, omega_dt: f64, dashpot: Dashpot) -> (Impact, f64) {
     let (r, kn, v0) = (0.005, 1e6, 0.5);
     let m_eff = if disc_disc { 0.5 * mass(r) } else { mass(r) };
     let omega = (kn / m_eff).sqrt();
@@ -82,6 +86,7 @@ fn run_impact(zeta: f64, clip: bool, disc_disc: bool, omega_dt: f64) -> (Impact,
         fixed_wall(&mut w, "floor", &[(Vec2::new(-1.0, 0.0), Vec2::new(1.0, 0.0))]);
     }
     w.time_step.fixed_dt_s = Some(omega_dt / omega);
+    w.time_step.dashpot = dashpot;
     crushdem::stages::run(&mut w, &[], &mut NullSink).unwrap();
     let (mut t_in, mut t_out) = (None, None);
     for _ in 0..2_000_000 {
@@ -101,14 +106,17 @@ fn run_impact(zeta: f64, clip: bool, disc_disc: bool, omega_dt: f64) -> (Impact,
 }
 
 fn check(zeta: f64, clip: bool, disc_disc: bool) {
-    let wdt = 0.01;
-    let (got, omega) = run_impact(zeta, clip, disc_disc, wdt);
-    let (e, tc) = analytic(omega, zeta, clip);
-    let dt = wdt / omega;
-    let s = wdt * (zeta + (1.0 + zeta * zeta).sqrt());
-    let what = format!("ζ = {zeta}, clip = {clip}, disc-disc = {disc_disc}");
-    assert!((got.restitution - e).abs() <= s, "{what}: e = {} vs {e}", got.restitution);
-    assert!((got.duration_s - tc).abs() <= 2.0 * dt + s * tc, "{what}: t_c = {} vs {tc}", got.duration_s);
+    for dashpot in [Dashpot::Explicit, Dashpot::SemiImplicit] {
+        for wdt in [0.008, 0.004, 0.002, 0.001, 0.0005] {
+            let (got, omega) = run_impact(zeta, clip, disc_disc, wdt, dashpot);
+            let (e, tc) = analytic(omega, zeta, clip);
+            let dt = wdt / omega;
+            let s = wdt * (zeta + (1.0 + zeta * zeta).sqrt());
+            let what = format!("ζ = {zeta}, clip = {clip}, disc-disc = {disc_disc}, {dashpot:?}, ω·Δt = {wdt}");
+            assert!((got.restitution / e - 1.0).abs() <= 2.0 * s, "{what}: e = {} vs {e}", got.restitution);
+            assert!((got.duration_s - tc).abs() <= 2.0 * dt + 2.0 * s * tc, "{what}: t_c = {} vs {tc}", got.duration_s);
+        }
+    }
 }
 
 #[test]
@@ -129,7 +137,7 @@ fn restitution_and_duration_with_no_tension_clip() {
 
 #[test]
 fn undamped_impact_is_elastic() {
-    let (got, omega) = run_impact(0.0, true, false, 0.01);
+    let (got, omega) = run_impact(0.0, true, false, 0.01, Dashpot::SemiImplicit);
     assert!((got.restitution - 1.0).abs() < 1e-3, "e = {}", got.restitution);
     assert!((got.duration_s - std::f64::consts::PI / omega).abs() < 2.0 * 0.01 / omega);
 }
