@@ -9,6 +9,7 @@
 mod common;
 use common::*;
 use crushdem::contact::Damping;
+use crushdem::integrate::Dashpot;
 use crushdem::math::Vec2;
 use crushdem::sink::NullSink;
 use crushdem::stepper::step;
@@ -16,15 +17,16 @@ use crushdem::stepper::step;
 const R: f64 = 0.005;
 const KN: f64 = 1e6;
 
-fn floor_world(ks: f64, mu: f64, eta_n: f64, eta_s: f64) -> crushdem::world::World {
+fn floor_world(ks: f64, mu: f64, eta_n: f64, eta_s: f64, dashpot: Dashpot) -> crushdem::world::World {
     let mut w = world(law(KN, ks, Damping::Constant { normal_n_s_m: eta_n, tangential_n_s_m: eta_s }, mu, false));
+    w.time_step.dashpot = dashpot;
     fixed_wall(&mut w, "floor", &[(Vec2::new(-10.0, 0.0), Vec2::new(10.0, 0.0))]);
     w
 }
 
 /// Runs one impact on the floor and returns (vx, vy, ω·r) after separation.
-fn oblique(ks: f64, mu: f64, vx: f64, vz: f64) -> (f64, f64, f64) {
-    let mut w = floor_world(ks, mu, 0.0, 0.0);
+fn oblique(ks: f64, mu: f64, vx: f64, vz: f64, dashpot: Dashpot) -> (f64, f64, f64) {
+    let mut w = floor_world(ks, mu, 0.0, 0.0, dashpot);
     disc(&mut w, Vec2::new(0.0, R + 1e-6), R, Vec2::new(vx, -vz), 0.0);
     let omega = (KN / mass(R)).sqrt();
     w.time_step.fixed_dt_s = Some(0.005 / omega);
@@ -44,34 +46,38 @@ fn oblique(ks: f64, mu: f64, vx: f64, vz: f64) -> (f64, f64, f64) {
 
 #[test]
 fn gross_sliding_impact() {
-    // The contact point slides throughout when vx > 6 μ vz (it loses 3·2μ·vz of slip).
-    let (mu, vz, vx) = (0.3, 0.2, 0.6);
-    let (ox, oy, wr) = oblique(KN / 3.0, mu, vx, vz);
-    assert!((oy - vz).abs() < 1e-2 * vz, "vy = {oy}");
-    assert!((ox - (vx - 2.0 * mu * vz)).abs() < 1e-2 * vx, "vx = {ox}, expected {}", vx - 2.0 * mu * vz);
-    // Friction at the bottom spins the disc backwards: ω r = −2 J_t r²/I·(1/r) = −4 μ vz.
-    assert!((wr + 4.0 * mu * vz).abs() < 1e-2 * vx, "ω r = {wr}");
+    for dashpot in SCHEMES {
+        // The contact point slides throughout when vx > 6 μ vz (it loses 3·2μ·vz of slip).
+        let (mu, vz, vx) = (0.3, 0.2, 0.6);
+        let (ox, oy, wr) = oblique(KN / 3.0, mu, vx, vz, dashpot);
+        assert!((oy - vz).abs() < 1e-2 * vz, "vy = {oy}");
+        assert!((ox - (vx - 2.0 * mu * vz)).abs() < 1e-2 * vx, "vx = {ox}, expected {}", vx - 2.0 * mu * vz);
+        // Friction at the bottom spins the disc backwards: ω r = −2 J_t r²/I·(1/r) = −4 μ vz.
+        assert!((wr + 4.0 * mu * vz).abs() < 1e-2 * vx, "ω r = {wr}");
+    }
 }
 
 #[test]
 fn sticking_impact_reverses_the_slip() {
-    // With k_s = k_n/3 the tangential and normal periods match (ω_t² = 3k_s/m = ω_n²): a
-    // contact that sticks throughout (slip u₀ < 3 μ v_z) leaves with u = −u₀, i.e.
-    // vx = vx₀/3 and ω r = −4vx₀/3 for a disc arriving without spin.
-    let (mu, vz, vx) = (0.5, 0.2, 0.1);
-    let (ox, oy, wr) = oblique(KN / 3.0, mu, vx, vz);
-    assert!((oy - vz).abs() < 1e-2 * vz, "vy = {oy}");
-    assert!((ox - vx / 3.0).abs() < 1e-2 * vx, "vx = {ox}, expected {}", vx / 3.0);
-    assert!((wr + 4.0 * vx / 3.0).abs() < 1e-2 * vx, "ω r = {wr}");
+    for dashpot in SCHEMES {
+        // With k_s = k_n/3 the tangential and normal periods match (ω_t² = 3k_s/m = ω_n²): a
+        // contact that sticks throughout (slip u₀ < 3 μ v_z) leaves with u = −u₀, i.e.
+        // vx = vx₀/3 and ω r = −4vx₀/3 for a disc arriving without spin.
+        let (mu, vz, vx) = (0.5, 0.2, 0.1);
+        let (ox, oy, wr) = oblique(KN / 3.0, mu, vx, vz, dashpot);
+        assert!((oy - vz).abs() < 1e-2 * vz, "vy = {oy}");
+        assert!((ox - vx / 3.0).abs() < 1e-2 * vx, "vx = {ox}, expected {}", vx / 3.0);
+        assert!((wr + 4.0 * vx / 3.0).abs() < 1e-2 * vx, "ω r = {wr}");
+    }
 }
 
 /// A disc on a floor with gravity tilted by θ: the same as a disc on an incline.
-fn incline(theta_deg: f64, mu: f64, t_end: f64) -> (f64, f64, f64) {
+fn incline(theta_deg: f64, mu: f64, t_end: f64, dashpot: Dashpot) -> (f64, f64, f64) {
     let g = 9.81;
     let th = theta_deg.to_radians();
     let m = mass(R);
     let eta_n = 2.0 * 0.5 * (KN * m).sqrt();
-    let mut w = floor_world(KN / 3.0, mu, eta_n, 0.0);
+    let mut w = floor_world(KN / 3.0, mu, eta_n, 0.0, dashpot);
     w.gravity_m_s2 = Vec2::new(g * th.sin(), -g * th.cos());
     // Start at static normal equilibrium so no bounce disturbs the start.
     disc(&mut w, Vec2::new(0.0, R - m * g * th.cos() / KN), R, Vec2::ZERO, 0.0);
@@ -84,46 +90,52 @@ fn incline(theta_deg: f64, mu: f64, t_end: f64) -> (f64, f64, f64) {
 
 #[test]
 fn disc_rolls_down_an_incline() {
-    // μ ≥ tanθ/3: rolling without slip, a = (2/3) g sinθ.
-    let (th, t) = (20.0f64, 0.3);
-    let a = 2.0 / 3.0 * 9.81 * th.to_radians().sin();
-    let (x, v, omega) = incline(th, 0.5, t);
-    assert!((x / (0.5 * a * t * t) - 1.0).abs() < 1e-2, "x = {x}, expected {}", 0.5 * a * t * t);
-    assert!((v / (a * t) - 1.0).abs() < 1e-2, "v = {v}");
-    assert!((omega * R + v).abs() < 1e-2 * v, "no slip: ω r = {}, v = {v}", omega * R);
+    for dashpot in SCHEMES {
+        // μ ≥ tanθ/3: rolling without slip, a = (2/3) g sinθ.
+        let (th, t) = (20.0f64, 0.3);
+        let a = 2.0 / 3.0 * 9.81 * th.to_radians().sin();
+        let (x, v, omega) = incline(th, 0.5, t, dashpot);
+        assert!((x / (0.5 * a * t * t) - 1.0).abs() < 1e-2, "x = {x}, expected {}", 0.5 * a * t * t);
+        assert!((v / (a * t) - 1.0).abs() < 1e-2, "v = {v}");
+        assert!((omega * R + v).abs() < 1e-2 * v, "no slip: ω r = {}, v = {v}", omega * R);
+    }
 }
 
 #[test]
 fn disc_slides_down_a_steep_incline() {
-    // μ < tanθ/3: slides with a = g (sinθ − μ cosθ) and spins up at α = 2 μ g cosθ / r.
-    let (th, mu, t) = (40.0f64, 0.1, 0.2);
-    let (s, c) = (th.to_radians().sin(), th.to_radians().cos());
-    let a = 9.81 * (s - mu * c);
-    let alpha = 2.0 * mu * 9.81 * c / R;
-    let (x, v, omega) = incline(th, mu, t);
-    assert!((x / (0.5 * a * t * t) - 1.0).abs() < 1e-2, "x = {x}");
-    assert!((v / (a * t) - 1.0).abs() < 1e-2, "v = {v}");
-    assert!((-omega / (alpha * t) - 1.0).abs() < 1e-2, "ω = {omega}, expected {}", -alpha * t);
+    for dashpot in SCHEMES {
+        // μ < tanθ/3: slides with a = g (sinθ − μ cosθ) and spins up at α = 2 μ g cosθ / r.
+        let (th, mu, t) = (40.0f64, 0.1, 0.2);
+        let (s, c) = (th.to_radians().sin(), th.to_radians().cos());
+        let a = 9.81 * (s - mu * c);
+        let alpha = 2.0 * mu * 9.81 * c / R;
+        let (x, v, omega) = incline(th, mu, t, dashpot);
+        assert!((x / (0.5 * a * t * t) - 1.0).abs() < 1e-2, "x = {x}");
+        assert!((v / (a * t) - 1.0).abs() < 1e-2, "v = {v}");
+        assert!((-omega / (alpha * t) - 1.0).abs() < 1e-2, "ω = {omega}, expected {}", -alpha * t);
+    }
 }
 
 #[test]
 fn sliding_disc_settles_into_rolling() {
-    // Thrown flat without spin: slides until v = ω r, after t* = v₀/(3 μ g), at v = 2v₀/3.
-    let (v0, mu, g) = (1.0, 0.4, 9.81);
-    let m = mass(R);
-    let eta_n = 2.0 * 0.5 * (KN * m).sqrt();
-    let mut w = floor_world(KN / 3.0, mu, eta_n, 2.0 * 0.5 * (KN / 3.0 * m / 3.0).sqrt());
-    w.gravity_m_s2 = Vec2::new(0.0, -g);
-    disc(&mut w, Vec2::new(0.0, R - m * g / KN), R, Vec2::new(v0, 0.0), 0.0);
-    w.time_step.fixed_dt_s = Some(0.02 / (KN / m).sqrt());
-    let t_star = v0 / (3.0 * mu * g);
-    crushdem::stages::run(&mut w, &[common::stage("slide", 2.0 * t_star)], &mut NullSink).unwrap();
-    let p = &w.particles;
-    assert!((p.v[0].x / (2.0 * v0 / 3.0) - 1.0).abs() < 1e-2, "v = {}", p.v[0].x);
-    assert!((p.omega[0] * R + p.v[0].x).abs() < 1e-2 * v0, "rolling: ω r = {}", p.omega[0] * R);
-    // Energy lost to sliding friction: ½ m v₀² − (3/4) m v_f² = m v₀²/6 (v_f = 2v₀/3).
-    let lost = w.energy.dissipated_tangential_j;
-    assert!((lost / (m * v0 * v0 / 6.0) - 1.0).abs() < 2e-2, "friction dissipated {lost} J");
+    for dashpot in SCHEMES {
+        // Thrown flat without spin: slides until v = ω r, after t* = v₀/(3 μ g), at v = 2v₀/3.
+        let (v0, mu, g) = (1.0, 0.4, 9.81);
+        let m = mass(R);
+        let eta_n = 2.0 * 0.5 * (KN * m).sqrt();
+        let mut w = floor_world(KN / 3.0, mu, eta_n, 2.0 * 0.5 * (KN / 3.0 * m / 3.0).sqrt(), dashpot);
+        w.gravity_m_s2 = Vec2::new(0.0, -g);
+        disc(&mut w, Vec2::new(0.0, R - m * g / KN), R, Vec2::new(v0, 0.0), 0.0);
+        w.time_step.fixed_dt_s = Some(0.02 / (KN / m).sqrt());
+        let t_star = v0 / (3.0 * mu * g);
+        crushdem::stages::run(&mut w, &[common::stage("slide", 2.0 * t_star)], &mut NullSink).unwrap();
+        let p = &w.particles;
+        assert!((p.v[0].x / (2.0 * v0 / 3.0) - 1.0).abs() < 1e-2, "v = {}", p.v[0].x);
+        assert!((p.omega[0] * R + p.v[0].x).abs() < 1e-2 * v0, "rolling: ω r = {}", p.omega[0] * R);
+        // Energy lost to sliding friction: ½ m v₀² − (3/4) m v_f² = m v₀²/6 (v_f = 2v₀/3).
+        let lost = w.energy.dissipated_tangential_j;
+        assert!((lost / (m * v0 * v0 / 6.0) - 1.0).abs() < 2e-2, "friction dissipated {lost} J");
+    }
 }
 
 /// A disc of radius R sliding at `v0` on the floor at its static overlap, under gravity, with
@@ -135,8 +147,8 @@ fn sliding_on_the_floor(w: &mut crushdem::world::World, x: f64, v0: f64) -> u64 
 
 #[test]
 fn a_disc_sliding_at_a_runs_start_feels_only_coulomb_friction() {
-    for eta_n in [0.0, 2.7e3] {
-        let mut w = floor_world(KN / 3.0, 0.4, eta_n, 1.6e3);
+    for (eta_n, dashpot) in [0.0, 2.7e3].into_iter().flat_map(|e| SCHEMES.map(|d| (e, d))) {
+        let mut w = floor_world(KN / 3.0, 0.4, eta_n, 1.6e3, dashpot);
         w.gravity_m_s2 = Vec2::new(0.0, -9.81);
         sliding_on_the_floor(&mut w, 0.0, 1.0);
         // The forces a run starts from (no step yet): the tangential force is μ k_n δ against the slip.

@@ -10,6 +10,10 @@ use crushdem::world::{Material, World};
 
 pub const RHO: f64 = 1900.0;
 
+/// Both dashpot schemes: the closed-form tests run each (the explicit one is the study's letter).
+pub const SCHEMES: [crushdem::integrate::Dashpot; 2] =
+    [crushdem::integrate::Dashpot::Explicit, crushdem::integrate::Dashpot::SemiImplicit];
+
 pub fn law(kn: f64, ks: f64, damping: Damping, mu: f64, tension: bool) -> ContactLaw {
     ContactLaw { normal_stiffness_n_m: kn, tangential_stiffness_n_m: ks, damping, friction: mu, allow_tension: tension }
 }
