@@ -51,7 +51,10 @@ pub fn stored_energy(w: &World) -> f64 {
 }
 
 /// Unbalanced-force ratio: mean |net force| on the particles (contacts + gravity) over the
-/// mean contact force magnitude. 0 in perfect equilibrium; YADE's `unbalancedForce`.
+/// mean contact force magnitude; YADE's `unbalancedForce`. 0 in equilibrium and when nothing
+/// feels a force. NaN when a net force has no contact force to compare with (free fall before
+/// the first contact): the ratio is undefined, and NaN is what the MCAP log's JSON null reads
+/// back as anyway. `ratio < r` is then false: a stop criterion waits for contacts.
 pub fn unbalanced_force_ratio(w: &World) -> f64 {
     let p = &w.particles;
     if p.is_empty() {
@@ -68,7 +71,7 @@ pub fn unbalanced_force_ratio(w: &World) -> f64 {
         }
     }
     if n == 0 || sum == 0.0 {
-        return if net == 0.0 { 0.0 } else { f64::INFINITY };
+        return if net == 0.0 { 0.0 } else { f64::NAN };
     }
     net / (sum / n as f64)
 }

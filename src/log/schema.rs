@@ -143,7 +143,13 @@ pub const MACRO: &[FieldSpec] = &[
     f("gravity_work_j", F64, "J", "Cumulative work of gravity."),
     f("wall_work_j", F64, "J", "Cumulative work of the walls on the particles."),
     f("energy_balance_error", F64, "1", "(kinetic + stored + dissipated − initial − work in) / work in."),
-    f("unbalanced_force_ratio", F64, "1", "Mean net force over mean contact force."),
+    f(
+        "unbalanced_force_ratio",
+        F64,
+        "1",
+        "Mean net force over mean contact force; NaN (null in the MCAP log's JSON) while a net force has no \
+         contact force to compare with (before the first contact), 0 when no particle feels any force.",
+    ),
     f("max_overlap_ratio", F64, "1", "Largest overlap over the smaller radius."),
     f("neighbor_rebuilds", U64, "", "Verlet-list rebuilds so far."),
     opt(

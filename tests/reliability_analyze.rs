@@ -1,0 +1,118 @@
+//! `analyze` against what users hand it and what its tables promise. The tests run the
+//! binaries on one tiny run (three discs settling for 400 steps), made once.
+
+mod common;
+
+use std::path::Path;
+use std::process::Command;
+use std::sync::OnceLock;
+
+use common::{scratch, Scratch};
+
+/// Three discs, two on the floor and one on top, a hair apart at the start: the first macro
+/// rows have no contact, later ones do; particles and contacts every 50 steps, a chunk every 100.
+const PILE: &str = r#"
+format_version = 1
+name = "pile"
+gravity_m_s2 = [0.0, -9.81]
+
+[materials.sand]
+density_kg_m3 = 2650.0
+normal_stiffness_n_m = 1e6
+tangential_stiffness_n_m = 3e5
+friction = 0.3
+damping = { model = "ratio", normal = 0.3, tangential = 0.3 }
+
+[particles]
+list = [
+  { x_m = 0.0, y_m = 0.0052, radius_m = 0.005 },
+  { x_m = 0.0102, y_m = 0.0052, radius_m = 0.005 },
+  { x_m = 0.0051, y_m = 0.0142, radius_m = 0.005 },
+]
+
+[walls.floor]
+segments = [[-0.05, 0.0, 0.05, 0.0]]
+
+[output]
+flush_interval_steps = 100
+particles = { interval_steps = 50 }
+contacts = { interval_steps = 50 }
+macro = { interval_steps = 10 }
+
+[[stages]]
+name = "settle"
+max_steps = 400
+"#;
+
+/// The pile's run directory, simulated once per test binary.
+fn pile() -> &'static str {
+    static RUN: OnceLock<(Scratch, String)> = OnceLock::new();
+    &RUN.get_or_init(|| {
+        let dir = scratch("reliability-pile");
+        std::fs::write(dir.join("pile.toml"), PILE).unwrap();
+        let run = dir.join("run");
+        let out = Command::new(env!("CARGO_BIN_EXE_simulate"))
+            .args(["--quiet", "--threads", "1", "-o", s(&run), s(&dir.join("pile.toml"))])
+            .output()
+            .expect("simulate runs");
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let run = s(&run).to_string();
+        (dir, run)
+    })
+    .1
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().expect("a UTF-8 temp path")
+}
+
+struct Ran {
+    code: Option<i32>,
+    stdout: String,
+    stderr: String,
+}
+
+fn analyze(args: &[&str]) -> Ran {
+    let out = Command::new(env!("CARGO_BIN_EXE_analyze")).args(args).output().expect("analyze runs");
+    Ran {
+        code: out.status.code(),
+        stdout: String::from_utf8_lossy(&out.stdout).into_owned(),
+        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
+    }
+}
+
+#[test]
+fn the_unbalanced_force_ratio_is_nan_without_contact_force_to_compare_with() {
+    use arrow_array::{Float64Array, UInt64Array};
+    use crushdem::contact::Damping;
+    use crushdem::math::Vec2;
+    use crushdem::measure::unbalanced_force_ratio;
+    let mut w = common::world(common::law(1e6, 3e5, Damping::Ratio { normal: 0.3, tangential: 0.3 }, 0.3, false));
+    common::disc(&mut w, Vec2::new(0.0, 0.1), 0.005, Vec2::ZERO, 0.0);
+    // Nothing pulls and nothing touches: nothing is out of balance.
+    assert_eq!(unbalanced_force_ratio(&w), 0.0);
+    // Falling free: a net force but no contact force to measure it against.
+    w.gravity_m_s2 = Vec2::new(0.0, -9.81);
+    assert!(unbalanced_force_ratio(&w).is_nan(), "{}", unbalanced_force_ratio(&w));
+    // The logged series says the same: NaN while nothing touches, finite once something does.
+    let dir = scratch("ufr");
+    let r = analyze(&[pile(), "-o", s(&dir)]);
+    assert_eq!(r.code, Some(0), "{}\n{}", r.stdout, r.stderr);
+    let m = common::read_parquet(&dir.join("macro.parquet"));
+    let col = |n: &str| m.column_by_name(n).unwrap().clone();
+    let (ufr, c, wc) = (col("unbalanced_force_ratio"), col("contact_count"), col("wall_contact_count"));
+    let ufr: &Float64Array = ufr.as_any().downcast_ref().unwrap();
+    let c: &UInt64Array = c.as_any().downcast_ref().unwrap();
+    let wc: &UInt64Array = wc.as_any().downcast_ref().unwrap();
+    let (mut none, mut some) = (0, 0);
+    for k in 0..m.num_rows() {
+        if c.value(k) + wc.value(k) == 0 {
+            assert!(ufr.value(k).is_nan(), "row {k}: {}", ufr.value(k));
+            none += 1;
+        } else {
+            assert!(ufr.value(k).is_finite(), "row {k}: {}", ufr.value(k));
+            some += 1;
+        }
+    }
+    assert!(none > 0 && some > 0, "{none} rows without contacts, {some} with");
+}
