@@ -3,8 +3,9 @@
 
 mod common;
 
+use std::collections::BTreeSet;
 use std::path::Path;
-use std::process::Command;
+use std::process::{Command, Stdio};
 use std::sync::OnceLock;
 
 use common::{scratch, Scratch};
@@ -79,6 +80,47 @@ fn analyze(args: &[&str]) -> Ran {
         stdout: String::from_utf8_lossy(&out.stdout).into_owned(),
         stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
     }
+}
+
+/// The file names directly under `dir`.
+fn files_in(dir: &Path) -> BTreeSet<String> {
+    std::fs::read_dir(dir)
+        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect()
+}
+
+/// `analyze ARGS` with its stdout a pipe whose reading end is already closed.
+fn with_closed_stdout(args: &[&str]) -> (Option<i32>, String) {
+    let (reader, writer) = std::io::pipe().unwrap();
+    drop(reader);
+    let out = Command::new(env!("CARGO_BIN_EXE_analyze"))
+        .args(args)
+        .stdout(writer)
+        .stderr(Stdio::piped())
+        .output()
+        .expect("analyze runs");
+    (out.status.code(), String::from_utf8_lossy(&out.stderr).into_owned())
+}
+
+#[test]
+fn a_closed_stdout_neither_panics_nor_loses_a_table() {
+    let dir = scratch("closed-stdout");
+    let (open, closed) = (dir.join("open"), dir.join("closed"));
+    let r = analyze(&[pile(), "-o", s(&open), "--plots"]);
+    assert_eq!(r.code, Some(0), "{}", r.stderr);
+    let (code, stderr) = with_closed_stdout(&[pile(), "-o", s(&closed), "--plots"]);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert_eq!(code, Some(0), "{stderr}");
+    assert_eq!(files_in(&closed), files_in(&open));
+    assert_eq!(files_in(&closed.join("figures")), files_in(&open.join("figures")));
+    let vtk = dir.join("vtk");
+    for args in [vec!["inspect", pile(), "--scene"], vec!["export-vtk", pile(), "-o", s(&vtk)]] {
+        let (code, stderr) = with_closed_stdout(&args);
+        assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
+        assert_eq!(code, Some(0), "{args:?}: {stderr}");
+    }
+    assert!(vtk.join("discs.pvd").is_file());
 }
 
 #[test]

@@ -15,6 +15,30 @@ use crushdem::log::{META_ENVIRONMENT, META_RUN, META_RUN_END};
 use crushdem::replay::{self, Ending};
 use crushdem::tables;
 
+/// Set once a write to stdout failed: the report stops there, the work does not.
+static STDOUT_GONE: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// `println!` that survives a closed stdout (`analyze RUN | head -1`): the tables are the
+/// product, the lines only report them, so a reader that went away must not cost a table.
+macro_rules! say {
+    ($($arg:tt)*) => { say(format_args!($($arg)*)) };
+}
+
+fn say(line: std::fmt::Arguments) {
+    use std::io::Write;
+    use std::sync::atomic::Ordering;
+    if STDOUT_GONE.load(Ordering::Relaxed) {
+        return;
+    }
+    let mut out = std::io::stdout().lock();
+    if let Err(e) = out.write_fmt(line).and_then(|()| out.write_all(b"\n")) {
+        STDOUT_GONE.store(true, Ordering::Relaxed);
+        if e.kind() != std::io::ErrorKind::BrokenPipe {
+            eprintln!("warning: cannot write to stdout ({e}); the report stops here, the work goes on");
+        }
+    }
+}
+
 #[derive(Parser, Debug)]
 #[command(version, about = "Replay crushdem logs into Parquet tables", args_conflicts_with_subcommands = true)]
 struct Args {
@@ -178,9 +202,9 @@ fn analyze(run: &Path, out: Option<PathBuf>, plots: bool, opts: &Options) -> Res
     let rep = tables::write_tables(run, &out)?;
     let wall = t0.elapsed().as_secs_f64();
     for (name, path, rows) in &rep.tables {
-        println!("{name:<20} {rows:>10} rows  {}", path.display());
+        say!("{name:<20} {rows:>10} rows  {}", path.display());
     }
-    println!(
+    say!(
         "replayed {:.1} MB of log ({:.1} MB of frames) in {:.2} s",
         rep.bytes_read as f64 / 1e6,
         rep.payload_bytes as f64 / 1e6,
@@ -189,9 +213,9 @@ fn analyze(run: &Path, out: Option<PathBuf>, plots: bool, opts: &Options) -> Res
     let t1 = std::time::Instant::now();
     let a = pass::analyze(run, Some(&out), opts)?;
     for (name, path, rows) in &a.tables {
-        println!("{name:<20} {rows:>10} rows  {}", path.display());
+        say!("{name:<20} {rows:>10} rows  {}", path.display());
     }
-    println!(
+    say!(
         "analysed {} frames in {:.2} s (A_f threshold {}, chains α = {}°, rose of particle {:?})",
         a.rows.len(),
         t1.elapsed().as_secs_f64(),
@@ -200,7 +224,7 @@ fn analyze(run: &Path, out: Option<PathBuf>, plots: bool, opts: &Options) -> Res
         a.rose_particles
     );
     if a.events_checked > 0 {
-        println!(
+        say!(
             "breakage check: {} of {} events' A_f and F_max recomputed from their contacts agree with the engine's",
             a.events_checked - a.events_inconsistent,
             a.events_checked
@@ -219,7 +243,7 @@ fn analyze(run: &Path, out: Option<PathBuf>, plots: bool, opts: &Options) -> Res
         let curves = crushdem::analysis::shear_curves(run, &name)?;
         let dir = out.join("figures");
         let n = draw(&dir, &[(name, curves, a)])?;
-        println!("{n} figures in {}", dir.display());
+        say!("{n} figures in {}", dir.display());
     }
     let last = match (rep.last_step, rep.last_time_s) {
         (Some(s), Some(t)) => format!("step {s} (t = {t:.6e} s)"),
@@ -227,7 +251,7 @@ fn analyze(run: &Path, out: Option<PathBuf>, plots: bool, opts: &Options) -> Res
     };
     match (&rep.run_end, &rep.ending) {
         (Some(end), Ending::Complete) => {
-            println!("log complete; run {}: {}; last frame at {last}", end["status"], end["message"]);
+            say!("log complete; run {}: {}; last frame at {last}", end["status"], end["message"]);
         }
         (_, ending) => {
             eprintln!("warning: log {}; the tables end at {last}", describe(ending));
@@ -315,7 +339,7 @@ fn export_vtk(run: &Path, out: Option<PathBuf>, every: usize, threshold: Option<
     let out = out.unwrap_or_else(|| run_dir_of(run).join("vtk"));
     let e = crushdem::vtk::export(run, &out, every, threshold)?;
     let with_contacts = e.frames.iter().filter(|f| f.3.is_some()).count();
-    println!(
+    say!(
         "{} frames ({} with contacts) in {}: open discs.pvd{} in ParaView",
         e.frames.len(),
         with_contacts,
@@ -343,7 +367,7 @@ fn events(run: &Path, event: Option<u64>, particle: Option<u64>, out: Option<Pat
     let out = out.unwrap_or_else(|| run_dir_of(run).join("analysis").join(format!("event_{}", probe.index)));
     let r = replay_event(run, which, Some(&out))?;
     let e = &r.event;
-    println!(
+    say!(
         "event {}: particle {} (generation {}, r = {:.3} mm) broke at step {} (t = {:.6e} s) into {} fragments",
         r.index,
         e.parent_id,
@@ -353,7 +377,7 @@ fn events(run: &Path, event: Option<u64>, particle: Option<u64>, out: Option<Pat
         e.sim_time_s,
         e.fragments.len()
     );
-    println!(
+    say!(
         "  F_max = {:.4e} N, σ_t = {:.4e} Pa against σ_max(r) = {:.4e} Pa, A_f = {:.4}, {} contacts",
         e.f_max_n,
         e.tensile_stress_pa,
@@ -361,9 +385,9 @@ fn events(run: &Path, event: Option<u64>, particle: Option<u64>, out: Option<Pat
         e.anisotropy,
         e.contacts.len()
     );
-    println!("{:>12} {:>10} {:>5} {:>8} {:>12} {:>10}", "step", "γ", "n_c", "A_f", "F_max (N)", "σ_t/σ_max");
+    say!("{:>12} {:>10} {:>5} {:>8} {:>12} {:>10}", "step", "γ", "n_c", "A_f", "F_max (N)", "σ_t/σ_max");
     for h in &r.history {
-        println!(
+        say!(
             "{:>12} {:>10} {:>5} {:>8.4} {:>12.4e} {:>10.4}{}",
             h.step,
             h.shear_strain.map(|g| format!("{g:.4}")).unwrap_or_else(|| "-".into()),
@@ -375,8 +399,8 @@ fn events(run: &Path, event: Option<u64>, particle: Option<u64>, out: Option<Pat
         );
     }
     match r.neighbourhood_step {
-        Some(s) => println!("neighbourhood from the particles frame at step {s}; written to {}", out.display()),
-        None => println!("no particles frame holds the particle before it broke; written to {}", out.display()),
+        Some(s) => say!("neighbourhood from the particles frame at step {s}; written to {}", out.display()),
+        None => say!("no particles frame holds the particle before it broke; written to {}", out.display()),
     }
     Ok(0)
 }
@@ -394,13 +418,13 @@ fn figures(runs: &[PathBuf], out: &Path, opts: &Options) -> Result<i32> {
     }
     let n = draw(out, &all)?;
     let curves: Vec<&ShearCurves> = all.iter().map(|r| &r.1).collect();
-    println!(
+    say!(
         "| run | γ | τ/σ_y end | peak τ/σ_y (at γ) | max ε_v (at γ) | ε_v end | B_r end | particles | mean σ_y (kPa) | max I |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|");
+    say!("|---|---|---|---|---|---|---|---|---|---|");
     for c in curves {
         let Some(s) = summarize(c) else { continue };
-        println!(
+        say!(
             "| {}{} | {:.4} | {:.3} | {:.3} ({:.3}) | {:.4} ({:.3}) | {:.4} | {:.4} | {} → {} | {:.1} | {:.2e} |",
             c.name,
             if c.complete { "" } else { " (log incomplete)" },
@@ -418,55 +442,65 @@ fn figures(runs: &[PathBuf], out: &Path, opts: &Options) -> Result<i32> {
             s.max_inertial_number
         );
     }
-    println!("{n} figures in {}", out.display());
+    say!("{n} figures in {}", out.display());
     Ok(0)
 }
 
 fn inspect(log: &Path, show_scene: bool) -> Result<i32> {
     let ins = replay::inspect(log)?;
-    println!("log        {} ({:.2} MB)", ins.path.display(), ins.file_bytes as f64 / 1e6);
-    println!("state      {}", if ins.is_complete() { "complete".to_string() } else { describe(&ins.ending) });
+    say!("log        {} ({:.2} MB)", ins.path.display(), ins.file_bytes as f64 / 1e6);
+    say!("state      {}", if ins.is_complete() { "complete".to_string() } else { describe(&ins.ending) });
     if let Some(run) = ins.metadata.get(META_RUN) {
         let g = |k: &str| run.get(k).map(String::as_str).unwrap_or("?");
-        println!("run        {}  scene `{}` ({})  seed {}", g("run_id"), g("scene_name"), g("scene_file"), g("seed"));
-        println!(
+        say!("run        {}  scene `{}` ({})  seed {}", g("run_id"), g("scene_name"), g("scene_file"), g("seed"));
+        say!(
             "writer     crushdem {} (git {}), schema {}, features [{}]",
             g("crate_version"),
             g("git_revision"),
             g("schema_version"),
             g("features")
         );
-        println!("scene hash {}", g("scene_sha256"));
-        println!("log_time   {}", g("log_time"));
+        say!("scene hash {}", g("scene_sha256"));
+        say!("log_time   {}", g("log_time"));
         if show_scene {
-            println!("--- scene ---\n{}\n--- end of scene ---", g("scene_toml"));
+            say!("--- scene ---\n{}\n--- end of scene ---", g("scene_toml"));
         }
     } else {
-        println!("run        (no run metadata record)");
+        say!("run        (no run metadata record)");
     }
     if let Some(env) = ins.metadata.get(META_ENVIRONMENT) {
-        println!("threads    {}", env.get("threads").map(String::as_str).unwrap_or("?"));
+        say!("threads    {}", env.get("threads").map(String::as_str).unwrap_or("?"));
     }
     match ins.metadata.get(META_RUN_END) {
-        Some(end) => println!(
+        Some(end) => say!(
             "run end    {} at step {}: {}",
             end.get("status").map(String::as_str).unwrap_or("?"),
             end.get("final_step").map(String::as_str).unwrap_or("?"),
             end.get("message").map(String::as_str).unwrap_or("")
         ),
-        None => println!("run end    (missing: the run did not finish writing)"),
+        None => say!("run end    (missing: the run did not finish writing)"),
     }
     if let (Some((s0, s1)), Some((t0, t1))) = (ins.steps(), ins.times_s()) {
-        println!("covers     steps {s0}–{s1}, t = {t0:.6e}–{t1:.6e} s");
+        say!("covers     steps {s0}–{s1}, t = {t0:.6e}–{t1:.6e} s");
     }
-    println!(
+    say!(
         "{:<20} {:>9} {:>12} {:>12} {:>14} {:>14}",
-        "channel", "messages", "first step", "last step", "first t (s)", "last t (s)"
+        "channel",
+        "messages",
+        "first step",
+        "last step",
+        "first t (s)",
+        "last t (s)"
     );
     for (topic, c) in &ins.channels {
-        println!(
+        say!(
             "{:<20} {:>9} {:>12} {:>12} {:>14.6e} {:>14.6e}",
-            topic, c.messages, c.first_step, c.last_step, c.first_time_s, c.last_time_s
+            topic,
+            c.messages,
+            c.first_step,
+            c.last_step,
+            c.first_time_s,
+            c.last_time_s
         );
     }
     if let Some(e) = &ins.error {
