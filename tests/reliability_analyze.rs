@@ -67,6 +67,13 @@ fn s(p: &Path) -> &str {
     p.to_str().expect("a UTF-8 temp path")
 }
 
+/// A run directory of its own holding `bytes` as its `run.mcap`.
+fn run_dir_with(name: &str, bytes: &[u8]) -> Scratch {
+    let dir = scratch(name);
+    std::fs::write(dir.join("run.mcap"), bytes).unwrap();
+    dir
+}
+
 struct Ran {
     code: Option<i32>,
     stdout: String,
@@ -88,6 +95,53 @@ fn files_in(dir: &Path) -> BTreeSet<String> {
         .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
         .collect()
+}
+
+/// The byte ranges of a log's chunk records (after the 8-byte magic: opcode, u64 length, body).
+fn chunks(log: &[u8]) -> Vec<std::ops::Range<usize>> {
+    let (mut at, mut out) = (8, Vec::new());
+    while at + 9 <= log.len() {
+        let len = u64::from_le_bytes(log[at + 1..at + 9].try_into().unwrap()) as usize;
+        if log[at] == 0x06 {
+            out.push(at..at + 9 + len);
+        }
+        at += 9 + len;
+    }
+    out
+}
+
+#[test]
+fn export_vtk_reports_a_damaged_log_as_analyze_does() {
+    let whole = std::fs::read(Path::new(pile()).join("run.mcap")).unwrap();
+    let normal = analyze(&["export-vtk", pile(), "-o", s(&scratch("vtk-whole").join("vtk"))]);
+    assert_eq!(normal.code, Some(0), "{}", normal.stderr);
+    // Garble the end of a middle chunk's compressed records: its frames are lost, not the earlier ones.
+    let mut bytes = whole.clone();
+    let all = chunks(&bytes);
+    assert!(all.len() >= 3, "{} chunks", all.len());
+    let end = all[all.len() / 2].end;
+    for b in &mut bytes[end - 24..end - 8] {
+        *b ^= 0x5a;
+    }
+    let dir = run_dir_with("vtk-damaged", &bytes);
+    let r = analyze(&[s(&dir), "-o", s(&dir.join("analysis"))]);
+    assert_eq!(r.code, Some(2), "{}\n{}", r.stdout, r.stderr);
+    let at = r.stderr.find("log damaged at byte ").unwrap_or_else(|| panic!("{}", r.stderr));
+    let damage = &r.stderr[at..at + r.stderr[at..].find(" (everything before was read)").unwrap()];
+    let r = analyze(&["export-vtk", s(&dir), "-o", s(&dir.join("vtk"))]);
+    assert_eq!(r.code, Some(2), "{}\n{}", r.stdout, r.stderr);
+    assert!(r.stderr.contains(damage), "want `{damage}` in:\n{}", r.stderr);
+    let written = files_in(&dir.join("vtk"));
+    let frames = written.iter().filter(|f| f.starts_with("discs_")).count();
+    assert!(written.contains("discs.pvd") && frames > 0, "{written:?}");
+    assert!(normal.stdout.starts_with("9 frames") && frames < 9, "{frames} of {}", normal.stdout);
+    // A cut log (a killed run) is no damage: both exit 0.
+    let cut = run_dir_with("vtk-cut", &whole[..whole.len() * 2 / 3]);
+    for args in [vec![s(&cut), "-o", s(&cut.join("analysis"))], vec!["export-vtk", s(&cut)]] {
+        let r = analyze(&args);
+        assert_eq!(r.code, Some(0), "{args:?}: {}\n{}", r.stdout, r.stderr);
+        assert!(r.stderr.contains("truncated at byte"), "{}", r.stderr);
+    }
 }
 
 /// `analyze ARGS` with its stdout a pipe whose reading end is already closed.

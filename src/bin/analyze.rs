@@ -119,7 +119,8 @@ enum Command {
         products: Products,
     },
     /// ParaView files: a `.vtp` of the discs and one of the contacts per particles frame, and
-    /// the `discs.pvd` / `contacts.pvd` time series.
+    /// the `discs.pvd` / `contacts.pvd` time series. A damaged log exits 2 once the frames before
+    /// the damage are written, as `analyze RUN` does; a cut one (a killed run) exits 0.
     ExportVtk {
         /// Run directory or log file.
         run: PathBuf,
@@ -196,6 +197,22 @@ fn describe(e: &Ending) -> String {
     }
 }
 
+/// How a log that is not whole ended, on stderr, in the same words for every subcommand; `ends`
+/// is what stops there ("the tables end"). Damage is an error (exit 2); a cut log, what a killed
+/// run leaves, only a warning (exit 0).
+fn report_ending(ending: &Ending, ends: &str, last: &str) -> i32 {
+    let (level, code) = if matches!(ending, Ending::Damaged { .. }) { ("error", 2) } else { ("warning", 0) };
+    eprintln!("{level}: log {}; {ends} at {last}", describe(ending));
+    code
+}
+
+fn frame_at(step: Option<u64>, time_s: Option<f64>) -> String {
+    match (step, time_s) {
+        (Some(s), Some(t)) => format!("step {s} (t = {t:.6e} s)"),
+        _ => "no frames".into(),
+    }
+}
+
 fn analyze(run: &Path, out: Option<PathBuf>, plots: bool, opts: &Options) -> Result<i32> {
     let out = out.unwrap_or_else(|| run_dir_of(run).join("analysis"));
     let t0 = std::time::Instant::now();
@@ -245,18 +262,14 @@ fn analyze(run: &Path, out: Option<PathBuf>, plots: bool, opts: &Options) -> Res
         let n = draw(&dir, &[(name, curves, a)])?;
         say!("{n} figures in {}", dir.display());
     }
-    let last = match (rep.last_step, rep.last_time_s) {
-        (Some(s), Some(t)) => format!("step {s} (t = {t:.6e} s)"),
-        _ => "no frames".into(),
-    };
-    match (&rep.run_end, &rep.ending) {
+    let last = frame_at(rep.last_step, rep.last_time_s);
+    let code = match (&rep.run_end, &rep.ending) {
         (Some(end), Ending::Complete) => {
             say!("log complete; run {}: {}; last frame at {last}", end["status"], end["message"]);
+            0
         }
-        (_, ending) => {
-            eprintln!("warning: log {}; the tables end at {last}", describe(ending));
-        }
-    }
+        (_, ending) => report_ending(ending, "the tables end", &last),
+    };
     if let Some(e) = &rep.error {
         eprintln!("error: {e}");
         return Ok(2);
@@ -265,7 +278,7 @@ fn analyze(run: &Path, out: Option<PathBuf>, plots: bool, opts: &Options) -> Res
         eprintln!("error: the analysis stopped early: {e} (its tables hold every frame before that)");
         return Ok(2);
     }
-    Ok(if matches!(rep.ending, Ending::Damaged { .. }) { 2 } else { 0 })
+    Ok(code)
 }
 
 /// Every figure of the runs into `dir`: the shear curves and per-frame charts overlaid, and each
@@ -346,14 +359,17 @@ fn export_vtk(run: &Path, out: Option<PathBuf>, every: usize, threshold: Option<
         out.display(),
         if with_contacts > 0 { " and contacts.pvd" } else { "" }
     );
-    if !matches!(e.ending, Ending::Complete) {
-        eprintln!("warning: log {}; the series ends at its last whole frame", describe(&e.ending));
-    }
+    let last = e.frames.last();
+    let last = frame_at(last.map(|f| f.0), last.map(|f| f.1));
+    let code = match e.ending {
+        Ending::Complete => 0,
+        ref ending => report_ending(ending, "the series ends", &last),
+    };
     if let Some(err) = &e.error {
         eprintln!("error: {err}");
         return Ok(2);
     }
-    Ok(0)
+    Ok(code)
 }
 
 fn events(run: &Path, event: Option<u64>, particle: Option<u64>, out: Option<PathBuf>) -> Result<i32> {
