@@ -97,6 +97,58 @@ fn files_in(dir: &Path) -> BTreeSet<String> {
         .collect()
 }
 
+/// An MCAP file as another tool writes one: one channel, one message, no crushdem metadata.
+fn foreign_mcap(messages: bool) -> Vec<u8> {
+    let mut buf = std::io::Cursor::new(Vec::new());
+    {
+        let mut w = mcap::Writer::new(&mut buf).unwrap();
+        if messages {
+            let ch = w.add_channel(0, "/chatter", "json", &Default::default()).unwrap();
+            let header = mcap::records::MessageHeader { channel_id: ch, sequence: 0, log_time: 1, publish_time: 1 };
+            w.write_to_known_channel(&header, br#"{"text":"hello"}"#).unwrap();
+        }
+        w.finish().unwrap();
+    }
+    buf.into_inner()
+}
+
+#[test]
+fn a_valid_mcap_that_is_not_a_crushdem_log_is_refused_like_a_damaged_one() {
+    for (name, messages) in [("foreign-message", true), ("foreign-empty", false)] {
+        let dir = run_dir_with(name, &foreign_mcap(messages));
+        let want = format!("{} is an MCAP file but not a crushdem log", dir.join("run.mcap").display());
+        let r = analyze(&[s(&dir), "-o", s(&dir.join("analysis"))]);
+        assert_eq!(r.code, Some(2), "{name}: {}\n{}", r.stdout, r.stderr);
+        assert!(r.stderr.contains(&want) && r.stderr.contains("no `crushdem.run` metadata record"), "{}", r.stderr);
+        assert!(!r.stderr.contains("the tables end at"), "{}", r.stderr);
+        let r = analyze(&["export-vtk", s(&dir)]);
+        assert_eq!(r.code, Some(2), "{name}: {}\n{}", r.stdout, r.stderr);
+        assert!(r.stderr.contains(&want), "{}", r.stderr);
+        // `inspect` still says what the file holds, then why it is no crushdem log.
+        let r = analyze(&["inspect", s(&dir)]);
+        assert_eq!(r.code, Some(2), "{name}: {}\n{}", r.stdout, r.stderr);
+        assert!(r.stderr.contains(&want), "{}", r.stderr);
+        assert_eq!(r.stdout.contains("/chatter"), messages, "{}", r.stdout);
+    }
+    // A crushdem log is still one.
+    let r = analyze(&["inspect", pile()]);
+    assert_eq!(r.code, Some(0), "{}\n{}", r.stdout, r.stderr);
+}
+
+#[cfg(feature = "hdf5")]
+#[test]
+fn a_valid_hdf5_file_that_is_not_a_crushdem_log_is_refused_like_a_damaged_one() {
+    let dir = scratch("foreign-h5");
+    let path = dir.join("run.h5");
+    let f = hdf5::File::create(&path).unwrap();
+    f.new_dataset::<f64>().shape(3).create("temperature").unwrap().write(&[1.0, 2.0, 3.0]).unwrap();
+    f.close().unwrap();
+    let r = analyze(&[s(&dir), "-o", s(&dir.join("analysis"))]);
+    assert_eq!(r.code, Some(2), "{}\n{}", r.stdout, r.stderr);
+    let want = format!("{} is an HDF5 file but not a crushdem log", path.display());
+    assert!(r.stderr.contains(&want) && r.stderr.contains("no `crushdem.run` metadata record"), "{}", r.stderr);
+}
+
 /// The byte ranges of a log's chunk records (after the 8-byte magic: opcode, u64 length, body).
 fn chunks(log: &[u8]) -> Vec<std::ops::Range<usize>> {
     let (mut at, mut out) = (8, Vec::new());

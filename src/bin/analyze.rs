@@ -12,7 +12,7 @@ use clap::{Parser, Subcommand};
 use crushdem::analysis::pass::{self, rose_picture, Analysis, Kept, Options, RoseFrame};
 use crushdem::analysis::{frame_charts, kept_charts, shear_charts, shear_curves, summarize, ShearCurves};
 use crushdem::log::{META_ENVIRONMENT, META_RUN, META_RUN_END};
-use crushdem::replay::{self, Ending};
+use crushdem::replay::{self, Ending, ReplayError};
 use crushdem::tables;
 
 /// Set once a write to stdout failed: the report stops there, the work does not.
@@ -156,8 +156,32 @@ fn main() {
         Ok(code) => std::process::exit(code),
         Err(e) => {
             eprintln!("error: {e:#}");
-            std::process::exit(1);
+            std::process::exit(exit_code(&e));
         }
+    }
+}
+
+/// 2 when the file given is no crushdem log (empty, not MCAP, another tool's), as for a damaged
+/// one; 1 for the rest (options, paths, I/O).
+fn exit_code(e: &anyhow::Error) -> i32 {
+    use crushdem::analysis::event::EventError;
+    use crushdem::tables::TableError;
+    use crushdem::vtk::VtkError;
+    let replay = if let Some(r) = e.downcast_ref::<ReplayError>() {
+        Some(r)
+    } else if let Some(TableError::Replay(r)) = e.downcast_ref() {
+        Some(r)
+    } else if let Some(VtkError::Replay(r)) = e.downcast_ref() {
+        Some(r)
+    } else if let Some(EventError::Replay(r) | EventError::Table(TableError::Replay(r))) = e.downcast_ref() {
+        Some(r)
+    } else {
+        None
+    };
+    if replay.is_some_and(ReplayError::is_not_a_log) {
+        2
+    } else {
+        1
     }
 }
 

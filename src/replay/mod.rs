@@ -93,6 +93,17 @@ pub enum ReplayError {
     Decode { path: PathBuf, topic: String, at_byte: u64, reason: String },
     #[error("{path}: {reason}")]
     Hdf5 { path: PathBuf, reason: String },
+    /// A well-formed file another tool wrote: every crushdem log records `crushdem.run` first.
+    #[error("{path} is an {format} file but not a crushdem log: it has no `crushdem.run` metadata record ({detail})")]
+    NotCrushdem { path: PathBuf, format: &'static str, detail: String },
+}
+
+impl ReplayError {
+    /// The file is no log crushdem can read (empty, not MCAP, another tool's), as opposed to a
+    /// path or I/O problem: `analyze` exits as for a damaged log.
+    pub fn is_not_a_log(&self) -> bool {
+        matches!(self, ReplayError::Empty { .. } | ReplayError::NotMcap { .. } | ReplayError::NotCrushdem { .. })
+    }
 }
 
 /// Which log a path names: the file itself, or `run.mcap` (then `run.h5`) in a run directory.
@@ -126,8 +137,16 @@ pub trait LogReader: Iterator<Item = Result<Entry, ReplayError>> {
     fn payload_bytes(&self) -> u64;
 }
 
-/// Opens a log by its content (MCAP magic or HDF5 signature), not its name.
+/// Opens a log by its content (MCAP magic or HDF5 signature), not its name. A file without the
+/// `crushdem.run` record ends its stream with `ReplayError::NotCrushdem` (see `RunRecordFirst`).
 pub fn open(path: &Path) -> Result<Box<dyn LogReader>, ReplayError> {
+    let (reader, path, format) = open_any(path)?;
+    Ok(Box::new(RunRecordFirst { inner: reader, path, format, seen_run: false, others: Vec::new(), failed: false }))
+}
+
+/// The reader of either format, the file it reads and the format's name; no check that the
+/// file is a crushdem log (`inspect` says what any such file holds).
+fn open_any(path: &Path) -> Result<(Box<dyn LogReader>, PathBuf, &'static str), ReplayError> {
     let path = find_log(path)?;
     let mut magic = [0u8; 8];
     let n = {
@@ -148,14 +167,88 @@ pub fn open(path: &Path) -> Result<Box<dyn LogReader>, ReplayError> {
     }
     if magic[..n] == b"\x89HDF\r\n\x1a\n"[..n] && n == 8 {
         #[cfg(feature = "hdf5")]
-        return Ok(Box::new(hdf5_read::Hdf5Reader::open(&path)?));
+        return Ok((Box::new(hdf5_read::Hdf5Reader::open(&path)?), path, HDF5));
         #[cfg(not(feature = "hdf5"))]
         return Err(ReplayError::Hdf5 {
             path,
             reason: "an HDF5 log; this build lacks the `hdf5` feature (cargo build --features hdf5)".into(),
         });
     }
-    Ok(Box::new(McapReader::open(&path)?))
+    Ok((Box::new(McapReader::open(&path)?), path, MCAP))
+}
+
+const MCAP: &str = "MCAP";
+const HDF5: &str = "HDF5";
+
+/// Why a file without the run record is another tool's: `first_message` is the topic of a message
+/// that came before any run record, `others` the metadata records it does have.
+fn not_crushdem(path: &Path, format: &'static str, first_message: Option<&str>, others: &[String]) -> ReplayError {
+    let detail = match (first_message, format) {
+        (Some(topic), _) => {
+            format!("none precedes its first message, on `{topic}`; a crushdem log starts with one")
+        }
+        (None, HDF5) => "no group `/metadata/crushdem.run`, and no crushdem channel".to_string(),
+        (None, _) if others.is_empty() => "the file is whole and holds no message and no metadata".to_string(),
+        (None, _) => {
+            format!("the file is whole, holds no message, and its metadata records are `{}`", others.join("`, `"))
+        }
+    };
+    ReplayError::NotCrushdem { path: path.to_path_buf(), format, detail }
+}
+
+/// A reader that refuses a file some other tool wrote. crushdem writes `crushdem.run` before its
+/// first message, so a message (or an undecodable one) before it, or a whole file without it, is
+/// no crushdem log; a file cut before the record (a run killed at once) is only cut.
+struct RunRecordFirst {
+    inner: Box<dyn LogReader>,
+    path: PathBuf,
+    format: &'static str,
+    seen_run: bool,
+    /// Names of the other metadata records seen before the run record.
+    others: Vec<String>,
+    failed: bool,
+}
+
+impl Iterator for RunRecordFirst {
+    type Item = Result<Entry, ReplayError>;
+    fn next(&mut self) -> Option<Self::Item> {
+        if self.failed {
+            return None;
+        }
+        let item = self.inner.next();
+        if self.seen_run {
+            return item;
+        }
+        let topic = match &item {
+            Some(Ok(Entry::Metadata { name, .. })) if name == crate::log::META_RUN => {
+                self.seen_run = true;
+                return item;
+            }
+            Some(Ok(Entry::Metadata { name, .. })) => {
+                self.others.push(name.clone());
+                return item;
+            }
+            Some(Ok(Entry::Frame { frame, .. })) => Some(frame.topic().to_string()),
+            Some(Ok(Entry::Unknown { topic, .. } | Entry::Raw { topic, .. }))
+            | Some(Err(ReplayError::Decode { topic, .. })) => Some(topic.clone()),
+            None if self.inner.ending() == Ending::Complete => None,
+            _ => return item,
+        };
+        self.failed = true;
+        Some(Err(not_crushdem(&self.path, self.format, topic.as_deref(), &self.others)))
+    }
+}
+
+impl LogReader for RunRecordFirst {
+    fn ending(&self) -> Ending {
+        self.inner.ending()
+    }
+    fn bytes_read(&self) -> u64 {
+        self.inner.bytes_read()
+    }
+    fn payload_bytes(&self) -> u64 {
+        self.inner.payload_bytes()
+    }
 }
 
 /// Messages of one channel in a log.
@@ -199,11 +292,20 @@ impl Inspection {
 pub fn inspect(path: &Path) -> Result<Inspection, ReplayError> {
     let file = find_log(path)?;
     let file_bytes = std::fs::metadata(&file).map(|m| m.len()).unwrap_or(0);
-    let mut r = open(&file)?;
+    let (mut r, _, format) = open_any(&file)?;
     let mut metadata = BTreeMap::new();
     let mut channels: BTreeMap<String, ChannelCount> = BTreeMap::new();
     let mut error = None;
+    let mut first_topic = None;
     for e in r.by_ref() {
+        if first_topic.is_none() {
+            first_topic = match &e {
+                Ok(Entry::Frame { frame, .. }) => Some(frame.topic().to_string()),
+                Ok(Entry::Unknown { topic, .. } | Entry::Raw { topic, .. })
+                | Err(ReplayError::Decode { topic, .. }) => Some(topic.clone()),
+                _ => None,
+            };
+        }
         match e {
             Ok(Entry::Metadata { name, values }) => {
                 metadata.insert(name, values);
@@ -228,5 +330,12 @@ pub fn inspect(path: &Path) -> Result<Inspection, ReplayError> {
             Err(e) => return Err(e),
         }
     }
-    Ok(Inspection { path: file, file_bytes, metadata, channels, ending: r.ending(), error })
+    // Another tool's file: what it holds is counted above, why it is no crushdem log said here.
+    let ending = r.ending();
+    if !metadata.contains_key(crate::log::META_RUN) && (!channels.is_empty() || ending == Ending::Complete) {
+        let first = first_topic.as_deref();
+        let others: Vec<String> = metadata.keys().cloned().collect();
+        error = Some(not_crushdem(&file, format, first, &others).to_string());
+    }
+    Ok(Inspection { path: file, file_bytes, metadata, channels, ending, error })
 }
