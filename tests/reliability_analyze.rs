@@ -149,6 +149,22 @@ fn a_valid_hdf5_file_that_is_not_a_crushdem_log_is_refused_like_a_damaged_one() 
     assert!(r.stderr.contains(&want) && r.stderr.contains("no `crushdem.run` metadata record"), "{}", r.stderr);
 }
 
+#[test]
+fn a_rose_particle_the_log_never_held_fails_after_every_table_is_written() {
+    let dir = scratch("rose-unknown");
+    let (good, bad) = (dir.join("good"), dir.join("bad"));
+    let r = analyze(&[pile(), "-o", s(&good), "--plots", "--rose-particle", "1"]);
+    assert_eq!(r.code, Some(0), "{}", r.stderr);
+    let r = analyze(&[pile(), "-o", s(&bad), "--plots", "--rose-particle", "1,999"]);
+    assert_eq!(r.code, Some(1), "{}\n{}", r.stdout, r.stderr);
+    assert!(r.stderr.contains("--rose-particle 999") && r.stderr.contains("ids 0–2"), "{}", r.stderr);
+    assert!(!r.stderr.contains("--rose-particle 1,") && !r.stderr.contains("panicked"), "{}", r.stderr);
+    assert_eq!(files_in(&bad), files_in(&good), "every table is still written");
+    assert_eq!(files_in(&bad.join("figures")), files_in(&good.join("figures")), "and every figure");
+    let rose = common::read_parquet(&bad.join("rose.parquet"));
+    assert!(rose.num_rows() > 0, "the rose of the id that exists");
+}
+
 /// The byte ranges of a log's chunk records (after the 8-byte magic: opcode, u64 length, body).
 fn chunks(log: &[u8]) -> Vec<std::ops::Range<usize>> {
     let (mut at, mut out) = (8, Vec::new());

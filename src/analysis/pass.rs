@@ -87,6 +87,11 @@ pub struct Analysis {
     pub snapshots: Vec<Kept>,
     pub roses: Vec<RoseFrame>,
     pub rose_particles: Vec<u64>,
+    /// Requested rose particles (`Options::rose_particles`) that no particles frame held: a
+    /// mistyped id would otherwise just leave its rose out.
+    pub rose_particles_missing: Vec<u64>,
+    /// Smallest and largest particle id in the particles frames read; `None` without any.
+    pub id_range: Option<(u64, u64)>,
     pub events_checked: u64,
     pub events_inconsistent: u64,
     pub tables: Vec<(String, PathBuf, u64)>,
@@ -111,6 +116,8 @@ struct Pass<'a> {
     first: Option<Kept>,
     last: Option<Kept>,
     event: u64,
+    /// Per requested rose particle: seen in some particles frame.
+    rose_seen: Vec<bool>,
 }
 
 impl Pass<'_> {
@@ -141,6 +148,7 @@ impl Pass<'_> {
 
     fn snapshot(&mut self, s: Snapshot) -> Result<(), TableError> {
         let (step, t, g) = (s.step, s.sim_time_s, s.shear_strain);
+        self.note_ids(&s);
         let mut grading = Grading::of(&s.diameters_m(), &s.mass_kg, &s.generation);
         let b_p0 = *self.b_p0.get_or_insert(grading.breakage_potential);
         let (b_t, b_r) = grading.hardin(b_p0);
@@ -196,6 +204,18 @@ impl Pass<'_> {
         self.keep_pictures(&s, &states, &ch, &curve);
         self.out.rows.push(row);
         Ok(())
+    }
+
+    /// The id range, and which requested rose particles this frame holds (fragments appear
+    /// later than the first frame, so only the whole pass can tell an id never existed).
+    fn note_ids(&mut self, s: &Snapshot) {
+        if let (Some(&lo), Some(&hi)) = (s.id.iter().min(), s.id.iter().max()) {
+            let r = self.out.id_range.get_or_insert((lo, hi));
+            *r = (r.0.min(lo), r.1.max(hi));
+        }
+        for (seen, id) in self.rose_seen.iter_mut().zip(&self.opts.rose_particles) {
+            *seen = *seen || s.id.contains(id);
+        }
     }
 
     fn contact_tables(
@@ -447,6 +467,8 @@ pub fn analyze(log: &Path, out_dir: Option<&Path>, opts: &Options) -> Result<Ana
             snapshots: Vec::new(),
             roses: Vec::new(),
             rose_particles: opts.rose_particles.clone(),
+            rose_particles_missing: Vec::new(),
+            id_range: None,
             events_checked: 0,
             events_inconsistent: 0,
             tables: Vec::new(),
@@ -457,6 +479,7 @@ pub fn analyze(log: &Path, out_dir: Option<&Path>, opts: &Options) -> Result<Ana
         first: None,
         last: None,
         event: 0,
+        rose_seen: vec![false; opts.rose_particles.len()],
     };
     for item in reader.by_ref() {
         match item? {
@@ -470,6 +493,8 @@ pub fn analyze(log: &Path, out_dir: Option<&Path>, opts: &Options) -> Result<Ana
         }
     }
     pass.out.error = reader.error.take();
+    pass.out.rose_particles_missing =
+        opts.rose_particles.iter().zip(&pass.rose_seen).filter(|(_, &seen)| !seen).map(|(&id, _)| id).collect();
     pass.out.anisotropy_threshold = pass.threshold;
     pass.out.ending = reader.ending();
     let mut kept: Vec<Kept> = pass.best.into_iter().flatten().map(|(_, k)| k).collect();

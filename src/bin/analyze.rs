@@ -39,8 +39,18 @@ fn say(line: std::fmt::Arguments) {
     }
 }
 
+const EXIT_STATUS: &str = "Exit status: 0 done (a cut log, as a killed run leaves, included); 1 a bad option or \
+path, or a --rose-particle id the log never held (said once every table is written); 2 a damaged log (once what \
+it holds is written), a file that is no crushdem log, or breakage events that disagree with their contacts; 3 \
+`inspect` of a log that is not complete.";
+
 #[derive(Parser, Debug)]
-#[command(version, about = "Replay crushdem logs into Parquet tables", args_conflicts_with_subcommands = true)]
+#[command(
+    version,
+    about = "Replay crushdem logs into Parquet tables",
+    args_conflicts_with_subcommands = true,
+    after_help = EXIT_STATUS
+)]
 struct Args {
     #[command(subcommand)]
     command: Option<Command>,
@@ -66,7 +76,8 @@ struct Products {
     #[arg(long, value_name = "DEG", default_value_t = 45.0)]
     chain_angle_deg: f64,
     /// Particle ids for the contact-force rose (repeat or comma-separate). Default: a
-    /// representative large particle.
+    /// representative large particle. An id that no particles frame of the log holds is an
+    /// error (exit 1), reported once every table and figure is written.
     #[arg(long = "rose-particle", value_name = "ID", value_delimiter = ',')]
     rose_particles: Vec<u64>,
     /// Shear strains of the snapshots and roses (the nearest frame to each).
@@ -271,12 +282,14 @@ fn analyze(run: &Path, out: Option<PathBuf>, plots: bool, opts: &Options) -> Res
             a.events_checked
         );
     }
+    // Said last, once every table and figure is written.
+    let roses = missing_roses(&a, run);
     if a.events_inconsistent > 0 {
         eprintln!(
             "error: {} breakage events disagree with their own contact lists (see breakage_check)",
             a.events_inconsistent
         );
-        return Ok(2);
+        return Ok(with_roses(2, roses));
     }
     let analysis_error = a.error.clone();
     if plots {
@@ -296,13 +309,50 @@ fn analyze(run: &Path, out: Option<PathBuf>, plots: bool, opts: &Options) -> Res
     };
     if let Some(e) = &rep.error {
         eprintln!("error: {e}");
-        return Ok(2);
+        return Ok(with_roses(2, roses));
     }
     if let Some(e) = analysis_error {
         eprintln!("error: the analysis stopped early: {e} (its tables hold every frame before that)");
-        return Ok(2);
+        return Ok(with_roses(2, roses));
     }
-    Ok(code)
+    Ok(with_roses(code, roses))
+}
+
+/// The `--rose-particle` ids no particles frame of `log` held, as an error line; `None` if all
+/// were found. Checked after the pass: a fragment's id first appears when its parent breaks.
+fn missing_roses(a: &Analysis, log: &Path) -> Option<String> {
+    let mut ids = a.rose_particles_missing.clone();
+    let mut once = std::collections::BTreeSet::new();
+    ids.retain(|id| once.insert(*id));
+    if ids.is_empty() {
+        return None;
+    }
+    let list = ids.iter().map(u64::to_string).collect::<Vec<_>>().join(",");
+    let (which, them) =
+        if ids.len() == 1 { ("no particle with this id", "it") } else { ("no particles with these ids", "them") };
+    let whole = a.ending == Ending::Complete;
+    let held = match (a.id_range, whole) {
+        (Some((lo, hi)), true) => format!("its particles frames hold ids {lo}–{hi}"),
+        (Some((lo, hi)), false) => format!("the particles frames read before the log ended hold ids {lo}–{hi}"),
+        (None, true) => "it has no particles frame".into(),
+        (None, false) => "no particles frame was read before the log ended".into(),
+    };
+    let file = replay::find_log(log).unwrap_or_else(|_| log.to_path_buf());
+    Some(format!(
+        "--rose-particle {list}: {which} in {} ({held}); every table was written, the rose leaves {them} out",
+        file.display()
+    ))
+}
+
+/// The exit status once the missing rose ids (if any) are reported: at least 1.
+fn with_roses(code: i32, roses: Option<String>) -> i32 {
+    match roses {
+        Some(m) => {
+            eprintln!("error: {m}");
+            code.max(1)
+        }
+        None => code,
+    }
 }
 
 /// Every figure of the runs into `dir`: the shear curves and per-frame charts overlaid, and each
@@ -456,6 +506,7 @@ fn figures(runs: &[PathBuf], out: &Path, opts: &Options) -> Result<i32> {
         let a = pass::analyze(r, None, opts)?;
         all.push((name, c, a));
     }
+    let roses: Vec<String> = runs.iter().zip(&all).filter_map(|(r, (_, _, a))| missing_roses(a, r)).collect();
     let n = draw(out, &all)?;
     let curves: Vec<&ShearCurves> = all.iter().map(|r| &r.1).collect();
     say!(
@@ -483,7 +534,11 @@ fn figures(runs: &[PathBuf], out: &Path, opts: &Options) -> Result<i32> {
         );
     }
     say!("{n} figures in {}", out.display());
-    Ok(0)
+    let mut code = 0;
+    for m in roses {
+        code = with_roses(code, Some(m));
+    }
+    Ok(code)
 }
 
 fn inspect(log: &Path, show_scene: bool) -> Result<i32> {
