@@ -63,7 +63,9 @@ fn below_the_limit_stays_bounded_above_it_is_caught() {
             for factor in [1.2, 2.0, 4.0] {
                 let (w, res) = pressed_pair(eta, factor, dashpot);
                 match res {
-                    Err(e @ EngineError::Instability { .. }) => {
+                    // Caught by the overlap or energy guard, or, when the unstable step throws a
+                    // disc its own radius at once, by the step-length guard.
+                    Err(e @ (EngineError::Instability { .. } | EngineError::Tunnelling { .. })) => {
                         let msg = e.to_string();
                         assert!(msg.contains("at step") && msg.contains("particle"), "{msg}");
                     }
