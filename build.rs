@@ -1,7 +1,15 @@
-//! Bakes the source revision into the binaries for the log's metadata ("unknown" outside git).
+//! Bakes the source revision into the binaries for the log's metadata ("unknown" outside git),
+//! and tells the tests whether this processor runs the AVX-512 lanes.
 use std::process::Command;
 
 fn main() {
+    // The lanes' bit-identity test needs AVX-512F: on a processor without it the test is
+    // reported as ignored (with its reason) rather than passing without comparing anything.
+    println!("cargo::rustc-check-cfg=cfg(host_has_avx512f)");
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx512f") {
+        println!("cargo:rustc-cfg=host_has_avx512f");
+    }
     println!("cargo:rerun-if-changed=.git/HEAD");
     println!("cargo:rerun-if-changed=.git/index");
     let run =

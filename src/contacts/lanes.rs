@@ -452,11 +452,9 @@ mod tests {
     }
 
     #[test]
+    #[cfg_attr(not(host_has_avx512f), ignore = "needs AVX-512F, which this processor lacks (the lanes never run here)")]
     fn lanes_give_the_scalar_loops_bits() {
-        let Some(proof) = available(1) else {
-            eprintln!("no AVX-512F on this processor: the lanes are not used, nothing to compare");
-            return;
-        };
+        let proof = available(1).expect("this processor has no AVX-512F: the lanes cannot be compared here");
         for (friction, tension) in [(0.5, false), (0.0, false), (0.5, true)] {
             let law = ContactLaw {
                 normal_stiffness_n_m: 3.5e7,
