@@ -34,6 +34,8 @@ struct Recorder {
     width_error_m: f64,
     stack_error_m: f64,
     created: usize,
+    /// Why each stage ended.
+    reasons: Vec<crushdem::stages::StopReason>,
 }
 
 impl Recorder {
@@ -69,7 +71,8 @@ impl EventSink for Recorder {
         }
         Ok(())
     }
-    fn stage_ended(&mut self, w: &World, _i: usize, _s: &Stage, _o: &crushdem::stages::StageOutcome) -> SinkResult {
+    fn stage_ended(&mut self, w: &World, _i: usize, _s: &Stage, o: &crushdem::stages::StageOutcome) -> SinkResult {
+        self.reasons.push(o.reason.clone());
         let s = self.sample(w);
         self.stage_end.push(s);
         Ok(())
@@ -109,6 +112,9 @@ fn uncrushable() -> &'static (Scene, World, Recorder) {
 fn the_servo_holds_the_vertical_stress_after_consolidation() {
     let (scene, _, rec) = uncrushable();
     let target = scene.shear.as_ref().unwrap().vertical_stress_pa;
+    // What can be wrong: the consolidation ended because its criteria held, not at its cap (its
+    // criterion is σ_y within 1 %, so σ_y's value at the end is an invariant, not evidence).
+    assert_eq!(rec.reasons[0], crushdem::stages::StopReason::Settled, "consolidation ended at its cap");
     let end = &rec.stage_end[0];
     let dev = (end.state.vertical_stress_pa - target).abs() / target;
     assert!(dev <= 0.02, "σ_y = {:.1} kPa at the end of consolidation", end.state.vertical_stress_pa / 1e3);
