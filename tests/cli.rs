@@ -139,17 +139,14 @@ fn unusable_output_is_refused_before_the_run() {
 }
 
 /// Starts a long default run and waits until its log holds a few flushed chunks.
+/// The long run the signal and kill tests interrupt (the embedded deposition, held for 100 s).
+const LONG_RUN: [&str; 5] =
+    ["--quiet", "--set", "stages.0.max_time_s=100", "--set", "stages.0.stop_when.min_time_s=100"];
+
 fn start_long_run(dir: &Path) -> std::process::Child {
     let child = Command::new(env!("CARGO_BIN_EXE_simulate"))
-        .args([
-            "--quiet",
-            "-o",
-            dir.to_str().unwrap(),
-            "--set",
-            "stages.0.max_time_s=100",
-            "--set",
-            "stages.0.stop_when.min_time_s=100",
-        ])
+        .args(LONG_RUN)
+        .args(["-o", dir.to_str().unwrap()])
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
@@ -189,6 +186,22 @@ fn kill_9_leaves_a_log_that_analyze_reads_to_its_last_chunk() {
     assert!(stderr.contains("truncated at byte") && stderr.contains("the tables end at step"), "{stderr}");
     let p = common::read_parquet(&dir.join("analysis/particles.parquet"));
     assert!(p.num_rows() >= 580 && p.num_rows().is_multiple_of(580), "{}", p.num_rows());
+    // Exactly the frames of the chunks that lie whole in the killed file (an independent walk
+    // of its records) ...
+    let bytes = std::fs::read(dir.join("run.mcap")).unwrap();
+    assert_eq!(p.num_rows() / 580, common::particle_frames_in_whole_chunks(&bytes, bytes.len()));
+    // ... and the uninterrupted run's: the same run stopped cleanly after the last step logged
+    // holds these frames first, bit for bit.
+    use arrow_array::cast::AsArray;
+    let steps = p.column_by_name("step").unwrap().as_primitive::<arrow_array::types::UInt64Type>();
+    let last = steps.value(p.num_rows() - 1).to_string();
+    let whole = scratch("cli-kill9-whole");
+    let w = whole.to_str().unwrap();
+    let (_, _, err) = simulate(&[&LONG_RUN[..], &["-o", w, "--stop-at-step", &last]].concat());
+    assert!(whole.join("run.mcap").exists(), "{err}");
+    assert!(analyze(&[w]).0);
+    let q = common::read_parquet(&whole.join("analysis/particles.parquet"));
+    assert!(q.slice(0, p.num_rows()) == p, "the killed run's frames differ from the uninterrupted run's");
     let (ok, stdout, _) = analyze(&["inspect", dir.to_str().unwrap()]);
     assert!(!ok, "an incomplete log is reported as such");
     assert!(stdout.contains("truncated") && stdout.contains("run end    (missing"), "{stdout}");

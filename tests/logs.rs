@@ -199,7 +199,7 @@ fn a_truncated_log_yields_every_complete_chunk() {
         assert_eq!(rows % n, 0, "only whole frames");
         // Exactly the frames of the chunks that lie whole before the cut, as an independent
         // walk of the file's records counts them, and equal to the whole log's first ones.
-        let whole_chunk_frames = particle_frames_in_whole_chunks(&full, cut);
+        let whole_chunk_frames = common::particle_frames_in_whole_chunks(&full, cut);
         assert_eq!(rows / n, whole_chunk_frames, "cut at {cut}: frames recovered vs frames in whole chunks");
         recovered.push(whole_chunk_frames);
         if rows > 0 {
@@ -220,55 +220,6 @@ fn a_truncated_log_yields_every_complete_chunk() {
     assert!(*last_steps.last().unwrap() > 0);
     // The cuts fall in different chunks, the later ones after whole chunks of frames.
     assert!(recovered.windows(2).all(|w| w[0] <= w[1]) && recovered[0] < recovered[4], "{recovered:?}");
-}
-
-/// How many `/frame/particles` messages the chunks lying whole in `bytes[..cut]` hold, by a walk
-/// of the MCAP records written for this test (opcode, length, content; chunks decompressed with
-/// zstd), so the reader under test is not its own judge.
-fn particle_frames_in_whole_chunks(bytes: &[u8], cut: usize) -> usize {
-    let u16_at = |b: &[u8], o: usize| u16::from_le_bytes(b[o..o + 2].try_into().unwrap());
-    let u32_at = |b: &[u8], o: usize| u32::from_le_bytes(b[o..o + 4].try_into().unwrap()) as usize;
-    let u64_at = |b: &[u8], o: usize| u64::from_le_bytes(b[o..o + 8].try_into().unwrap()) as usize;
-    let (mut at, mut channel, mut frames) = (8, None, 0);
-    let records = |b: &[u8], inner: bool, frames: &mut usize, channel: &mut Option<u16>| {
-        let mut o = 0;
-        while o + 9 <= b.len() {
-            let (op, len) = (b[o], u64_at(b, o + 1));
-            if o + 9 + len > b.len() {
-                break;
-            }
-            let c = &b[o + 9..o + 9 + len];
-            match op {
-                // Channel: id, schema id, topic.
-                0x04 if &c[8..8 + u32_at(c, 4)] == b"/frame/particles" => *channel = Some(u16_at(c, 0)),
-                0x05 if inner && Some(u16_at(c, 0)) == *channel => *frames += 1,
-                _ => {}
-            }
-            o += 9 + len;
-        }
-    };
-    while at + 9 <= cut {
-        let (op, len) = (bytes[at], u64_at(bytes, at + 1));
-        if at + 9 + len > cut {
-            break;
-        }
-        let c = &bytes[at + 9..at + 9 + len];
-        match op {
-            0x04 => records(&bytes[at..at + 9 + len], false, &mut frames, &mut channel),
-            0x06 => {
-                // Chunk: start and end time, uncompressed size and CRC, compression, records.
-                let name_len = u32_at(c, 28);
-                let body_at = 32 + name_len + 8;
-                let body = &c[body_at..body_at + u64_at(c, 32 + name_len)];
-                let plain =
-                    if &c[32..32 + name_len] == b"zstd" { zstd::decode_all(body).unwrap() } else { body.to_vec() };
-                records(&plain, true, &mut frames, &mut channel);
-            }
-            _ => {}
-        }
-        at += 9 + len;
-    }
-    frames
 }
 
 #[test]

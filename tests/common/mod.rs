@@ -18,6 +18,18 @@ pub fn law(kn: f64, ks: f64, damping: Damping, mu: f64, tension: bool) -> Contac
     ContactLaw { normal_stiffness_n_m: kn, tangential_stiffness_n_m: ks, damping, friction: mu, allow_tension: tension }
 }
 
+/// The study's contact law (SPEC §3): k_n = 3.5e7 N/m, k_s = 1.2e7 N/m, constant dashpots
+/// η_n = 2.7e3, η_s = 1.6e3 N·s/m, μ = 0.5, no tension.
+pub fn study_law() -> ContactLaw {
+    law(3.5e7, 1.2e7, Damping::Constant { normal_n_s_m: 2.7e3, tangential_n_s_m: 1.6e3 }, 0.5, false)
+}
+
+/// Runs `simulate` with `args`: its exit code and stderr.
+pub fn simulate(args: &[&str]) -> (i32, String) {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_simulate")).args(args).output().expect("simulate runs");
+    (out.status.code().unwrap_or(-1), String::from_utf8_lossy(&out.stderr).into_owned())
+}
+
 pub fn world(law: ContactLaw) -> World {
     World::new(vec![Material { name: "m".into(), density_kg_m3: RHO, law }], 1e-4)
 }
@@ -149,4 +161,53 @@ pub fn small_specimen_file() -> &'static std::path::PathBuf {
             (dir, path)
         })
         .1
+}
+
+/// How many `/frame/particles` messages the chunks lying whole in `bytes[..cut]` hold, by a walk
+/// of the MCAP records written for this test (opcode, length, content; chunks decompressed with
+/// zstd), so the reader under test is not its own judge.
+pub fn particle_frames_in_whole_chunks(bytes: &[u8], cut: usize) -> usize {
+    let u16_at = |b: &[u8], o: usize| u16::from_le_bytes(b[o..o + 2].try_into().unwrap());
+    let u32_at = |b: &[u8], o: usize| u32::from_le_bytes(b[o..o + 4].try_into().unwrap()) as usize;
+    let u64_at = |b: &[u8], o: usize| u64::from_le_bytes(b[o..o + 8].try_into().unwrap()) as usize;
+    let (mut at, mut channel, mut frames) = (8, None, 0);
+    let records = |b: &[u8], inner: bool, frames: &mut usize, channel: &mut Option<u16>| {
+        let mut o = 0;
+        while o + 9 <= b.len() {
+            let (op, len) = (b[o], u64_at(b, o + 1));
+            if o + 9 + len > b.len() {
+                break;
+            }
+            let c = &b[o + 9..o + 9 + len];
+            match op {
+                // Channel: id, schema id, topic.
+                0x04 if &c[8..8 + u32_at(c, 4)] == b"/frame/particles" => *channel = Some(u16_at(c, 0)),
+                0x05 if inner && Some(u16_at(c, 0)) == *channel => *frames += 1,
+                _ => {}
+            }
+            o += 9 + len;
+        }
+    };
+    while at + 9 <= cut {
+        let (op, len) = (bytes[at], u64_at(bytes, at + 1));
+        if at + 9 + len > cut {
+            break;
+        }
+        let c = &bytes[at + 9..at + 9 + len];
+        match op {
+            0x04 => records(&bytes[at..at + 9 + len], false, &mut frames, &mut channel),
+            0x06 => {
+                // Chunk: start and end time, uncompressed size and CRC, compression, records.
+                let name_len = u32_at(c, 28);
+                let body_at = 32 + name_len + 8;
+                let body = &c[body_at..body_at + u64_at(c, 32 + name_len)];
+                let plain =
+                    if &c[32..32 + name_len] == b"zstd" { zstd::decode_all(body).unwrap() } else { body.to_vec() };
+                records(&plain, true, &mut frames, &mut channel);
+            }
+            _ => {}
+        }
+        at += 9 + len;
+    }
+    frames
 }

@@ -13,6 +13,7 @@ import pandas as pd
 import polars as pl
 import pyarrow as pa
 import pyarrow.parquet as pq
+from mcap.exceptions import EndOfFile
 from mcap.reader import NonSeekingReader, make_reader
 
 run = pathlib.Path(sys.argv[1])
@@ -66,21 +67,71 @@ with open(log, "rb") as f:
     assert names == ["crushdem.run", "crushdem.environment", "crushdem.run_end"], names
 print("mcap", counts)
 
-# A killed run's log: the non-seeking reader returns every complete chunk.
-cut = run / "cut.mcap"
-data = log.read_bytes()
-cut.write_bytes(data[: len(data) * 2 // 3])
-with open(cut, "rb") as f:
-    got = {}
+# A killed run's log: the non-seeking reader returns every complete chunk, and exactly those:
+# the particle frames it yields are the whole log's first ones, as many as the chunks that lie
+# whole before the cut hold (counted by a walk of the records written here, not by the reader).
+def particle_messages_in_whole_chunks(data, cut):
+    import struct
+
+    import zstandard
+
+    def records(buf):
+        at = 0
+        while at + 9 <= len(buf):
+            op, n = buf[at], struct.unpack_from("<Q", buf, at + 1)[0]
+            if at + 9 + n > len(buf):
+                return
+            yield op, buf[at + 9 : at + 9 + n], at + 9 + n
+            at += 9 + n
+
+    channel, count = None, 0
+
+    def scan(buf):
+        nonlocal channel, count
+        for op, c, _ in records(buf):
+            if op == 0x04:  # Channel: id, schema id, topic
+                (tlen,) = struct.unpack_from("<I", c, 4)
+                if c[8 : 8 + tlen] == b"/frame/particles":
+                    channel = struct.unpack_from("<H", c, 0)[0]
+            elif op == 0x05 and struct.unpack_from("<H", c, 0)[0] == channel:
+                count += 1
+
+    for op, c, end in records(data[8:cut]):
+        if op == 0x04:
+            scan(data[8 + end - 9 - len(c) : 8 + end])
+        elif op == 0x06:  # Chunk: times, size, CRC, compression, records
+            (nlen,) = struct.unpack_from("<I", c, 28)
+            comp = c[32 : 32 + nlen]
+            (blen,) = struct.unpack_from("<Q", c, 32 + nlen)
+            body = c[40 + nlen : 40 + nlen + blen]
+            scan(zstandard.ZstdDecompressor().decompressobj().decompress(body) if comp == b"zstd" else body)
+    return count
+
+
+def particle_frames(f, stop_at_cut):
+    out = []
     try:
         for _s, channel, message in NonSeekingReader(f, validate_crcs=True).iter_messages(log_time_order=False):
-            if channel.message_encoding == "arrow.ipc.stream":
+            if channel.topic == "/frame/particles":
                 pa.ipc.open_stream(message.data).read_all()
-            got[channel.topic] = got.get(channel.topic, 0) + 1
-    except Exception as e:  # the reader raises at the cut, after the complete chunks
-        print("truncated copy ends with:", type(e).__name__)
-assert 0 < got.get("/frame/particles", 0) <= frames, got
-print("truncated mcap", got)
+                out.append(message.data)
+    except EndOfFile:  # the reader raises at the cut, after the complete chunks (and only then)
+        assert stop_at_cut, "the whole log ended early"
+    return out
+
+
+cut = run / "cut.mcap"
+data = log.read_bytes()
+cut_at = len(data) * 2 // 3
+cut.write_bytes(data[:cut_at])
+with open(log, "rb") as f:
+    whole = particle_frames(f, False)
+with open(cut, "rb") as f:
+    got = particle_frames(f, True)
+expected = particle_messages_in_whole_chunks(data, cut_at)
+assert 0 < len(got) == expected, (len(got), expected)
+assert got == whole[: len(got)], "the frames of the cut copy differ from the whole log's"
+print("truncated mcap", len(got), "particle frames, all those of its whole chunks")
 
 if "--hdf5" in sys.argv:
     with h5py.File(run / "run.h5", "r") as h:
