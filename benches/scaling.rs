@@ -25,16 +25,6 @@ fn block_steps(n: usize) -> u64 {
     (1e7 / n as f64).round().max(10.0) as u64
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let m = v.len() / 2;
-    if v.len() % 2 == 1 {
-        v[m]
-    } else {
-        0.5 * (v[m - 1] + v[m])
-    }
-}
-
 fn quartiles(mut v: Vec<f64>) -> (f64, f64) {
     v.sort_by(f64::total_cmp);
     let at = |p: f64| v[((v.len() - 1) as f64 * p).round() as usize];
@@ -87,9 +77,9 @@ fn main() {
         println!(
             "scaling/{n}: {steps} steps a block; 1 thread {:.3e}, {threads} threads {:.3e} particle-steps/s (medians); \
              ratio median {:.3} (quartiles {q1:.3}–{q3:.3}), {} rebuilds",
-            median(r1),
-            median(r2),
-            median(ratio),
+            common::median(r1),
+            common::median(r2),
+            common::median(ratio),
             w1.verlet.rebuilds
         );
     }

@@ -4,16 +4,14 @@
 //!
 //!     cargo bench --bench shear
 
+#[allow(dead_code)] // only the median
+mod common;
+
 use std::path::Path;
 use std::time::Instant;
 
 use crushdem::scene::Scene;
 use crushdem::sink::NullSink;
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
 
 fn main() {
     if std::env::args().skip(1).any(|a| !a.starts_with("--") && !"shear".contains(a.as_str())) {
@@ -48,7 +46,7 @@ fn main() {
         }
         let w = last.unwrap();
         let s = crushdem::shear::measure(&w).expect("a shear box");
-        let m = median(times.clone());
+        let m = common::median(times.clone());
         println!(
             "shear_small, {dashpot}: median {m:.3} s over {} runs (min {:.3}, max {:.3}); {} steps, Δt {:.3e} s, \
              {:.3e} particle-steps/s; γ = {:.4}, τ/σ_y = {:.3}",

@@ -5,16 +5,14 @@
 //!
 //!     cargo bench --bench specimen
 
+#[allow(dead_code)] // only the median
+mod common;
+
 use std::path::Path;
 use std::time::Instant;
 
 use crushdem::scene::Scene;
 use crushdem::sink::NullSink;
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
 
 fn main() {
     // `cargo bench` passes `--bench`; a filter argument that is not ours means "not me".
@@ -36,7 +34,7 @@ fn main() {
     }
     let scene = last.expect("one run");
     let w = &scene.world;
-    let (l, p) = (median(layout_s), median(prep_s));
+    let (l, p) = (common::median(layout_s), common::median(prep_s));
     println!("specimen/layout       {:>9.3} s  (draw + place {} discs, median of {repeats})", l, w.particles.len());
     println!(
         "specimen/preparation  {:>9.3} s  ({} steps, {:.3e} particle-steps/s, {} threads; {:.2} of the 60 s budget)",

@@ -8,7 +8,6 @@ mod common;
 use common::*;
 use crushdem::boundary::{WallGroup, WallMotion};
 use crushdem::breakage::{self, BreakageSettings, Candidate, FRAGMENT_SCALE};
-use crushdem::contact::Damping;
 use crushdem::events::BreakageEvent;
 use crushdem::math::{Rng, Vec2};
 use crushdem::psd::hardin_potential;
@@ -18,10 +17,6 @@ use crushdem::world::World;
 
 /// π t σ_max,1mm · 1 mm: the study's breaking force for every radius (N).
 const F_STUDY: f64 = std::f64::consts::PI * 5.0e6 * 1e-3;
-
-fn study_law() -> crushdem::contact::ContactLaw {
-    law(3.5e7, 1.2e7, Damping::Constant { normal_n_s_m: 2.7e3, tangential_n_s_m: 1.6e3 }, 0.5, false)
-}
 
 /// Records breakage events and the top platen's force at every step.
 #[derive(Default)]

@@ -12,8 +12,7 @@ use crushdem::world::World;
 
 /// Polydisperse discs dropped into a box under gravity, with the study's contact law.
 fn deposition(nx: usize, ny: usize, seed: u64, r_min: f64, r_max: f64) -> World {
-    let mut w =
-        world(law(3.5e7, 1.2e7, Damping::Constant { normal_n_s_m: 2.7e3, tangential_n_s_m: 1.6e3 }, 0.5, false));
+    let mut w = world(study_law());
     w.gravity_m_s2 = Vec2::new(0.0, -9.81);
     let s = 0.01;
     let mut rng = Rng::new(seed);
@@ -97,7 +96,8 @@ fn state_is_bit_identical_for_one_and_two_threads() {
     // threads then cut the pairs into segments, and the discs near a cut are gathered; a
     // segment's chunks far from its cuts take the path without owner bits (both are checked to
     // have run). The pair loop one pair at a time (`scalar_loop`) gives the bits of its
-    // eight-lane form.
+    // eight-lane form where the processor has AVX-512F; elsewhere both are the scalar loop and
+    // only the thread counts are compared here (the lanes' own test then reports itself ignored).
     let go = |threads: usize, dashpot: crushdem::integrate::Dashpot, scalar_loop: bool, (nx, steps): (usize, u64)| {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         pool.install(|| {

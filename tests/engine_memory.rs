@@ -12,13 +12,12 @@ use std::sync::atomic::Ordering;
 
 use counting::{NOW, PEAK};
 
-use crushdem::contact::Damping;
 use crushdem::math::{Rng, Vec2};
 
 #[test]
 fn the_engine_holds_under_one_kibibyte_per_particle() {
     let before = NOW.load(Ordering::Relaxed);
-    let law = common::law(3.5e7, 1.2e7, Damping::Constant { normal_n_s_m: 2.7e3, tangential_n_s_m: 1.6e3 }, 0.5, false);
+    let law = common::study_law();
     let mut w = common::world(law);
     let (n_side, s) = (142usize, 0.0026);
     let mut rng = Rng::new(3);

@@ -202,7 +202,7 @@ fn a_breakage_elsewhere_leaves_a_sliding_disc_alone() {
     // other half. The uncapped dashpot the re-evaluation used to add, η_s v_t ≈ 2 800 N on a
     // 0.15 kg disc, would change it by ≈ 0.04 m/s in that kick.
     let run = |crushing: bool| {
-        let study = law(3.5e7, 1.2e7, Damping::Constant { normal_n_s_m: 2.7e3, tangential_n_s_m: 1.6e3 }, 0.5, false);
+        let study = study_law();
         let mut w = world(study);
         fixed_wall(&mut w, "floor", &[(Vec2::new(-1.0, 0.0), Vec2::new(1.0, 0.0))]);
         let rg = 8e-3;

@@ -7,15 +7,10 @@ use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use common::scratch;
+use common::{scratch, simulate};
 
 fn example(name: &str) -> String {
     concat!(env!("CARGO_MANIFEST_DIR"), "/examples/").to_string() + name
-}
-
-fn simulate(args: &[&str]) -> (i32, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_simulate")).args(args).output().expect("simulate runs");
-    (out.status.code().unwrap_or(-1), String::from_utf8_lossy(&out.stderr).into_owned())
 }
 
 /// Every message of a finished log: topic, time, sequence, bytes.

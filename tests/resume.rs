@@ -8,12 +8,7 @@ mod common;
 use std::path::Path;
 use std::process::Command;
 
-use common::scratch;
-
-fn simulate(args: &[&str]) -> (i32, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_simulate")).args(args).output().expect("simulate runs");
-    (out.status.code().unwrap_or(-1), String::from_utf8_lossy(&out.stderr).into_owned())
-}
+use common::{scratch, simulate};
 
 /// A message as stored: topic, log time, sequence number, bytes.
 type Message = (String, u64, u32, Vec<u8>);

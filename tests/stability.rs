@@ -108,8 +108,7 @@ fn overlapping_start_is_survived_or_named() {
 fn frictional_packing_at_the_default_step_stays_bounded() {
     // Several frictional contacts per disc: collective rotation modes are stiffer than any
     // single contact; the coordination bound must keep the default step stable.
-    let mut w =
-        world(law(3.5e7, 1.2e7, Damping::Constant { normal_n_s_m: 2.7e3, tangential_n_s_m: 1.6e3 }, 0.5, false));
+    let mut w = world(study_law());
     let s = 0.004;
     let mut rng = crushdem::math::Rng::new(11);
     for j in 0..10 {
@@ -129,10 +128,6 @@ fn frictional_packing_at_the_default_step_stays_bounded() {
     let res = run(&mut w, &[stage("squeeze", 0.05)], &mut NullSink);
     assert!(res.is_ok(), "{res:?}");
     assert!(w.energy.kinetic_j <= w.energy.input_bound_j, "kinetic energy grew beyond the energy put in");
-}
-
-fn study_law() -> crushdem::contact::ContactLaw {
-    law(3.5e7, 1.2e7, Damping::Constant { normal_n_s_m: 2.7e3, tangential_n_s_m: 1.6e3 }, 0.5, false)
 }
 
 /// Runs `st` on `w` with each dashpot scheme (the world is rebuilt by `make`).

@@ -81,3 +81,15 @@ pub fn pool() {
     // Already built (a second bench group in the same process): keep it.
     let _ = rayon::ThreadPoolBuilder::new().num_threads(0).use_current_thread().build_global();
 }
+
+/// The median (the mean of the two middle values for an even count).
+#[allow(dead_code)] // not every bench takes medians
+pub fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let m = v.len() / 2;
+    if v.len() % 2 == 1 {
+        v[m]
+    } else {
+        0.5 * (v[m - 1] + v[m])
+    }
+}
