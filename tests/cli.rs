@@ -7,19 +7,10 @@ use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use common::scratch;
+use common::{run_bin as run, scratch};
 use crushdem::replay;
 
 /// Runs a binary to its end: (success, stdout, stderr).
-fn run(bin: &str, args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(bin).args(args).output().expect("the binary runs");
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
-
 fn simulate(args: &[&str]) -> (bool, String, String) {
     run(env!("CARGO_BIN_EXE_simulate"), args)
 }

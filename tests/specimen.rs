@@ -5,9 +5,8 @@
 mod common;
 
 use std::path::Path;
-use std::process::Command;
 
-use common::scratch;
+use common::{run_bin as run, scratch};
 use crushdem::math::Rng;
 use crushdem::psd::{self, Grading, Sampler, SamplerKind};
 use crushdem::scene::Scene;
@@ -242,15 +241,6 @@ fn placement_at_the_study_size_ratio_scales() {
     });
     assert_eq!(overlapping.count(), 0);
     assert!(radii.len() > 5_000, "{}", radii.len());
-}
-
-fn run(bin: &str, args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(bin).args(args).output().expect("the binary runs");
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
 }
 
 #[test]

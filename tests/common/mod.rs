@@ -24,6 +24,16 @@ pub fn study_law() -> ContactLaw {
     law(3.5e7, 1.2e7, Damping::Constant { normal_n_s_m: 2.7e3, tangential_n_s_m: 1.6e3 }, 0.5, false)
 }
 
+/// Runs a binary with `args`: whether it succeeded, its stdout and its stderr.
+pub fn run_bin(bin: &str, args: &[&str]) -> (bool, String, String) {
+    let out = std::process::Command::new(bin).args(args).output().expect("the binary runs");
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
 /// Runs `simulate` with `args`: its exit code and stderr.
 pub fn simulate(args: &[&str]) -> (i32, String) {
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_simulate")).args(args).output().expect("simulate runs");
