@@ -185,7 +185,8 @@ pub fn particle_frames_in_whole_chunks(bytes: &[u8], cut: usize) -> usize {
         let mut o = 0;
         while o + 9 <= b.len() {
             let (op, len) = (b[o], u64_at(b, o + 1));
-            if o + 9 + len > b.len() {
+            // An open chunk's length is u64::MAX until the writer closes it.
+            if len > b.len() - o - 9 {
                 break;
             }
             let c = &b[o + 9..o + 9 + len];
@@ -200,7 +201,8 @@ pub fn particle_frames_in_whole_chunks(bytes: &[u8], cut: usize) -> usize {
     };
     while at + 9 <= cut {
         let (op, len) = (bytes[at], u64_at(bytes, at + 1));
-        if at + 9 + len > cut {
+        // An open chunk's length is u64::MAX until the writer closes it.
+        if len > cut - at - 9 {
             break;
         }
         let c = &bytes[at + 9..at + 9 + len];
