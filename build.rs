@@ -10,8 +10,20 @@ fn main() {
     if std::arch::is_x86_feature_detected!("avx512f") {
         println!("cargo:rustc-cfg=host_has_avx512f");
     }
-    println!("cargo:rerun-if-changed=.git/HEAD");
-    println!("cargo:rerun-if-changed=.git/index");
+    // The revision changes with HEAD or the branch it names; "-dirty" with the code. Not
+    // `.git/index`: `git status` (this script's own, or a user's) rewrites it, and a rerun
+    // rebuilds the crate, so the README's second command would recompile after the first.
+    // (A path that does not exist would rerun it every time: only existing ones are named.)
+    let mut watched = vec![".git/HEAD".to_string(), ".git/packed-refs".to_string()];
+    if let Ok(head) = std::fs::read_to_string(".git/HEAD") {
+        if let Some(r) = head.trim().strip_prefix("ref: ") {
+            watched.push(format!(".git/{r}"));
+        }
+    }
+    watched.extend(["src", "examples", "Cargo.toml", "Cargo.lock"].map(String::from));
+    for path in watched.iter().filter(|p| std::path::Path::new(p).exists()) {
+        println!("cargo:rerun-if-changed={path}");
+    }
     let run =
         |args: &[&str]| Command::new("git").args(args).output().ok().filter(|o| o.status.success()).map(|o| o.stdout);
     if let Some(rev) = run(&["rev-parse", "--short=12", "HEAD"]) {
