@@ -737,7 +737,7 @@ fn summary(
         measure::unbalanced_force_ratio(w)
     ));
     for (name, f) in measure::wall_forces(w) {
-        say(format!("wall `{name}`      force ({:.4e}, {:.4e}) N/m", f.x, f.y));
+        say(format!("wall `{name}`      force ({:.4e}, {:.4e}) N", f.x, f.y));
     }
     if let Some(s) = crushdem::shear::measure(w) {
         say(format!("simple shear    {}", crushdem::shear::describe(&s)));

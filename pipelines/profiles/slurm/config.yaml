@@ -5,8 +5,8 @@ jobs: 200
 latency-wait: 60
 keep-going: true
 printshellcmds: true
-# A job that failed or was pre-empted is submitted again (it restarts its run from the start:
-# the run folder's log is replaced, see pipelines/README.md).
+# A job that failed or was pre-empted is submitted again and resumes its run from the newest
+# checkpoint (`simulate --resume`; see pipelines/README.md), its log continued exactly.
 retries: 2
 default-resources:
   slurm_partition: "compute"
