@@ -39,8 +39,14 @@ impl Grading {
                 if !(d_max_m.is_finite() && d_max_m > d_min_m) {
                     return Err(invalid("d_max_m", d_max_m, &format!("a diameter > d_min_m = {d_min_m} m")));
                 }
-                if !(exponent.is_finite() && *exponent > 0.0) {
-                    return Err(invalid("exponent", exponent, "a positive exponent n (Φ must increase with D)"));
+                // Beyond ≈ 20, D^n under- or overflows for grain sizes in metres (Φ turns NaN), and
+                // Φ is a step at D₂ anyway: a narrow grading says that better.
+                if !(exponent.is_finite() && *exponent > 0.0 && *exponent <= 20.0) {
+                    return Err(invalid(
+                        "exponent",
+                        exponent,
+                        "an exponent n in (0, 20] (Φ must increase with D; larger n is a step at D₂)",
+                    ));
                 }
             }
             Grading::Table { diameters_m: d, passing: phi } => {

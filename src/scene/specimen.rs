@@ -179,7 +179,8 @@ pub(super) fn specimen_spec(
     };
     if sampler == SamplerKind::AcceptanceRejection {
         let rate = crate::psd::Sampler::new(sampler, grading.number_distribution()).expected_acceptance();
-        if rate < 1e-6 {
+        // NaN (a degenerate density) is refused too.
+        if rate.is_nan() || rate < 1e-6 {
             return Err(c.invalid(
                 "specimen.sampler",
                 "\"acceptance_rejection\"",
