@@ -94,7 +94,7 @@ fn oblique(r: f64, angle_deg: f64, dashpot: Dashpot, factor: f64) -> Impact {
 /// Steps until the bodies have touched and are `apart`; returns the steps spent in contact.
 fn run_until_apart(w: &mut World, apart: impl Fn(&World) -> bool) -> u64 {
     // The ledger's start (what `stages::run` sets): the guard compares kinetic energy with it.
-    let ke = crushdem::measure::kinetic_energy_j(w);
+    let ke = w.particles.kinetic_energy_j();
     (w.energy.initial_kinetic_j, w.energy.kinetic_j, w.energy.input_bound_j) = (ke, ke, ke);
     let (mut touched, mut in_contact) = (false, 0u64);
     for _ in 0..50_000_000u64 {
@@ -188,6 +188,7 @@ struct Curves {
     gamma: Vec<f64>,
     values: [Vec<f64>; 3],
     breakages: usize,
+    shear_box: Option<crushdem::shear::ShearBox>,
 }
 
 impl EventSink for Curves {
@@ -198,7 +199,7 @@ impl EventSink for Curves {
     }
     fn step_done(&mut self, w: &World) -> SinkResult {
         if self.shearing && w.step.is_multiple_of(self.every) {
-            let s = crushdem::shear::measure(w).expect("a shear box");
+            let s = crushdem::shear::measure(w, self.shear_box.as_ref().expect("a shear box"));
             self.gamma.push(s.shear_strain.unwrap_or(0.0));
             self.values[0].push(s.shear_stress_top_pa / s.vertical_stress_pa);
             self.values[1].push(s.volumetric_strain.unwrap_or(0.0));
@@ -263,7 +264,7 @@ fn shear(specimen: &Path, seed: u64, overrides: &[String]) -> RunResult {
     o.extend(overrides.iter().cloned());
     let scene = Scene::from_file(&repo().join("examples/shear_small.toml"), &o).expect("shear scene");
     let mut w = scene.world.clone();
-    let mut c = Curves::default();
+    let mut c = Curves { shear_box: scene.shear_box.clone(), ..Default::default() };
     let t = Instant::now();
     crushdem::stages::run(&mut w, &scene.stages, &mut c).expect("the small shear runs");
     let wall_s = t.elapsed().as_secs_f64();

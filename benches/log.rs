@@ -79,7 +79,7 @@ fn frame_parts(c: &mut Criterion) {
     g.sample_size(20);
     g.bench_function("particles_batch", |b| b.iter(|| crushdem::log::frames::particles_batch(&w).unwrap()));
     g.bench_function("contacts_batch", |b| b.iter(|| crushdem::log::frames::contacts_batch(&w).unwrap()));
-    g.bench_function("macro_sample", |b| b.iter(|| crushdem::log::frames::macro_sample(&w, 0, "s")));
+    g.bench_function("macro_sample", |b| b.iter(|| crushdem::log::frames::macro_sample(&w, None, 0, "s")));
     let batch = crushdem::log::frames::particles_batch(&w).unwrap();
     g.bench_function("ipc_encode_particles", |b| {
         b.iter(|| {

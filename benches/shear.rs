@@ -45,7 +45,7 @@ fn main() {
             last = Some(w);
         }
         let w = last.unwrap();
-        let s = crushdem::shear::measure(&w).expect("a shear box");
+        let s = crushdem::shear::measure(&w, scene.shear_box.as_ref().expect("a shear box"));
         let m = common::median(times.clone());
         println!(
             "shear_small, {dashpot}: median {m:.3} s over {} runs (min {:.3}, max {:.3}); {} steps, Δt {:.3e} s, \

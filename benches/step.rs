@@ -72,7 +72,7 @@ fn rebuild_and_check(c: &mut Criterion) {
 
     // Every disc a candidate by size (d_min 0), so the check reads every disc's contacts.
     let settings =
-        crushdem::breakage::BreakageSettings { d_min_break_m: 0.0, ..crushdem::breakage::BreakageSettings::study(1) };
+        crushdem::criterion::BreakageSettings { d_min_break_m: 0.0, ..crushdem::criterion::BreakageSettings::study(1) };
     let mut g = c.benchmark_group("breakage_check");
     g.sample_size(20);
     g.throughput(Throughput::Elements(n as u64));
@@ -107,7 +107,7 @@ fn skip(c: &mut Criterion) {
             true,
         ),
     ];
-    let settings = crushdem::breakage::BreakageSettings::study(1);
+    let settings = crushdem::criterion::BreakageSettings::study(1);
     for (name, spec, check) in cases {
         let mut w = packing_with(n, &spec);
         report(name, &w);

@@ -88,6 +88,12 @@ pub struct WallGroup {
     /// Largest distance any point of a segment moved beyond the group displacement, summed
     /// over steps (stretching rings): the Verlet test adds it, so it stays a bound.
     pub stretch_m: f64,
+    /// Displacement when the loading started (a stage's `mark_loading_start`): an apparatus's
+    /// strains count from here.
+    pub loading_start_m: Option<Vec2>,
+    /// What each relaxation after a breakage moved the group, in order: the part of its travel
+    /// that is not the loading's.
+    pub relaxation_moves_m: Vec<Vec2>,
 }
 
 #[derive(serde::Serialize, serde::Deserialize, Clone, Copy, Debug, PartialEq)]
@@ -124,6 +130,8 @@ impl WallGroup {
             contact_damping_n_s_m: 0.0,
             contact_count: 0,
             stretch_m: 0.0,
+            loading_start_m: None,
+            relaxation_moves_m: Vec::new(),
         };
         g.set_motion(motion);
         g

@@ -198,6 +198,37 @@ pub fn stored_energy_j(p: &KernelParams, overlap_m: f64, spring_n: f64) -> f64 {
     0.5 * p.kn * overlap_m * overlap_m + tangential
 }
 
+/// Material tables the force loop needs, resolved once per stage.
+#[derive(serde::Serialize, serde::Deserialize, Clone, Debug)]
+pub struct LawTable {
+    pub n_materials: usize,
+    /// `n × n` particle–particle laws, then `n × n_wall_materials` particle–wall laws.
+    pub laws: Vec<ContactLaw>,
+}
+
+impl LawTable {
+    #[inline(always)]
+    pub fn pair(&self, a: u16, b: u16) -> &ContactLaw {
+        &self.laws[a as usize * self.n_materials + b as usize]
+    }
+    /// Walls use the same material list as particles.
+    #[inline(always)]
+    pub fn wall(&self, a: u16, wall_material: u16) -> &ContactLaw {
+        self.pair(a, wall_material)
+    }
+    pub fn any_friction(&self) -> bool {
+        self.laws.iter().any(|l| l.friction > 0.0)
+    }
+    /// The particle–particle law's coefficients when they do not depend on the pair: one law
+    /// for every material pair, with constant dashpots.
+    pub fn uniform(&self) -> Option<KernelParams> {
+        let pairs = self.laws.get(..self.n_materials * self.n_materials)?;
+        let first = pairs.first()?;
+        let constant = matches!(first.damping, Damping::Constant { .. });
+        (constant && pairs.iter().all(|l| l == first)).then(|| first.resolve(f64::NAN))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -16,13 +16,14 @@ use std::collections::HashMap;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use crate::boundary::Walls;
-use crate::contact::{linear_spring_dashpot, ContactLaw, Damping, KernelInput, KernelOutput, KernelParams};
+use crate::contact::{linear_spring_dashpot, KernelInput, KernelOutput, KernelParams, LawTable};
 use crate::geometry::{disc_disc, disc_segment, ContactGeometry};
 use crate::integrate::{Dashpot, SelfDamping};
 use crate::math::Vec2;
 use crate::neighbor::{candidate_pairs, wall_candidates, Grid};
 use crate::owners::{Segments, SharedBuffer, SharedSums};
 use crate::particles::Particles;
+use crate::team::CHUNK;
 
 #[cfg(target_arch = "x86_64")]
 mod lanes;
@@ -35,9 +36,6 @@ mod lanes {
         None
     }
 }
-
-/// Work items per parallel task: fixed, so reductions have the same shape for any thread count.
-pub const CHUNK: usize = 1024;
 
 /// What the force on a pair does to its two bodies (hot: read by the gather).
 #[derive(serde::Serialize, serde::Deserialize, Clone, Copy, Debug, Default, PartialEq)]
@@ -183,37 +181,6 @@ impl ForceSummary {
             self.max_overlap_particle = o.max_overlap_particle;
         }
         self
-    }
-}
-
-/// Material tables the force loop needs, resolved once per stage.
-#[derive(serde::Serialize, serde::Deserialize, Clone, Debug)]
-pub struct LawTable {
-    pub n_materials: usize,
-    /// `n × n` particle–particle laws, then `n × n_wall_materials` particle–wall laws.
-    pub laws: Vec<ContactLaw>,
-}
-
-impl LawTable {
-    #[inline(always)]
-    pub fn pair(&self, a: u16, b: u16) -> &ContactLaw {
-        &self.laws[a as usize * self.n_materials + b as usize]
-    }
-    /// Walls use the same material list as particles.
-    #[inline(always)]
-    pub fn wall(&self, a: u16, wall_material: u16) -> &ContactLaw {
-        self.pair(a, wall_material)
-    }
-    pub fn any_friction(&self) -> bool {
-        self.laws.iter().any(|l| l.friction > 0.0)
-    }
-    /// The particle–particle law's coefficients when they do not depend on the pair: one law
-    /// for every material pair, with constant dashpots.
-    pub fn uniform(&self) -> Option<KernelParams> {
-        let pairs = self.laws.get(..self.n_materials * self.n_materials)?;
-        let first = pairs.first()?;
-        let constant = matches!(first.damping, Damping::Constant { .. });
-        (constant && pairs.iter().all(|l| l == first)).then(|| first.resolve(f64::NAN))
     }
 }
 

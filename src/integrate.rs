@@ -15,9 +15,10 @@
 //! `h η (1 + m/m_other)`) until relative motion appears; the accuracy benchmark measures what
 //! that does.
 
-use crate::contacts::{LawTable, CHUNK};
+use crate::contact::LawTable;
 use crate::math::Vec2;
 use crate::particles::Particles;
+use crate::team::CHUNK;
 
 /// Stable step of one damped mode, `Δt ≤ (2/ω)(√(1+ζ²) − ζ)`, written in the form that
 /// stays finite for `k = 0` or `η = 0`: `2 / (c/2 + √(ω² + c²/4))` with `ω² = k/m`, `c = η/m`.

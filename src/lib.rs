@@ -12,6 +12,7 @@ pub mod boundary;
 pub mod breakage;
 pub mod contact;
 pub mod contacts;
+pub mod criterion;
 pub mod events;
 pub mod geometry;
 pub mod integrate;

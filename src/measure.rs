@@ -20,12 +20,6 @@ impl Region {
     }
 }
 
-/// Translational plus rotational kinetic energy at the half-step velocities (J).
-pub fn kinetic_energy_j(w: &World) -> f64 {
-    let p = &w.particles;
-    (0..p.len()).map(|k| 0.5 * p.mass_kg[k] * p.v[k].norm2() + 0.5 * p.omega[k] * p.omega[k] / p.inv_inertia[k]).sum()
-}
-
 /// Elastic energy stored in all contact springs (J).
 pub fn stored_energy(w: &World) -> f64 {
     let (c, p) = (&w.contacts, &w.particles);
@@ -149,7 +143,7 @@ pub fn wall_forces(w: &World) -> Vec<(String, Vec2)> {
 
 /// The energy balance: (kinetic + stored + dissipated, initial energy + external work) (J).
 pub fn energy_balance(w: &World) -> (f64, f64) {
-    energy_balance_of(w, kinetic_energy_j(w), stored_energy(w))
+    energy_balance_of(w, w.particles.kinetic_energy_j(), stored_energy(w))
 }
 
 /// The same with kinetic and stored energy already at hand (J).

@@ -18,8 +18,8 @@
 //! finishes last). A chunk of pairs none of whose particles is near a cut (`whole`) adds as one
 //! thread does, without the per-pair `interior` bit.
 
-use crate::contacts::CHUNK;
 use crate::math::Vec2;
+use crate::team::CHUNK;
 
 /// Segments per thread: a thread that finishes early takes another's (the team's blocks).
 const SEGMENTS_PER_THREAD: usize = 2;

@@ -70,6 +70,16 @@ pub fn disc_mass(density_kg_m3: f64, radius_m: f64) -> f64 {
 }
 
 impl Particles {
+    /// Translational + rotational kinetic energy (J), at the velocities stored (half a step
+    /// behind the positions under leapfrog).
+    pub fn kinetic_energy_j(&self) -> f64 {
+        (0..self.len())
+            .map(|k| {
+                0.5 * self.mass_kg[k] * self.v[k].norm2() + 0.5 * self.omega[k] * self.omega[k] / self.inv_inertia[k]
+            })
+            .sum()
+    }
+
     pub fn len(&self) -> usize {
         self.id.len()
     }

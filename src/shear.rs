@@ -139,14 +139,9 @@ pub struct ShearBox {
     pub top_bottom_y0_m: f64,
     /// Hardin's breakage potential of the particles the run started with.
     pub initial_breakage_potential: f64,
-    /// Cap displacement when shearing started (γ and ε_v count from it).
-    pub shear_start_m: Option<Vec2>,
     /// The floor and the cap's starting height (m): the specimen's area for its void ratio.
     pub floor_y_m: f64,
     pub cap_y0_m: f64,
-    /// What the relaxations after breakages have done to the volume so far, as a volumetric
-    /// strain over H (contraction positive): the part of ε_v that is not the shear's.
-    pub relaxation_volumetric_strain: f64,
 }
 
 impl ShearBox {
@@ -227,10 +222,8 @@ pub fn add_apparatus(walls: &mut Walls, spec: &ShearBoxSpec) -> ShearBox {
         base_top_y_m: base_top,
         top_bottom_y0_m: top_bottom,
         initial_breakage_potential: 0.0,
-        shear_start_m: None,
         floor_y_m: lo.y,
         cap_y0_m: hi.y,
-        relaxation_volumetric_strain: 0.0,
     }
 }
 
@@ -269,7 +262,7 @@ pub fn stages(spec: &ShearBoxSpec, cap: usize, crushable: bool) -> Vec<Stage> {
                 wall_motions: vec![(cap, spec.cap_motion(true))],
                 breakage: Some(crushable),
                 friction: c.friction.map(|(_, working)| working),
-                shear_start: true,
+                mark_loading_start: true,
                 ..Default::default()
             },
         },
@@ -302,19 +295,21 @@ pub struct ShearState {
     pub inertial_number: f64,
     /// The specimen's void ratio e = (A − Σπr²) / Σπr², A the width times the floor-to-cap height.
     pub void_ratio: f64,
-    /// The relaxations' share of the volume change so far (`ShearBox::relaxation_volumetric_strain`).
+    /// What the relaxations after breakages have done to the volume so far, as a volumetric
+    /// strain over H (contraction positive): the part of ε_v that is not the shear's (from the
+    /// cap's `relaxation_moves_m`).
     pub relaxation_volumetric_strain: f64,
 }
 
-/// Measures the shear quantities, or `None` when the world has no shear box.
-pub fn measure(w: &World) -> Option<ShearState> {
-    let sb = w.shear.as_ref()?;
+/// Measures the shear quantities of the world inside `sb`. γ and ε_v count from the cap's
+/// displacement when shearing started (`WallGroup::loading_start_m`); `None` before.
+pub fn measure(w: &World, sb: &ShearBox) -> ShearState {
     let g = &w.walls.groups;
     let width = sb.width_m * THICKNESS_M;
     let cap = &g[sb.cap];
     let top_force = cap.force_n + g[sb.top_ring].force_n;
     let plane = sb.plane_y_m(&w.walls);
-    let strains = sb.shear_start_m.map(|d0| {
+    let strains = cap.loading_start_m.map(|d0| {
         let d = cap.displacement_m - d0;
         (d.x / sb.zone_height_m, -d.y / sb.zone_height_m)
     });
@@ -333,7 +328,9 @@ pub fn measure(w: &World) -> Option<ShearState> {
         _ => 0.0,
     };
     let b0 = sb.initial_breakage_potential;
-    Some(ShearState {
+    // Contraction positive, as ε_v; summed in the order the relaxations happened.
+    let relaxation_volumetric_strain = cap.relaxation_moves_m.iter().fold(0.0, |e, d| e - d.y / sb.zone_height_m);
+    ShearState {
         shear_strain: strains.map(|s| s.0),
         volumetric_strain: strains.map(|s| s.1),
         shear_stress_top_pa: -top_force.x / width,
@@ -350,8 +347,8 @@ pub fn measure(w: &World) -> Option<ShearState> {
         d50_m: d50,
         inertial_number: if sigma_y > 0.0 { rate * d50 * (density / sigma_y).sqrt() } else { f64::NAN },
         void_ratio: (specimen_area - area) / area,
-        relaxation_volumetric_strain: sb.relaxation_volumetric_strain,
-    })
+        relaxation_volumetric_strain,
+    }
 }
 
 /// Horizontal force on everything above the plane (the particles whose centres are above it,

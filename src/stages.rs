@@ -4,7 +4,7 @@
 //! limit or its stop criteria hold. Criteria are checked every `check_interval_steps`.
 
 use crate::boundary::WallMotion;
-use crate::breakage::{Insertion, FRAGMENT_SCALE};
+use crate::criterion::{Insertion, FRAGMENT_SCALE};
 use crate::math::Vec2;
 use crate::measure::{stored_energy, unbalanced_force_ratio};
 use crate::sink::EventSink;
@@ -60,8 +60,9 @@ pub struct StageActions {
     pub kinetic_damping: bool,
     /// `Some(false)`: no disc breaks in this stage even when the scene has a crushing model.
     pub breakage: Option<bool>,
-    /// The shear box's strains count from here (the start of shearing).
-    pub shear_start: bool,
+    /// Every wall group records its displacement as where the loading starts
+    /// (`WallGroup::loading_start_m`): an apparatus's strains count from here.
+    pub mark_loading_start: bool,
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -115,9 +116,9 @@ impl Stage {
             w.zero_velocities();
         }
         w.kinetic_damping = a.kinetic_damping;
-        if a.shear_start {
-            if let Some(sb) = w.shear.as_mut() {
-                sb.shear_start_m = Some(w.walls.groups[sb.cap].displacement_m);
+        if a.mark_loading_start {
+            for g in &mut w.walls.groups {
+                g.loading_start_m = Some(g.displacement_m);
             }
         }
         // Nothing breaks while radii grow: the growth follows particle indices.
@@ -180,7 +181,7 @@ fn crush(w: &mut World, sink: &mut dyn EventSink) -> Result<Vec<u64>, EngineErro
         Some(s) if w.breakage_on && w.step.is_multiple_of(s.check_interval_steps.max(1)) => crate::breakage::find(w, s),
         _ => return Ok(Vec::new()),
     };
-    let before = |w: &World| crate::measure::kinetic_energy_j(w) + stored_energy(w);
+    let before = |w: &World| w.particles.kinetic_energy_j() + stored_energy(w);
     if found.is_empty() {
         return Ok(Vec::new());
     }
@@ -198,7 +199,7 @@ fn crush(w: &mut World, sink: &mut dyn EventSink) -> Result<Vec<u64>, EngineErro
     let put_in = before(w) - energy0;
     w.energy.breakage_energy_j += put_in;
     w.energy.input_bound_j += put_in.abs();
-    w.energy.kinetic_j = crate::measure::kinetic_energy_j(w);
+    w.energy.kinetic_j = w.particles.kinetic_energy_j();
     for e in &events {
         sink.breakage(w, e).map_err(|e| EngineError::Sink { step: w.step, message: e.to_string() })?;
     }
@@ -211,13 +212,13 @@ fn crush(w: &mut World, sink: &mut dyn EventSink) -> Result<Vec<u64>, EngineErro
 ///
 /// With `Insertion::Growing` the fragments (`fragments`, by id) grow at fixed mass from their
 /// inscribed to their mass-conserving size over the first `growth_steps`, and the relaxation
-/// lasts at least that long. What the relaxation did to the specimen's volume is added to the
-/// shear box's `relaxation_volumetric_strain`.
+/// lasts at least that long. What the relaxation moved each wall group is appended to its
+/// `relaxation_moves_m`.
 fn relax(w: &mut World, sink: &mut dyn EventSink, fragments: &[u64]) -> Result<(), EngineError> {
     let Some(s) = w.breakage.clone() else { return Ok(()) };
     let saved = w.walls.pause_prescribed();
     let was_on = std::mem::replace(&mut w.breakage_on, false);
-    let cap_y0 = w.shear.as_ref().map(|sb| w.walls.groups[sb.cap].displacement_m.y);
+    let start_m: Vec<Vec2> = w.walls.groups.iter().map(|g| g.displacement_m).collect();
     let growing = s.insertion == Insertion::Growing && !fragments.is_empty();
     let saved_growth = if growing {
         let members: Vec<usize> = fragments.iter().filter_map(|&id| w.particles.index_of(id)).collect();
@@ -268,9 +269,8 @@ fn relax(w: &mut World, sink: &mut dyn EventSink, fragments: &[u64]) -> Result<(
     w.breakage_on = was_on;
     w.guard.max_overlap_ratio = guard;
     w.growth = saved_growth;
-    if let (Some(y0), Some(sb)) = (cap_y0, w.shear.as_mut()) {
-        // Contraction positive, as ε_v.
-        sb.relaxation_volumetric_strain -= (w.walls.groups[sb.cap].displacement_m.y - y0) / sb.zone_height_m;
+    for (g, d0) in w.walls.groups.iter_mut().zip(start_m) {
+        g.relaxation_moves_m.push(g.displacement_m - d0);
     }
     let result = match result {
         Ok(()) if w.max_overlap_ratio > guard => Err(EngineError::UnrelaxedBreakage {
@@ -288,7 +288,7 @@ fn relax(w: &mut World, sink: &mut dyn EventSink, fragments: &[u64]) -> Result<(
 /// Sets the energy ledger's starting point (only at step 0, so a continued run keeps its account).
 fn start_ledger(w: &mut World) {
     if w.step == 0 {
-        let ke = crate::measure::kinetic_energy_j(w);
+        let ke = w.particles.kinetic_energy_j();
         let el = stored_energy(w);
         w.energy.initial_kinetic_j = ke;
         w.energy.initial_stored_j = el;

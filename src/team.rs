@@ -17,6 +17,9 @@ use std::sync::{Arc, Condvar, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
+/// Work items per parallel task: fixed, so reductions have the same shape for any thread count.
+pub const CHUNK: usize = 1024;
+
 /// How long an idle worker spins before it parks: far longer than the gaps between a step's
 /// loops and between steps, short enough not to compete with other work for long. A neighbour
 /// rebuild (≈ 3 ms at 20 000 discs) or a log frame can outlast it; the next loop then wakes it.

@@ -3,7 +3,8 @@
 
 use crate::boundary::Walls;
 use crate::contact::ContactLaw;
-use crate::contacts::{ContactStore, LawTable};
+use crate::contact::LawTable;
+use crate::contacts::ContactStore;
 use crate::integrate::{implicit_kick, stable_limit, Dashpot, StepLimit};
 use crate::math::Vec2;
 use crate::neighbor::VerletTracker;
@@ -178,10 +179,8 @@ pub struct World {
     /// Zero all velocities at every kinetic-energy peak (see `StageActions::kinetic_damping`).
     pub kinetic_damping: bool,
     /// The crushing model, if the scene has one, and whether the current stage lets discs break.
-    pub breakage: Option<crate::breakage::BreakageSettings>,
+    pub breakage: Option<crate::criterion::BreakageSettings>,
     pub breakage_on: bool,
-    /// The simple-shear apparatus, when the walls are one (what its measurements need).
-    pub shear: Option<crate::shear::ShearBox>,
 }
 
 /// Radius growth: `r = r₀ · factor^min(1, t/T)`, evaluated from the start radii at every step
@@ -320,7 +319,6 @@ impl World {
             kinetic_damping: false,
             breakage: None,
             breakage_on: false,
-            shear: None,
         };
         w.refresh_laws();
         w
@@ -432,7 +430,7 @@ impl World {
 
     /// Stops every particle; the kinetic energy goes to the ledger's `removed_kinetic_j`.
     pub fn zero_velocities(&mut self) {
-        self.energy.removed_kinetic_j += crate::measure::kinetic_energy_j(self);
+        self.energy.removed_kinetic_j += self.particles.kinetic_energy_j();
         self.particles.v.iter_mut().for_each(|v| *v = Vec2::ZERO);
         self.particles.omega.iter_mut().for_each(|o| *o = 0.0);
         self.energy.kinetic_j = 0.0;

@@ -107,7 +107,7 @@ fn anisotropy_from_the_logged_contacts_equals_the_engines() {
     // The engine's A_f, as `breakage::find` computes it, of every particle at the end.
     let engine: std::collections::HashMap<u64, f64> = (0..w.particles.len())
         .map(|k| {
-            let a = crushdem::breakage::anisotropy(w.contacts.contacts_of(k).map(|v| (v.normal, v.normal_n)));
+            let a = crushdem::criterion::anisotropy(w.contacts.contacts_of(k).map(|v| (v.normal, v.normal_n)));
             (w.particles.id[k], a)
         })
         .collect();

@@ -7,7 +7,8 @@ mod common;
 
 use common::*;
 use crushdem::boundary::{WallGroup, WallMotion};
-use crushdem::breakage::{self, BreakageSettings, Candidate, FRAGMENT_SCALE};
+use crushdem::breakage::{self, Candidate};
+use crushdem::criterion::{BreakageSettings, Insertion, FRAGMENT_SCALE};
 use crushdem::events::BreakageEvent;
 use crushdem::math::{Rng, Vec2};
 use crushdem::psd::hardin_potential;
@@ -199,7 +200,7 @@ fn area_and_momentum_are_conserved_through_many_breakages() {
     for _ in 0..300 {
         let k = (rng.uniform() * w.particles.len() as f64) as usize;
         let c = breaks(&w, k, rng.range(0.0, std::f64::consts::TAU));
-        let events = breakage::replace(&mut w, &[c], breakage::Insertion::Enlarged);
+        let events = breakage::replace(&mut w, &[c], Insertion::Enlarged);
         assert_eq!(events[0].fragments.len(), 8);
     }
     assert_eq!(w.particles.len(), 20 + 300 * 7);
@@ -218,7 +219,7 @@ fn hardin_potential_drops_by_what_one_breakage_predicts() {
     let rk = w.particles.radius_m[k];
     let before = hardin_potential(&diameters(&w));
     let c = breaks(&w, k, 0.3);
-    breakage::replace(&mut w, &[c], breakage::Insertion::Enlarged);
+    breakage::replace(&mut w, &[c], Insertion::Enlarged);
     let after = hardin_potential(&diameters(&w));
     // Fragment mass fractions s²(r_f/r)²: 0.6 at D/2, 4/15 at D/3, 2/15 at D/6 (each × s):
     // B_p falls by (m_p/M) Σ w_f log₁₀(1 / (s k_f)), whatever the parent's size (above 0.074 mm).
@@ -342,8 +343,7 @@ fn a_fragment_left_squeezed_after_relaxing_is_named_as_such() {
     assert!(text.contains("breakage.d_min_break_m"), "{text}");
 }
 
-const INSERTIONS: [breakage::Insertion; 3] =
-    [breakage::Insertion::Enlarged, breakage::Insertion::Inscribed, breakage::Insertion::Growing];
+const INSERTIONS: [Insertion; 3] = [Insertion::Enlarged, Insertion::Inscribed, Insertion::Growing];
 
 #[test]
 fn every_insertion_conserves_mass_and_momentum_exactly_through_many_breakages() {
@@ -369,7 +369,7 @@ fn every_insertion_conserves_mass_and_momentum_exactly_through_many_breakages() 
             // Eight additions of shares summing to one: a few ulps of the parent's mass.
             assert!((fm / mk - 1.0).abs() < 4.0 * f64::EPSILON, "{insertion:?}: fragments hold {fm} of {mk} kg");
             let fa: f64 = ids.iter().map(|&id| w.particles.radius_m[frag(id)].powi(2)).sum();
-            let area_share = if insertion == breakage::Insertion::Enlarged { 1.0 } else { 5.0 / 6.0 };
+            let area_share = if insertion == Insertion::Enlarged { 1.0 } else { 5.0 / 6.0 };
             assert!((fa / (rk * rk) / area_share - 1.0).abs() < 1e-14, "{insertion:?}: area {}", fa / (rk * rk));
         }
         assert!((mass(&w) / m0 - 1.0).abs() < 1e-13, "{insertion:?}: mass drifted by {:e}", mass(&w) / m0 - 1.0);
@@ -380,7 +380,7 @@ fn every_insertion_conserves_mass_and_momentum_exactly_through_many_breakages() 
 
 /// The die at the study's force law, broken once and relaxed, with `insertion`: the recorder and
 /// the world after a loading stage of `t` s.
-fn die_once(insertion: breakage::Insertion, t: f64) -> (World, Recorder) {
+fn die_once(insertion: Insertion, t: f64) -> (World, Recorder) {
     // d_min above every fragment's diameter: only the parent breaks, however the fragments load.
     let settings = BreakageSettings { insertion, growth_steps: 3000, d_min_break_m: 30e-3, ..die_settings() };
     let mut w = platens(20e-3, pressing(0.05), true, settings);
@@ -393,7 +393,7 @@ fn die_once(insertion: breakage::Insertion, t: f64) -> (World, Recorder) {
 fn growing_fragments_reach_their_mass_conserving_size_at_fixed_mass() {
     // Loaded just past the first breakage (the platen needs ≈ 2 × 15.7 kN / k_n of travel).
     let t = 1.05 * 2.0 * F_STUDY / 3.5e7 / 0.05;
-    let (w, rec) = die_once(breakage::Insertion::Growing, t);
+    let (w, rec) = die_once(Insertion::Growing, t);
     assert_eq!(rec.events.len(), 1, "one breakage");
     let e = &rec.events[0];
     let parent_mass = 1900.0 * std::f64::consts::PI * e.parent_radius_m.powi(2);
@@ -421,7 +421,7 @@ fn growing_fragments_reach_their_mass_conserving_size_at_fixed_mass() {
 #[test]
 fn inscribed_fragments_start_without_overlap_and_stay_denser() {
     let t = 1.05 * 2.0 * F_STUDY / 3.5e7 / 0.05;
-    let (w, rec) = die_once(breakage::Insertion::Inscribed, t);
+    let (w, rec) = die_once(Insertion::Inscribed, t);
     let e = &rec.events[0];
     for f in &e.fragments {
         let k = w.particles.index_of(f.id).unwrap();

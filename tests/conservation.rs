@@ -116,7 +116,7 @@ fn state_is_bit_identical_for_one_and_two_threads() {
             let mut st = stage("deposit", 1.0);
             st.max_steps = Some(steps);
             run(&mut w, &[st], &mut NullSink).unwrap();
-            assert!(w.contacts.pair_count() > 2 * crushdem::contacts::CHUNK, "{} pairs", w.contacts.pair_count());
+            assert!(w.contacts.pair_count() > 2 * crushdem::team::CHUNK, "{} pairs", w.contacts.pair_count());
             if nx > 60 && threads > 1 {
                 let whole = &w.contacts.segments().whole;
                 assert!(whole.contains(&true) && whole.contains(&false), "chunks whole: {whole:?}");

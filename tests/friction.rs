@@ -219,7 +219,7 @@ fn a_breakage_elsewhere_leaves_a_sliding_disc_alone() {
         // One Δt throughout: the fragments would otherwise lower it, and the runs would part there.
         w.time_step.fixed_dt_s = Some(2e-6);
         if crushing {
-            w.breakage = Some(crushdem::breakage::BreakageSettings::study(1));
+            w.breakage = Some(crushdem::criterion::BreakageSettings::study(1));
         }
         let mut track = Track(id, Vec::new(), Vec::new());
         let travel = 2.0 * 1.2 * std::f64::consts::PI * 5.0e6 * 1e-3 / 3.5e7;

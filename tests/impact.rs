@@ -153,7 +153,7 @@ fn undamped_bouncing_conserves_energy_over_many_impacts() {
     let wdt = 0.05;
     w.time_step.fixed_dt_s = Some(wdt / omega);
     crushdem::stages::run(&mut w, &[], &mut NullSink).unwrap();
-    let e0 = crushdem::measure::kinetic_energy_j(&w);
+    let e0 = w.particles.kinetic_energy_j();
     let mut impacts = 0;
     let mut touching = false;
     let mut worst: f64 = 0.0;
@@ -165,7 +165,7 @@ fn undamped_bouncing_conserves_energy_over_many_impacts() {
         }
         touching = now;
         if !now {
-            worst = worst.max((crushdem::measure::kinetic_energy_j(&w) / e0 - 1.0).abs());
+            worst = worst.max((w.particles.kinetic_energy_j() / e0 - 1.0).abs());
         }
     }
     // Leapfrog is symplectic: the energy error between impacts is O((ωΔt)²) and does not grow.

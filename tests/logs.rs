@@ -167,7 +167,7 @@ fn logs_are_bit_identical_for_any_thread_count() {
             r.unwrap();
             (scene.world.contacts.pair_count(), crushdem::team::split_runs() - before)
         });
-        assert!(pairs > crushdem::contacts::CHUNK, "{pairs} candidate pairs: the loop would not split");
+        assert!(pairs > crushdem::team::CHUNK, "{pairs} candidate pairs: the loop would not split");
         assert_eq!(split > 0, threads > 1, "{threads} threads: {split} runs split over the team");
         logs.push(messages(&dir.join("run.mcap")));
     }

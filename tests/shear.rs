@@ -11,7 +11,7 @@ use std::sync::OnceLock;
 use crushdem::boundary::{WallMotion, Walls};
 use crushdem::math::Vec2;
 use crushdem::scene::Scene;
-use crushdem::shear::{add_apparatus, measure, ShearBoxSpec, ShearState};
+use crushdem::shear::{add_apparatus, measure, ShearBox, ShearBoxSpec, ShearState};
 use crushdem::sink::{EventSink, SinkResult};
 use crushdem::stages::{run, Stage};
 use crushdem::world::World;
@@ -36,14 +36,20 @@ struct Recorder {
     created: usize,
     /// Why each stage ended.
     reasons: Vec<crushdem::stages::StopReason>,
+    /// The scene's apparatus (what `measure` reads).
+    sb: Option<ShearBox>,
 }
 
 impl Recorder {
     fn sample(&self, w: &World) -> Sample {
-        Sample { stage: self.stage, state: measure(w).expect("a shear box"), particles: w.particles.len() }
+        Sample {
+            stage: self.stage,
+            state: measure(w, self.sb.as_ref().expect("a shear box")),
+            particles: w.particles.len(),
+        }
     }
     fn check_rings(&mut self, w: &World) {
-        let sb = w.shear.as_ref().unwrap();
+        let sb = self.sb.clone().unwrap();
         let mut below = sb.base_top_y_m;
         for &g in &sb.rings {
             // The inner faces (the flanges are horizontal).
@@ -97,7 +103,7 @@ fn shear(overrides: &[&str]) -> (Scene, World, Recorder) {
     o.extend(overrides.iter().map(|s| s.to_string()));
     let scene = Scene::from_file(&examples().join("shear_small.toml"), &o).unwrap();
     let mut w = scene.world.clone();
-    let mut rec = Recorder { every: 10, ..Default::default() };
+    let mut rec = Recorder { every: 10, sb: scene.shear_box.clone(), ..Default::default() };
     run(&mut w, &scene.stages, &mut rec).unwrap();
     (scene, w, rec)
 }
@@ -132,12 +138,12 @@ fn the_servo_holds_the_vertical_stress_after_consolidation() {
 
 #[test]
 fn the_rings_keep_the_width_and_stack_without_gaps() {
-    let (_, w, rec) = uncrushable();
+    let (scene, w, rec) = uncrushable();
     assert!(rec.width_error_m < 1e-12, "a ring's width changed by {:e} m", rec.width_error_m);
     // The rings are set from the cap's position every step: the stack tiles the zone exactly.
     assert!(rec.stack_error_m < 1e-12, "rings gap or overlap by {:e} m", rec.stack_error_m);
     // No particle left the box: each centre lies between the walls at its height.
-    let sb = w.shear.as_ref().unwrap();
+    let sb = scene.shear_box.as_ref().unwrap();
     for (k, x) in w.particles.x.iter().enumerate() {
         let g = if x.y < sb.base_top_y_m {
             sb.base_ring
@@ -356,21 +362,22 @@ fn a_consolidation_that_cannot_reach_its_stress_in_time_stops_the_run_before_any
     o.push("simple_shear.consolidation.max_time_s = 0.002".into());
     let scene = Scene::from_file(&examples().join("shear_small.toml"), &o).unwrap();
     let mut w = scene.world.clone();
-    let mut rec = Recorder { every: 10, ..Default::default() };
+    let mut rec = Recorder { every: 10, sb: scene.shear_box.clone(), ..Default::default() };
     let e = run(&mut w, &scene.stages, &mut rec).unwrap_err();
     let text = e.to_string();
     assert!(matches!(e, crushdem::world::EngineError::Unsettled { .. }), "{text}");
     assert!(text.contains("consolidate") && text.contains("servo cap"), "{text}");
     // Not one sample of the shear stage: the drive never started.
     assert!(rec.samples.iter().all(|s| s.stage == 0), "the run sheared an unconsolidated specimen");
-    assert!(w.shear.as_ref().unwrap().shear_start_m.is_none());
+    let cap = scene.shear_box.as_ref().unwrap().cap;
+    assert!(w.walls.groups[cap].loading_start_m.is_none());
 }
 
 #[test]
 fn chamfered_ring_ends_stay_closed_outlines_as_the_stack_follows_the_cap() {
     let c = 1e-3;
-    let (_, w, _) = shear(&["simple_shear.ring_end_chamfer_m = 0.001", "simple_shear.target_shear_strain = 0.02"]);
-    let sb = w.shear.as_ref().unwrap();
+    let (scene, w, _) = shear(&["simple_shear.ring_end_chamfer_m = 0.001", "simple_shear.target_shear_strain = 0.02"]);
+    let sb = scene.shear_box.as_ref().unwrap();
     let tol = 1e-12;
     let mut ends_of = Vec::new();
     for &g in &sb.rings {
@@ -404,12 +411,11 @@ fn chamfered_ring_ends_stay_closed_outlines_as_the_stack_follows_the_cap() {
     }
     // Nothing left the box (the chamfers reach only outward).
     for x in &w.particles.x {
-        assert!(x.x > sb_left(&w) - 0.05 && x.x < sb_left(&w) + sb.width_m + 0.05, "a particle at {x:?} left");
+        assert!(x.x > sb_left(&w, sb) - 0.05 && x.x < sb_left(&w, sb) + sb.width_m + 0.05, "a particle at {x:?} left");
     }
 }
 
-fn sb_left(w: &World) -> f64 {
-    let sb = w.shear.as_ref().unwrap();
+fn sb_left(w: &World, sb: &ShearBox) -> f64 {
     w.walls.groups[sb.cap].displacement_m.x.min(0.0)
         + w.walls
             .segments
@@ -435,12 +441,12 @@ fn breakage_finds_what_asking_every_disc_finds_whatever_the_size_law() {
                 let r = 5e-3;
                 let sigma =
                     scale * f_mean / (std::f64::consts::PI * r * crushdem::math::THICKNESS_M) / (1e-3 / r).powf(k);
-                let s = crushdem::breakage::BreakageSettings {
+                let s = crushdem::criterion::BreakageSettings {
                     strength_1mm_pa: sigma,
                     size_exponent: k,
                     d_min_break_m: d_min,
                     anisotropy_threshold: 0.2,
-                    ..crushdem::breakage::BreakageSettings::study(1)
+                    ..crushdem::criterion::BreakageSettings::study(1)
                 };
                 let every: Vec<usize> = (0..w.particles.len())
                     .filter_map(|i| crushdem::breakage::check_one(w, &s, i))
@@ -496,10 +502,10 @@ fn a_crushing_shear_is_bit_identical_on_one_and_two_threads() {
             ];
             let scene = Scene::from_file(&examples().join("shear_small.toml"), &o).unwrap();
             let mut w = scene.world.clone();
-            let mut rec = Recorder { every: 10, ..Default::default() };
+            let mut rec = Recorder { every: 10, sb: scene.shear_box.clone(), ..Default::default() };
             run(&mut w, &scene.stages, &mut rec).unwrap();
             let split = crushdem::team::split_runs() - before;
-            assert!(w.contacts.pair_count() > crushdem::contacts::CHUNK, "{} pairs", w.contacts.pair_count());
+            assert!(w.contacts.pair_count() > crushdem::team::CHUNK, "{} pairs", w.contacts.pair_count());
             assert_eq!(split > 0, threads > 1, "{threads} threads: {split} runs split");
             assert!(rec.created > 0, "nothing broke");
             let p = &w.particles;

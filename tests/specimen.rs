@@ -175,7 +175,7 @@ fn preparation_is_bit_identical_on_one_and_two_threads() {
             let mut scene = Scene::from_file(&fixture("specimen_small.toml"), &sets).unwrap();
             let (_, w) = prepare(&mut scene);
             let split = crushdem::team::split_runs() - before;
-            assert!(w.contacts.pair_count() > crushdem::contacts::CHUNK, "{} pairs", w.contacts.pair_count());
+            assert!(w.contacts.pair_count() > crushdem::team::CHUNK, "{} pairs", w.contacts.pair_count());
             assert_eq!(split > 0, threads > 1, "{threads} threads: {split} runs split");
             let p = &w.particles;
             (0..p.len())

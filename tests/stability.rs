@@ -190,9 +190,9 @@ fn the_largest_disc_breaking_in_a_die_is_survived_or_named() {
             &[(Vec2::new(-r, 0.0), Vec2::new(-r, 3.0 * r)), (Vec2::new(r, 0.0), Vec2::new(r, 3.0 * r))],
         );
         w.verlet.skin_m = 0.2 * r;
-        w.breakage = Some(crushdem::breakage::BreakageSettings {
+        w.breakage = Some(crushdem::criterion::BreakageSettings {
             d_min_break_m: 0.05,
-            ..crushdem::breakage::BreakageSettings::study(1)
+            ..crushdem::criterion::BreakageSettings::study(1)
         });
         w
     };
@@ -249,7 +249,7 @@ fn gas(factor: f64) -> (f64, f64) {
     impl crushdem::sink::EventSink for Energy {
         fn step_done(&mut self, w: &World) -> crushdem::sink::SinkResult {
             if w.step.is_multiple_of(50) {
-                self.0.push(crushdem::measure::kinetic_energy_j(w) + crushdem::measure::stored_energy(w));
+                self.0.push(w.particles.kinetic_energy_j() + crushdem::measure::stored_energy(w));
             }
             Ok(())
         }

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use serde_json::json;
 
 use super::snapshot::{Replay, Replayed, Snapshot};
-use crate::breakage;
+use crate::criterion;
 use crate::events::BreakageEvent;
 use crate::math::{Vec2, THICKNESS_M};
 use crate::plots::{Chart, Disc, Ink, Line, Picture, Series};
@@ -82,7 +82,7 @@ fn point_of(s: &Snapshot, p: usize) -> HistoryPoint {
         sim_time_s: s.sim_time_s,
         shear_strain: s.shear_strain,
         contact_count: s.contact_count(p),
-        anisotropy: breakage::anisotropy(s.touches(p).map(|t| (t.direction, t.normal_n))),
+        anisotropy: criterion::anisotropy(s.touches(p).map(|t| (t.direction, t.normal_n))),
         f_max_n: f_max,
         tensile_stress_pa: f_max / (std::f64::consts::PI * s.radius_m[p] * THICKNESS_M),
         at_break: false,
@@ -114,7 +114,7 @@ pub fn replay_event(log: &Path, which: Which, out_dir: Option<&Path>) -> Result<
         // γ of the last frame before the break (the macro series has it to its own interval).
         shear_strain: last.as_ref().and_then(|s| s.shear_strain),
         contact_count: e.contacts.len(),
-        anisotropy: breakage::anisotropy(e.contacts.iter().map(|c| (Vec2::new(c.nx, c.ny), c.normal_force_n))),
+        anisotropy: criterion::anisotropy(e.contacts.iter().map(|c| (Vec2::new(c.nx, c.ny), c.normal_force_n))),
         f_max_n: f_max,
         tensile_stress_pa: e.tensile_stress_pa,
         at_break: true,

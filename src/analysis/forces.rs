@@ -1,10 +1,10 @@
 //! The breakage criterion's inputs per particle, recomputed from the logged contacts exactly as
-//! the engine computes them (`breakage::anisotropy` on the same contacts in the same order),
+//! the engine computes them (`criterion::anisotropy` on the same contacts in the same order),
 //! and the study's Figure 13: the mean normal contact force of all particles and of the
 //! breakage candidates (A_f above the threshold).
 
 use super::snapshot::Snapshot;
-use crate::breakage;
+use crate::criterion;
 use crate::math::THICKNESS_M;
 
 /// One particle of a frame.
@@ -27,7 +27,7 @@ pub fn particle_states(s: &Snapshot) -> Vec<ParticleState> {
             let (major, _, dir) = s.particle_stress_pa(p).principal();
             ParticleState {
                 contact_count: s.contact_count(p),
-                anisotropy: breakage::anisotropy(s.touches(p).map(|t| (t.direction, t.normal_n))),
+                anisotropy: criterion::anisotropy(s.touches(p).map(|t| (t.direction, t.normal_n))),
                 f_max_n: f_max,
                 tensile_stress_pa: f_max / (std::f64::consts::PI * s.radius_m[p] * THICKNESS_M),
                 major_stress_pa: major,

@@ -12,7 +12,7 @@ use super::fabric::{self, Networks};
 use super::forces::{self, ForceSummary, ParticleState};
 use super::granulometry::Grading;
 use super::snapshot::{Replay, Replayed, Snapshot};
-use crate::breakage::{self, ANISOTROPY_BINS};
+use crate::criterion::{self, ANISOTROPY_BINS};
 use crate::events::BreakageEvent;
 use crate::math::Vec2;
 use crate::plots::{Disc, Ink, Line, Picture};
@@ -129,7 +129,7 @@ impl Pass<'_> {
     }
 
     fn breakage(&mut self, e: &BreakageEvent) -> Result<(), TableError> {
-        let a = breakage::anisotropy(e.contacts.iter().map(|c| (Vec2::new(c.nx, c.ny), c.normal_force_n)));
+        let a = criterion::anisotropy(e.contacts.iter().map(|c| (Vec2::new(c.nx, c.ny), c.normal_force_n)));
         let f_max = e.contacts.iter().fold(0.0f64, |m, c| m.max(c.normal_force_n));
         let close = |x: f64, y: f64| (x - y).abs() <= 1e-12 * x.abs().max(y.abs());
         let ok = close(a, e.anisotropy) && close(f_max, e.f_max_n);
@@ -413,7 +413,7 @@ pub fn rose_picture(id: u64, frames: &[&RoseFrame]) -> Picture {
     let bins = |f: &RoseFrame| {
         let mut b = [0.0f64; ANISOTROPY_BINS];
         for &(n, fnn) in &f.contacts {
-            b[breakage::bin_of(n)] += fnn.abs();
+            b[criterion::bin_of(n)] += fnn.abs();
         }
         b
     };

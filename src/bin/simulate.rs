@@ -15,6 +15,7 @@ use clap::{Parser, ValueEnum};
 use crushdem::log::{Backend, Logger, McapLog, RunInfo};
 use crushdem::measure;
 use crushdem::scene::Scene;
+use crushdem::shear::{describe, measure as measure_shear};
 use crushdem::sink::{EventSink, SinkResult, Tee};
 use crushdem::specimen::{SpecimenCapture, SpecimenReport};
 use crushdem::specimen_file::{self, SPECIMEN_FILE};
@@ -97,6 +98,8 @@ struct Progress {
     /// `--stop-at-step`, and the last step seen.
     stop_at: Option<u64>,
     step: u64,
+    /// The simple-shear apparatus whose state the status lines show.
+    shear_box: Option<crushdem::shear::ShearBox>,
 }
 
 impl Progress {
@@ -144,7 +147,7 @@ impl EventSink for Progress {
             let name = self.stage.as_ref().map_or("", |s| s.name.as_str());
             let rate = (w.step - self.stage_step0) as f64 / self.stage_started.elapsed().as_secs_f64().max(1e-9);
             let shear =
-                crushdem::shear::measure(w).map_or(String::new(), |s| format!("; {}", crushdem::shear::describe(&s)));
+                self.shear_box.as_ref().map_or(String::new(), |sb| format!("; {}", describe(&measure_shear(w, sb))));
             self.say(format!(
                 "  step {} t = {:.4e} s, `{name}` {:.1} %, {} particles, Δt = {:.3e} s, {:.3e} particle-steps/s{shear}",
                 w.step,
@@ -167,8 +170,8 @@ impl EventSink for Progress {
             self.stage_started.elapsed().as_secs_f64(),
             measure::unbalanced_force_ratio(w)
         ));
-        if let Some(state) = crushdem::shear::measure(w) {
-            self.say(format!("    {}", crushdem::shear::describe(&state)));
+        if let Some(sb) = &self.shear_box {
+            self.say(format!("    {}", describe(&measure_shear(w, sb))));
         }
         Ok(())
     }
@@ -280,7 +283,7 @@ fn fresh(args: &Args) -> Result<Setup> {
         let h5 = crushdem::log::hdf5_log::Hdf5Log::create(&run_dir.join("run.h5"), &log_settings).map_err(sink_err)?;
         backends.push(Box::new(h5));
     }
-    let logger = Logger::new(backends, log_settings, info);
+    let logger = Logger::new(backends, log_settings, info).with_shear_box(scene.shear_box.clone());
     let scene_dir =
         args.scene.as_ref().and_then(|p| p.canonicalize().ok()).and_then(|p| p.parent().map(Path::to_path_buf));
     Ok(Setup {
@@ -394,7 +397,7 @@ fn resume(run_dir: &Path, lock: RunLock) -> Result<Setup> {
     let sink_err = |e: crushdem::sink::SinkError| anyhow::anyhow!("{e}");
     let mut mcap = McapLog::create(&next, &settings).map_err(sink_err)?;
     mcap.copy_prefix(&log, ck.logger.stats.messages).map_err(sink_err)?;
-    let mut logger = Logger::new(vec![Box::new(mcap)], settings, info);
+    let mut logger = Logger::new(vec![Box::new(mcap)], settings, info).with_shear_box(scene.shear_box.clone());
     logger.restore(ck.logger);
     note(format!(
         "resuming {} from {} (step {}, stage {}), log rebuilt up to it",
@@ -546,6 +549,7 @@ fn real_main() -> Result<i32> {
         interval_steps: scene.output.progress_interval_steps,
         stop_at: args.stop_at_step,
         step: scene.world.step,
+        shear_box: scene.shear_box.clone(),
     };
 
     let mut capture = scene.specimen.as_ref().map(|p| SpecimenCapture {
@@ -739,8 +743,8 @@ fn summary(
     for (name, f) in measure::wall_forces(w) {
         say(format!("wall `{name}`      force ({:.4e}, {:.4e}) N", f.x, f.y));
     }
-    if let Some(s) = crushdem::shear::measure(w) {
-        say(format!("simple shear    {}", crushdem::shear::describe(&s)));
+    if let Some(sb) = &scene.shear_box {
+        say(format!("simple shear    {}", describe(&measure_shear(w, sb))));
     }
     for n in logs {
         let p = run_dir.join(n);

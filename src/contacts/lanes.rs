@@ -12,9 +12,10 @@
 use std::arch::x86_64::*;
 use std::mem::{offset_of, size_of};
 
-use super::{ForceSummary, PairDamping, PairForce, PairPass, PairRecord, CHUNK};
+use super::{ForceSummary, PairDamping, PairForce, PairPass, PairRecord};
 use crate::contact::KernelParams;
 use crate::math::Vec2;
+use crate::team::CHUNK;
 
 /// Pairs per block: one 512-bit register of `f64`.
 const LANES: usize = 8;
@@ -355,8 +356,8 @@ impl PairPass<'_> {
 
 #[cfg(test)]
 mod tests {
-    use super::super::LawTable;
     use super::*;
+    use crate::contact::LawTable;
     use crate::contact::{ContactLaw, Damping};
     use crate::math::Rng;
 

@@ -49,7 +49,7 @@ pub fn scene_update(w: &World) -> Value {
     let discs = (0..p.len())
         .map(|k| {
             let candidate = threshold.is_some_and(|t| {
-                crate::breakage::anisotropy(w.contacts.contacts_of(k).map(|v| (v.normal, v.normal_n))) > t
+                crate::criterion::anisotropy(w.contacts.contacts_of(k).map(|v| (v.normal, v.normal_n))) > t
             });
             let c = if candidate {
                 color(0.47, 0.67, 0.9, 1.0)

@@ -14,6 +14,7 @@ use crate::boundary::WallMotion;
 use crate::math::Vec2;
 use crate::measure;
 use crate::particles::NO_PARENT;
+use crate::shear::ShearBox;
 use crate::world::World;
 use arrow_schema::SchemaRef;
 use std::sync::OnceLock;
@@ -163,12 +164,12 @@ pub fn walls_batch(w: &World) -> Result<RecordBatch, ArrowError> {
     RecordBatch::try_new(schema_of(2), cols)
 }
 
-/// `/series/macro` at the current step.
-pub fn macro_sample(w: &World, stage_index: u32, stage: &str) -> MacroSample {
+/// `/series/macro` at the current step; the shear columns are those of `shear_box` (null without).
+pub fn macro_sample(w: &World, shear_box: Option<&ShearBox>, stage_index: u32, stage: &str) -> MacroSample {
     let e = &w.energy;
     let stored_j = measure::stored_energy(w);
     let (have, put_in) = measure::energy_balance_of(w, e.kinetic_j, stored_j);
-    let s = crate::shear::measure(w);
+    let s = shear_box.map(|sb| crate::shear::measure(w, sb));
     let of = |f: fn(&crate::shear::ShearState) -> f64| s.as_ref().map(f).filter(|v| v.is_finite());
     MacroSample {
         step: w.step,

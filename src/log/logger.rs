@@ -11,6 +11,7 @@ use super::frames::{contacts_batch, macro_sample, particles_batch, walls_batch};
 use super::records::StageRecord;
 use super::{ChannelSettings, LogSettings, RunEnd, RunInfo, META_ENVIRONMENT, META_RUN, META_RUN_END};
 use crate::events::BreakageEvent;
+use crate::shear::ShearBox;
 use crate::sink::{EventSink, SinkError, SinkResult};
 use crate::stages::{Stage, StageOutcome};
 use crate::world::{EngineError, World};
@@ -97,6 +98,9 @@ pub struct Logger {
     finished: bool,
     pub stats: LogStats,
     checkpoints: Option<CheckpointPlan>,
+    /// The simple-shear apparatus whose measurements the macro series carries (none: those
+    /// columns are null).
+    shear_box: Option<ShearBox>,
 }
 
 /// What the logger must remember across a resume (everything that decides what it writes next).
@@ -135,7 +139,14 @@ impl Logger {
             finished: false,
             stats: LogStats::default(),
             checkpoints: None,
+            shear_box: None,
         }
+    }
+
+    /// The macro series carries the measurements of this simple-shear apparatus.
+    pub fn with_shear_box(mut self, shear_box: Option<ShearBox>) -> Self {
+        self.shear_box = shear_box;
+        self
     }
 
     /// Writes a checkpoint every `plan.interval_steps` steps (between two steps of a stage).
@@ -205,7 +216,8 @@ impl Logger {
             }
             Channel::Walls => self.batch(c, w.time_s, &walls_batch(w).map_err(err)?),
             Channel::Macro => {
-                let v = serde_json::to_value(macro_sample(w, self.stage.0, &self.stage.1)).map_err(err)?;
+                let v = serde_json::to_value(macro_sample(w, self.shear_box.as_ref(), self.stage.0, &self.stage.1))
+                    .map_err(err)?;
                 self.record(c, w.time_s, &v)
             }
             Channel::Scene => self.record(c, w.time_s, &super::foxglove::scene_update(w)),

@@ -390,8 +390,10 @@ pub struct Scene {
     pub output: OutputSettings,
     pub specimen: Option<SpecimenPlan>,
     pub source_specimen: Option<SpecimenSource>,
-    /// The simple-shear apparatus this scene builds (its groups are in `world.shear`).
+    /// The simple-shear apparatus this scene builds: what it was asked for, and where its wall
+    /// groups are in `world.walls` (what its measurements read).
     pub shear: Option<crate::shear::ShearBoxSpec>,
+    pub shear_box: Option<crate::shear::ShearBox>,
 }
 
 pub(super) struct Ctx<'a> {
@@ -817,7 +819,7 @@ fn build(raw: RawScene, file: &str, base_dir: Option<&Path>, toml_text: String) 
                 zero_velocities: s.zero_velocities,
                 breakage: s.breakage,
                 kinetic_damping: s.kinetic_damping,
-                shear_start: false,
+                mark_loading_start: false,
                 radius_growth: match &s.radius_growth {
                     None => None,
                     Some(g) => Some((
@@ -895,14 +897,11 @@ fn build(raw: RawScene, file: &str, base_dir: Option<&Path>, toml_text: String) 
     world.time_step = time_step;
     world.guard = guard;
     world.walls = walls;
-    let shear = shear.map(|(spec, sb)| {
-        world.shear = Some(sb);
-        spec
-    });
+    let (shear, mut shear_box) = shear.unzip();
     for p in new_particles {
         world.add_particle(p);
     }
-    if let Some(sb) = world.shear.as_mut() {
+    if let Some(sb) = shear_box.as_mut() {
         // From the particles' own masses, as every later B_r: the same sum, so an unbroken
         // specimen's B_r is exactly 0.
         let p = &world.particles;
@@ -926,6 +925,7 @@ fn build(raw: RawScene, file: &str, base_dir: Option<&Path>, toml_text: String) 
         specimen,
         source_specimen,
         shear,
+        shear_box,
     })
 }
 
@@ -1105,8 +1105,8 @@ fn particle(
 }
 
 /// `[breakage]` → `BreakageSettings`; defaults are the study's (SPEC §1, §4).
-fn breakage_settings(c: &Ctx, b: &RawBreakage, seed: u64) -> Result<crate::breakage::BreakageSettings, SceneError> {
-    let d = crate::breakage::BreakageSettings::study(seed);
+fn breakage_settings(c: &Ctx, b: &RawBreakage, seed: u64) -> Result<crate::criterion::BreakageSettings, SceneError> {
+    let d = crate::criterion::BreakageSettings::study(seed);
     let whole = |key: &str, v: Option<u64>, default: u64| match v {
         Some(0) => Err(c.invalid(key, 0, "a whole number ≥ 1")),
         Some(n) => Ok(n),
@@ -1120,7 +1120,7 @@ fn breakage_settings(c: &Ctx, b: &RawBreakage, seed: u64) -> Result<crate::break
             "a number in [0, 1) (A_f lies in [1/18, 1])",
         ));
     }
-    use crate::breakage::Insertion;
+    use crate::criterion::Insertion;
     let insertion = match b.insertion.as_deref() {
         None => d.insertion,
         Some(name) => [Insertion::Enlarged, Insertion::Inscribed, Insertion::Growing]
@@ -1131,7 +1131,7 @@ fn breakage_settings(c: &Ctx, b: &RawBreakage, seed: u64) -> Result<crate::break
             })?,
     };
     let r = &b.relaxation;
-    Ok(crate::breakage::BreakageSettings {
+    Ok(crate::criterion::BreakageSettings {
         strength_1mm_pa: c.positive("breakage.strength_1mm_pa", b.strength_1mm_pa.unwrap_or(d.strength_1mm_pa))?,
         size_exponent: c.finite("breakage.size_exponent", b.size_exponent.unwrap_or(d.size_exponent))?,
         anisotropy_threshold: threshold,

@@ -132,7 +132,7 @@ pub fn run_logged(
         ));
     }
     let _ = hdf5;
-    let mut logger = Logger::new(backends, scene.output.log.clone(), info);
+    let mut logger = Logger::new(backends, scene.output.log.clone(), info).with_shear_box(scene.shear_box.clone());
     let r = crushdem::stages::run(&mut scene.world, &scene.stages, &mut logger).map(|_| ());
     (scene, r)
 }
