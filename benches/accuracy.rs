@@ -25,7 +25,7 @@ use crushdem::particles::NewParticle;
 use crushdem::plots::{Chart, Series};
 use crushdem::scene::Scene;
 use crushdem::sink::{EventSink, NullSink, SinkResult};
-use crushdem::stages::Stage;
+use crushdem::stage::Stage;
 use crushdem::world::{Material, TimeStepPolicy, World};
 
 const RHO: f64 = 1900.0;

@@ -11,7 +11,8 @@ use std::time::Duration;
 
 use common::packing;
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use crushdem::log::{Backend, ChannelSettings, LogSettings, Logger, McapLog, RunInfo};
+use crushdem::log::{Backend, Logger, McapLog, RunInfo};
+use crushdem::format::{ChannelSettings, LogSettings};
 use crushdem::sink::{EventSink, NullSink};
 
 fn settings(every: u64) -> LogSettings {
@@ -77,10 +78,10 @@ fn frame_parts(c: &mut Criterion) {
     let w = packing(20_000);
     let mut g = c.benchmark_group("frame_parts");
     g.sample_size(20);
-    g.bench_function("particles_batch", |b| b.iter(|| crushdem::log::frames::particles_batch(&w).unwrap()));
-    g.bench_function("contacts_batch", |b| b.iter(|| crushdem::log::frames::contacts_batch(&w).unwrap()));
-    g.bench_function("macro_sample", |b| b.iter(|| crushdem::log::frames::macro_sample(&w, None, 0, "s")));
-    let batch = crushdem::log::frames::particles_batch(&w).unwrap();
+    g.bench_function("particles_batch", |b| b.iter(|| crushdem::format::frames::particles_batch(&w).unwrap()));
+    g.bench_function("contacts_batch", |b| b.iter(|| crushdem::format::frames::contacts_batch(&w).unwrap()));
+    g.bench_function("macro_sample", |b| b.iter(|| crushdem::format::frames::macro_sample(&w, None, 0, "s")));
+    let batch = crushdem::format::frames::particles_batch(&w).unwrap();
     g.bench_function("ipc_encode_particles", |b| {
         b.iter(|| {
             let mut buf = Vec::new();
@@ -94,7 +95,7 @@ fn frame_parts(c: &mut Criterion) {
     let mut mc = McapLog::create(&dir.join("parts.mcap"), &settings(1)).unwrap();
     g.bench_function("mcap_write_particles", |b| {
         b.iter(|| {
-            mc.batch(crushdem::log::Channel::Particles, 0.0, &batch).unwrap();
+            mc.batch(crushdem::format::Channel::Particles, 0.0, &batch).unwrap();
             mc.flush().unwrap();
         })
     });

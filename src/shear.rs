@@ -15,7 +15,7 @@
 use crate::boundary::{Segment, WallGroup, WallMotion, Walls};
 use crate::math::{Vec2, THICKNESS_M};
 use crate::measure::love_weber_stress_of;
-use crate::stages::{Stage, StageActions, StopWhen};
+use crate::stage::{Stage, StageActions, StopWhen};
 use crate::world::World;
 
 /// Names of the groups, bottom to top (the rings are `ring_1` … `ring_N` between).

@@ -3,7 +3,7 @@
 //! names a file format.
 
 use crate::events::BreakageEvent;
-use crate::stages::{Cursor, Stage, StageOutcome};
+use crate::stage::{Cursor, Stage, StageOutcome};
 use crate::world::{EngineError, World};
 
 pub type SinkError = Box<dyn std::error::Error + Send + Sync>;

@@ -8,7 +8,7 @@ use crate::math::{Rng, Vec2};
 use crate::measure;
 use crate::particles::NewParticle;
 use crate::psd::{self, Grading, Sampler, SamplerKind};
-use crate::stages::{Stage, StageActions, StopWhen};
+use crate::stage::{Stage, StageActions, StopWhen};
 use crate::world::World;
 
 /// Random streams of a specimen (one per purpose, see `Rng::stream`).
@@ -443,7 +443,7 @@ pub fn report(w: &World, spec: &SpecimenSpec, draw: &Draw, first_box_group: usiz
         },
         unbalanced_force_ratio: ufr,
         equilibrated: ufr < spec.equilibrium.unbalanced_force_ratio_below
-            || w.max_overlap_ratio < crate::stages::LOAD_FREE_OVERLAP_RATIO,
+            || w.max_overlap_ratio < crate::stage::LOAD_FREE_OVERLAP_RATIO,
         stress_xx_pa: stress_xx,
         stress_yy_pa: stress_yy,
         d_min_m: d.iter().copied().fold(f64::INFINITY, f64::min),
@@ -499,7 +499,7 @@ impl crate::sink::EventSink for SpecimenCapture {
         w: &World,
         index: usize,
         _stage: &Stage,
-        _outcome: &crate::stages::StageOutcome,
+        _outcome: &crate::stage::StageOutcome,
     ) -> crate::sink::SinkResult {
         if index == self.last_stage {
             let r = report(w, &self.spec, &self.draw, self.first_box_group);

@@ -15,8 +15,8 @@ use parquet::file::properties::WriterProperties;
 use serde_json::Value;
 use sha2::{Digest, Sha256};
 
-use crate::log::frames::particles_batch;
-use crate::log::schema::{arrow_schema, PARTICLES};
+use crate::format::frames::particles_batch;
+use crate::format::schema::{arrow_schema, PARTICLES};
 use crate::math::Vec2;
 use crate::particles::{NewParticle, NO_PARENT};
 use crate::world::World;

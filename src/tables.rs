@@ -14,9 +14,9 @@ use parquet::file::metadata::KeyValue;
 use parquet::file::properties::WriterProperties;
 use serde_json::{json, Value};
 
-use crate::log::records::{batch_from_rows, breakage_rows};
-use crate::log::schema::{self, arrow_schema, FieldSpec};
-use crate::log::{META_ENVIRONMENT, META_RUN, META_RUN_END};
+use crate::format::records::{batch_from_rows, breakage_rows};
+use crate::format::schema::{self, arrow_schema};
+use crate::format::{META_ENVIRONMENT, META_RUN, META_RUN_END};
 use crate::replay::{self, Ending, Entry, Frame, ReplayError};
 
 /// Rows per row group: bounds the writer's memory (~100 bytes a row) and stays large enough
@@ -24,35 +24,6 @@ use crate::replay::{self, Ending, Entry, Frame, ReplayError};
 pub const ROW_GROUP_ROWS: usize = 128 * 1024;
 /// Small-channel rows buffered before they become a batch.
 const ROW_BUFFER: usize = 4096;
-
-/// The tables and their field lists. Bulk channels keep their logged schema.
-pub fn table_fields(name: &str) -> Option<Vec<FieldSpec>> {
-    Some(match name {
-        "particles" => schema::PARTICLES.to_vec(),
-        "contacts" => schema::CONTACTS.to_vec(),
-        "walls" => schema::WALLS.to_vec(),
-        "macro" => schema::MACRO.to_vec(),
-        "stages" => schema::STAGES.to_vec(),
-        "breakage_events" => schema::breakage_events_table(),
-        "breakage_fragments" => schema::breakage_fragments_table(),
-        "breakage_contacts" => schema::breakage_contacts_table(),
-        "run" => schema::RUN.to_vec(),
-        _ => return schema::analysis_tables().into_iter().find(|(n, _)| *n == name).map(|(_, f)| f.to_vec()),
-    })
-}
-
-/// Every table name, in the order `analyze` reports them.
-pub const TABLES: &[&str] = &[
-    "run",
-    "stages",
-    "macro",
-    "particles",
-    "contacts",
-    "walls",
-    "breakage_events",
-    "breakage_fragments",
-    "breakage_contacts",
-];
 
 #[derive(Debug, thiserror::Error)]
 pub enum TableError {
@@ -99,7 +70,7 @@ pub struct TableSet {
 impl TableSet {
     /// The channel tables of a log.
     pub fn new(out_dir: &Path) -> Result<Self, TableError> {
-        Self::owning(out_dir, TABLES.to_vec())
+        Self::owning(out_dir, schema::TABLES.to_vec())
     }
 
     /// The analysis tables (`log::schema::analysis_tables`).
@@ -161,14 +132,14 @@ impl TableSet {
 
     /// Creates an empty table now, so a channel that was on but wrote nothing still has a file.
     pub fn ensure(&mut self, name: &'static str) -> Result<(), TableError> {
-        let fields = table_fields(name).expect("known table");
+        let fields = schema::table_fields(name).expect("known table");
         self.table(name, arrow_schema(&fields)).map(|_| ())
     }
 
     /// Appends a batch under the table's documented schema (the log's own frames carry units
     /// only; the tables carry descriptions too).
     pub fn write_batch(&mut self, name: &'static str, batch: &RecordBatch) -> Result<(), TableError> {
-        let fields = table_fields(name).expect("known table");
+        let fields = schema::table_fields(name).expect("known table");
         let schema = arrow_schema(&fields);
         let path = self.out_dir.join(format!("{name}.parquet"));
         let batch = RecordBatch::try_new(schema.clone(), batch.columns().to_vec())
@@ -192,7 +163,7 @@ impl TableSet {
 
     fn flush_rows(&mut self, name: &'static str) -> Result<(), TableError> {
         let rows = std::mem::take(self.rows.entry(name).or_default());
-        let fields = table_fields(name).expect("known table");
+        let fields = schema::table_fields(name).expect("known table");
         let path = self.out_dir.join(format!("{name}.parquet"));
         let batch = batch_from_rows(&fields, &rows).map_err(|e| TableError::Write { path, reason: e.to_string() })?;
         self.write_batch(name, &batch)

@@ -38,7 +38,7 @@ fn default_scene_runs_and_summarises() {
     let (ok, stdout, stderr) = analyze(&[o]);
     assert!(ok, "{stderr}");
     assert!(stdout.contains("log complete; run completed"), "{stdout}");
-    for t in crushdem::tables::TABLES {
+    for t in crushdem::format::schema::TABLES {
         assert!(out.join(format!("analysis/{t}.parquet")).is_file(), "{t}");
     }
     let (ok, stdout, _) = analyze(&["inspect", o]);

@@ -489,7 +489,7 @@ fn the_foxglove_channel_draws_every_particles_frame_and_changes_no_table() {
         (sch.name.as_str(), sch.encoding.as_str(), ch.message_encoding.as_str()),
         ("foxglove.SceneUpdate", "jsonschema", "json")
     );
-    assert!(&sch.data[..] == crushdem::log::foxglove::SCENE_UPDATE_SCHEMA.as_bytes(), "not Foxglove's schema verbatim");
+    assert!(&sch.data[..] == crushdem::format::foxglove::SCENE_UPDATE_SCHEMA.as_bytes(), "not Foxglove's schema verbatim");
     let scenes: Vec<&(String, u64, Vec<u8>)> = msgs.iter().filter(|m| m.0 == "/foxglove/scene").collect();
     let frames: Vec<&(String, u64, Vec<u8>)> = msgs.iter().filter(|m| m.0 == "/frame/particles").collect();
     assert_eq!(scenes.len(), frames.len());

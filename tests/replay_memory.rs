@@ -10,7 +10,8 @@ use std::sync::atomic::Ordering;
 
 use counting::{NOW, PEAK};
 
-use crushdem::log::{Backend, LogSettings, Logger, McapLog, RunInfo};
+use crushdem::log::{Backend, Logger, McapLog, RunInfo};
+use crushdem::format::LogSettings;
 use crushdem::math::Vec2;
 use crushdem::particles::NewParticle;
 use crushdem::sink::EventSink;
@@ -33,7 +34,7 @@ fn replay_memory_is_bounded_by_a_frame_not_the_log() {
     w.refresh_time_step().unwrap();
     crushdem::stepper::ensure_forces(&mut w).unwrap();
     let settings = LogSettings {
-        particles: Some(crushdem::log::ChannelSettings { interval_steps: 1, at_stage_end: true }),
+        particles: Some(crushdem::format::ChannelSettings { interval_steps: 1, at_stage_end: true }),
         ..LogSettings::default()
     };
     let info = RunInfo {

@@ -7,7 +7,7 @@ mod common;
 use std::path::Path;
 
 use common::{run_logged, scratch, DEPOSITION};
-use crushdem::log::schema::{self, contract_files, fields_of_arrow};
+use crushdem::format::schema::{self, contract_files, fields_of_arrow};
 use serde_json::Value;
 
 fn schemas_dir() -> &'static Path {
@@ -61,7 +61,7 @@ fn written_logs_and_tables_match_the_schema_files() {
     }
     // Parquet: the field lists of the files written.
     let rep = crushdem::tables::write_tables(&dir.join("run.mcap"), &dir.join("analysis")).unwrap();
-    assert_eq!(rep.tables.len(), crushdem::tables::TABLES.len());
+    assert_eq!(rep.tables.len(), crushdem::format::schema::TABLES.len());
     for (name, path, _) in &rep.tables {
         let f = std::fs::File::open(path).unwrap();
         let b = parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder::try_new(f).unwrap();

@@ -13,7 +13,8 @@ use crushdem::math::Vec2;
 use crushdem::scene::Scene;
 use crushdem::shear::{add_apparatus, measure, ShearBox, ShearBoxSpec, ShearState};
 use crushdem::sink::{EventSink, SinkResult};
-use crushdem::stages::{run, Stage};
+use crushdem::stages::run;
+use crushdem::stage::Stage;
 use crushdem::world::World;
 
 /// One recorded sample of a run: stage index, step and the shear state.
@@ -35,7 +36,7 @@ struct Recorder {
     stack_error_m: f64,
     created: usize,
     /// Why each stage ended.
-    reasons: Vec<crushdem::stages::StopReason>,
+    reasons: Vec<crushdem::stage::StopReason>,
     /// The scene's apparatus (what `measure` reads).
     sb: Option<ShearBox>,
 }
@@ -77,7 +78,7 @@ impl EventSink for Recorder {
         }
         Ok(())
     }
-    fn stage_ended(&mut self, w: &World, _i: usize, _s: &Stage, o: &crushdem::stages::StageOutcome) -> SinkResult {
+    fn stage_ended(&mut self, w: &World, _i: usize, _s: &Stage, o: &crushdem::stage::StageOutcome) -> SinkResult {
         self.reasons.push(o.reason.clone());
         let s = self.sample(w);
         self.stage_end.push(s);
@@ -120,7 +121,7 @@ fn the_servo_holds_the_vertical_stress_after_consolidation() {
     let target = scene.shear.as_ref().unwrap().vertical_stress_pa;
     // What can be wrong: the consolidation ended because its criteria held, not at its cap (its
     // criterion is σ_y within 1 %, so σ_y's value at the end is an invariant, not evidence).
-    assert_eq!(rec.reasons[0], crushdem::stages::StopReason::Settled, "consolidation ended at its cap");
+    assert_eq!(rec.reasons[0], crushdem::stage::StopReason::Settled, "consolidation ended at its cap");
     let end = &rec.stage_end[0];
     let dev = (end.state.vertical_stress_pa - target).abs() / target;
     assert!(dev <= 0.02, "σ_y = {:.1} kPa at the end of consolidation", end.state.vertical_stress_pa / 1e3);

@@ -302,7 +302,7 @@ particles = {{ interval_steps = 1000 }}
         run(env!("CARGO_BIN_EXE_simulate"), &[scene_file.to_str().unwrap(), "-o", out.to_str().unwrap(), "--quiet"]);
     assert!(ok, "{stderr}");
     let ins = crushdem::replay::inspect(&out.join("run.mcap")).unwrap();
-    let record = ins.metadata[crushdem::log::META_RUN].get("specimen_source").expect("specimen_source in crushdem.run");
+    let record = ins.metadata[crushdem::format::META_RUN].get("specimen_source").expect("specimen_source in crushdem.run");
     assert!(record.contains(&saved.sha256), "{record}");
 }
 

@@ -133,7 +133,7 @@ fn frictional_packing_at_the_default_step_stays_bounded() {
 /// Runs `st` on `w` with each dashpot scheme (the world is rebuilt by `make`).
 fn both_schemes(
     make: impl Fn() -> World,
-    st: crushdem::stages::Stage,
+    st: crushdem::stage::Stage,
 ) -> Vec<(Dashpot, World, Result<(), EngineError>)> {
     [Dashpot::Explicit, Dashpot::SemiImplicit]
         .into_iter()

@@ -6,7 +6,7 @@ use crushdem::contact::Damping;
 use crushdem::math::{Rng, Vec2};
 use crushdem::measure::{boundary_stress, love_weber_stress, unbalanced_force_ratio, Region};
 use crushdem::sink::NullSink;
-use crushdem::stages::StopWhen;
+use crushdem::stage::StopWhen;
 
 const KN: f64 = 1e6;
 const G: f64 = 9.81;

@@ -322,7 +322,7 @@ impl Iterator for Replay {
                     return Some(Err(e));
                 }
                 Some(Ok(Entry::Metadata { name, values })) => {
-                    if name == crate::log::META_RUN {
+                    if name == crate::format::META_RUN {
                         self.out.push_back(Replayed::Run(values));
                     }
                 }

@@ -11,7 +11,7 @@ use anyhow::Result;
 use clap::{Parser, Subcommand};
 use crushdem::analysis::pass::{self, rose_picture, Analysis, Kept, Options, RoseFrame};
 use crushdem::analysis::{frame_charts, kept_charts, shear_charts, shear_curves, summarize, ShearCurves};
-use crushdem::log::{META_ENVIRONMENT, META_RUN, META_RUN_END};
+use crushdem::format::{META_ENVIRONMENT, META_RUN, META_RUN_END};
 use crushdem::replay::{self, Ending, ReplayError};
 use crushdem::tables;
 

@@ -19,7 +19,7 @@ use crushdem::shear::{describe, measure as measure_shear};
 use crushdem::sink::{EventSink, SinkResult, Tee};
 use crushdem::specimen::{SpecimenCapture, SpecimenReport};
 use crushdem::specimen_file::{self, SPECIMEN_FILE};
-use crushdem::stages::{Stage, StageOutcome};
+use crushdem::stage::{Stage, StageOutcome};
 use crushdem::world::{EngineError, World};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
@@ -78,7 +78,7 @@ struct Setup {
     run_id: String,
     scene_sha: String,
     scene_dir: Option<PathBuf>,
-    resume: Option<crushdem::stages::Cursor>,
+    resume: Option<crushdem::stage::Cursor>,
     /// Held until the process ends.
     lock: RunLock,
 }

@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use super::logger::LoggerState;
-use crate::stages::Cursor;
+use crate::stage::Cursor;
 use crate::world::World;
 
 const MAGIC: &[u8; 16] = b"crushdem.ckpt.1\n";

@@ -16,12 +16,13 @@ use arrow_schema::DataType;
 use hdf5::types::VarLenUnicode;
 use serde_json::Value;
 
-use super::logger::{Backend, Channel};
-use super::records::{batch_from_rows, breakage_rows};
-use super::schema::{
+use super::logger::Backend;
+use crate::format::Channel;
+use crate::format::records::{batch_from_rows, breakage_rows};
+use crate::format::schema::{
     self, hdf5_group as group_name, hdf5_tables as tables_of, FieldSpec, HDF5_FRAME_INDEX as FRAME_INDEX,
 };
-use super::LogSettings;
+use crate::format::LogSettings;
 use crate::sink::{SinkError, SinkResult};
 
 /// Rows of a small channel collected before they are appended (one HDF5 call per column).

@@ -7,64 +7,16 @@ use std::collections::BTreeMap;
 use arrow_array::RecordBatch;
 use serde_json::Value;
 
-use super::frames::{contacts_batch, macro_sample, particles_batch, walls_batch};
-use super::records::StageRecord;
-use super::{ChannelSettings, LogSettings, RunEnd, RunInfo, META_ENVIRONMENT, META_RUN, META_RUN_END};
+use crate::format::frames::{contacts_batch, macro_sample, particles_batch, walls_batch};
+use crate::format::records::StageRecord;
+use super::{RunEnd, RunInfo};
+use crate::format::{ChannelSettings, LogSettings, META_ENVIRONMENT, META_RUN, META_RUN_END};
 use crate::events::BreakageEvent;
+use crate::format::Channel;
 use crate::shear::ShearBox;
 use crate::sink::{EventSink, SinkError, SinkResult};
-use crate::stages::{Stage, StageOutcome};
+use crate::stage::{Stage, StageOutcome};
 use crate::world::{EngineError, World};
-
-/// The log's channels.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
-pub enum Channel {
-    Particles,
-    Contacts,
-    Walls,
-    Macro,
-    Stage,
-    Breakage,
-    /// `foxglove.SceneUpdate` (MCAP only; HDF5 has no such table).
-    Scene,
-}
-
-impl Channel {
-    pub fn topic(self) -> &'static str {
-        use super::topic::*;
-        match self {
-            Channel::Particles => PARTICLES,
-            Channel::Contacts => CONTACTS,
-            Channel::Walls => WALLS,
-            Channel::Macro => MACRO,
-            Channel::Stage => STAGE,
-            Channel::Breakage => BREAKAGE,
-            Channel::Scene => SCENE,
-        }
-    }
-    pub fn of_topic(topic: &str) -> Option<Channel> {
-        use Channel::*;
-        [Particles, Contacts, Walls, Macro, Stage, Breakage, Scene].into_iter().find(|c| c.topic() == topic)
-    }
-    /// Channels a backend must be ready for under these settings.
-    pub fn enabled(settings: &LogSettings) -> Vec<Channel> {
-        let mut v = Vec::new();
-        for (c, on) in [
-            (Channel::Particles, settings.particles.is_some()),
-            (Channel::Contacts, settings.contacts.is_some()),
-            (Channel::Walls, settings.walls.is_some()),
-            (Channel::Macro, settings.macro_series.is_some()),
-            (Channel::Stage, true),
-            (Channel::Breakage, settings.breakage),
-            (Channel::Scene, settings.foxglove.is_some()),
-        ] {
-            if on {
-                v.push(c);
-            }
-        }
-        v
-    }
-}
 
 /// A file format. Bulk frames arrive as record batches, small channels as JSON values.
 pub trait Backend {
@@ -220,7 +172,7 @@ impl Logger {
                     .map_err(err)?;
                 self.record(c, w.time_s, &v)
             }
-            Channel::Scene => self.record(c, w.time_s, &super::foxglove::scene_update(w)),
+            Channel::Scene => self.record(c, w.time_s, &crate::format::foxglove::scene_update(w)),
             Channel::Stage | Channel::Breakage => Ok(()),
         }
     }
@@ -286,7 +238,7 @@ impl EventSink for Logger {
         Ok(())
     }
 
-    fn between_steps(&mut self, w: &World, at: &crate::stages::Cursor) -> SinkResult {
+    fn between_steps(&mut self, w: &World, at: &crate::stage::Cursor) -> SinkResult {
         let Some(plan) = &self.checkpoints else { return Ok(()) };
         if w.step == 0 || !w.step.is_multiple_of(plan.interval_steps) || plan.last_step == Some(w.step) {
             return Ok(());

@@ -15,9 +15,10 @@ use mcap::records::{MessageHeader, Metadata};
 use mcap::{Compression, WriteOptions, Writer};
 use serde_json::Value;
 
-use super::logger::{Backend, Channel};
-use super::schema::{self, field_table_json, json_schema, FieldSpec};
-use super::{log_time_ns, LogSettings, ARROW_ENCODING, ARROW_SCHEMA_ENCODING};
+use super::logger::Backend;
+use crate::format::Channel;
+use crate::format::schema::{self, field_table_json};
+use crate::format::{log_time_ns, LogSettings, ARROW_ENCODING, ARROW_SCHEMA_ENCODING};
 use crate::sink::{SinkError, SinkResult};
 
 /// The simulation thread only builds the frames; Arrow IPC encoding, compression and file
@@ -70,27 +71,6 @@ fn err(e: impl std::error::Error + Send + Sync + 'static) -> SinkError {
     chain(&e).into()
 }
 
-/// The JSON Schema of a small channel.
-pub fn json_channel_schema(c: Channel) -> Value {
-    match c {
-        Channel::Macro => json_schema("crushdem.macro", schema::MACRO),
-        Channel::Stage => json_schema("crushdem.stage", schema::STAGES),
-        Channel::Breakage => schema::breakage_json_schema(),
-        Channel::Scene => serde_json::from_str(super::foxglove::SCENE_UPDATE_SCHEMA).expect("shipped schema is JSON"),
-        _ => Value::Null,
-    }
-}
-
-/// The field list of a bulk channel.
-pub fn bulk_fields(c: Channel) -> Option<&'static [FieldSpec]> {
-    match c {
-        Channel::Particles => Some(schema::PARTICLES),
-        Channel::Contacts => Some(schema::CONTACTS),
-        Channel::Walls => Some(schema::WALLS),
-        _ => None,
-    }
-}
-
 /// What a log file holds, finished or not: its run id (from the `crushdem.run` record) and how
 /// many messages read back before its end or its first damage (the prefix a resume can use).
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
@@ -106,7 +86,7 @@ pub fn probe(path: &Path) -> LogProbe {
     let Ok(reader) = crate::replay::McapReader::open_raw(path) else { return p };
     for e in reader {
         match e {
-            Ok(Entry::Metadata { name, values }) if name == super::META_RUN => p.run_id = values.get("run_id").cloned(),
+            Ok(Entry::Metadata { name, values }) if name == crate::format::META_RUN => p.run_id = values.get("run_id").cloned(),
             Ok(Entry::Raw { .. }) => p.messages += 1,
             Ok(_) => {}
             Err(_) => break,
@@ -133,18 +113,18 @@ impl McapLog {
         let mut ids = [None; 7];
         for c in Channel::enabled(settings) {
             let t = c.topic();
-            let id = if let Some(fields) = bulk_fields(c) {
+            let id = if let Some(fields) = schema::bulk_fields(c) {
                 let name = format!("crushdem{}", t.replace('/', "."));
                 let desc = field_table_json(&name, ARROW_ENCODING, fields).to_string();
                 let sid = out.add_schema(&name, ARROW_SCHEMA_ENCODING, desc.as_bytes()).map_err(werr)?;
                 out.add_channel(sid, t, ARROW_ENCODING, &BTreeMap::new()).map_err(werr)?
             } else if c == Channel::Scene {
                 // Foxglove's own schema, byte for byte.
-                let sch = super::foxglove::SCENE_UPDATE_SCHEMA.as_bytes();
+                let sch = crate::format::foxglove::SCENE_UPDATE_SCHEMA.as_bytes();
                 let sid = out.add_schema("foxglove.SceneUpdate", "jsonschema", sch).map_err(werr)?;
                 out.add_channel(sid, t, "json", &BTreeMap::new()).map_err(werr)?
             } else {
-                let s = json_channel_schema(c);
+                let s = schema::json_channel_schema(c);
                 let name = s["title"].as_str().unwrap_or(t).to_string();
                 let sid = out.add_schema(&name, "jsonschema", s.to_string().as_bytes()).map_err(werr)?;
                 out.add_channel(sid, t, "json", &BTreeMap::new()).map_err(werr)?

@@ -12,9 +12,9 @@ use hdf5::types::VarLenUnicode;
 use serde_json::{json, Value};
 
 use super::{Ending, Entry, Frame, LogReader, ReplayError};
-use crate::log::logger::Channel;
-use crate::log::schema::hdf5_group as group_name;
-use crate::log::schema::{self, arrow_schema, FieldSpec, FieldType};
+use crate::format::Channel;
+use crate::format::schema::hdf5_group as group_name;
+use crate::format::schema::{self, arrow_schema, FieldSpec, FieldType};
 
 const BLOCK_ROWS: usize = 4096;
 
@@ -121,7 +121,7 @@ impl Hdf5Reader {
         let file = hdf5::File::open(path).map_err(&e)?;
         let mut metadata = VecDeque::new();
         if let Ok(md) = file.group("metadata") {
-            for name in [crate::log::META_RUN, crate::log::META_ENVIRONMENT, crate::log::META_RUN_END] {
+            for name in [crate::format::META_RUN, crate::format::META_ENVIRONMENT, crate::format::META_RUN_END] {
                 let Ok(g) = md.group(name) else { continue };
                 let mut values = std::collections::BTreeMap::new();
                 for a in g.attr_names().map_err(&e)? {

@@ -13,7 +13,7 @@ use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOp
 use mcap::McapError;
 
 use super::{Ending, Entry, Frame, LogReader, ReplayError};
-use crate::log::topic;
+use crate::format::topic;
 
 /// Largest read handed to the linear reader at once: a corrupt length cannot make us allocate
 /// more than the file holds.

@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 use arrow_array::RecordBatch;
 
 use crate::events::BreakageEvent;
-use crate::log::records::{MacroSample, StageRecord};
+use crate::format::records::{MacroSample, StageRecord};
 
 pub use mcap_read::McapReader;
 
@@ -29,7 +29,7 @@ pub enum Frame {
 
 impl Frame {
     pub fn topic(&self) -> &'static str {
-        use crate::log::topic::*;
+        use crate::format::topic::*;
         match self {
             Frame::Particles(_) => PARTICLES,
             Frame::Contacts(_) => CONTACTS,
@@ -220,7 +220,7 @@ impl Iterator for RunRecordFirst {
             return item;
         }
         let topic = match &item {
-            Some(Ok(Entry::Metadata { name, .. })) if name == crate::log::META_RUN => {
+            Some(Ok(Entry::Metadata { name, .. })) if name == crate::format::META_RUN => {
                 self.seen_run = true;
                 return item;
             }
@@ -276,7 +276,7 @@ pub struct Inspection {
 impl Inspection {
     /// Complete means: the file's summary and footer are there and the run wrote its end record.
     pub fn is_complete(&self) -> bool {
-        self.ending == Ending::Complete && self.metadata.contains_key(crate::log::META_RUN_END) && self.error.is_none()
+        self.ending == Ending::Complete && self.metadata.contains_key(crate::format::META_RUN_END) && self.error.is_none()
     }
     pub fn steps(&self) -> Option<(u64, u64)> {
         let v = self.channels.values();
@@ -332,7 +332,7 @@ pub fn inspect(path: &Path) -> Result<Inspection, ReplayError> {
     }
     // Another tool's file: what it holds is counted above, why it is no crushdem log said here.
     let ending = r.ending();
-    if !metadata.contains_key(crate::log::META_RUN) && (!channels.is_empty() || ending == Ending::Complete) {
+    if !metadata.contains_key(crate::format::META_RUN) && (!channels.is_empty() || ending == Ending::Complete) {
         let first = first_topic.as_deref();
         let others: Vec<String> = metadata.keys().cloned().collect();
         error = Some(not_crushdem(&file, format, first, &others).to_string());

@@ -11,11 +11,11 @@ use serde::Deserialize;
 use crate::boundary::{Segment, WallGroup, WallMotion};
 use crate::contact::{ContactLaw, Damping};
 use crate::integrate::Dashpot;
-use crate::log::{ChannelSettings, LogSettings};
+use crate::format::{ChannelSettings, LogSettings};
 use crate::math::{Rng, Vec2};
 use crate::particles::NewParticle;
 use crate::specimen::{Draw, SpecimenSpec};
-use crate::stages::{Stage, StageActions, StopWhen};
+use crate::stage::{Stage, StageActions, StopWhen};
 use crate::world::{GuardSettings, Material, TimeStepPolicy, World};
 
 /// The scene format this build reads.

@@ -5,7 +5,7 @@ use crushdem::boundary::{Segment, WallGroup, WallMotion};
 use crushdem::contact::{ContactLaw, Damping};
 use crushdem::math::Vec2;
 use crushdem::particles::NewParticle;
-use crushdem::stages::{Stage, StageActions, StopWhen};
+use crushdem::stage::{Stage, StageActions, StopWhen};
 use crushdem::world::{Material, World};
 
 pub const RHO: f64 = 1900.0;

@@ -621,7 +621,7 @@ pub fn fields_of_arrow(schema: &Schema) -> Vec<Value> {
 
 // ------------------------------------------------------------------ HDF5 layout
 
-use super::logger::Channel;
+use super::Channel;
 
 /// HDF5 group of a channel (the last part of its topic; breakage holds three tables).
 pub fn hdf5_group(c: Channel) -> &'static str {
@@ -699,6 +699,56 @@ fn hdf5_table_json(path: &str, fields: &[FieldSpec]) -> Value {
     })
 }
 
+/// The JSON Schema of a small channel.
+pub fn json_channel_schema(c: Channel) -> Value {
+    match c {
+        Channel::Macro => json_schema("crushdem.macro", MACRO),
+        Channel::Stage => json_schema("crushdem.stage", STAGES),
+        Channel::Breakage => breakage_json_schema(),
+        Channel::Scene => serde_json::from_str(super::foxglove::SCENE_UPDATE_SCHEMA).expect("shipped schema is JSON"),
+        _ => Value::Null,
+    }
+}
+
+/// The field list of a bulk channel.
+pub fn bulk_fields(c: Channel) -> Option<&'static [FieldSpec]> {
+    match c {
+        Channel::Particles => Some(PARTICLES),
+        Channel::Contacts => Some(CONTACTS),
+        Channel::Walls => Some(WALLS),
+        _ => None,
+    }
+}
+
+/// The tables and their field lists. Bulk channels keep their logged schema.
+pub fn table_fields(name: &str) -> Option<Vec<FieldSpec>> {
+    Some(match name {
+        "particles" => PARTICLES.to_vec(),
+        "contacts" => CONTACTS.to_vec(),
+        "walls" => WALLS.to_vec(),
+        "macro" => MACRO.to_vec(),
+        "stages" => STAGES.to_vec(),
+        "breakage_events" => breakage_events_table(),
+        "breakage_fragments" => breakage_fragments_table(),
+        "breakage_contacts" => breakage_contacts_table(),
+        "run" => RUN.to_vec(),
+        _ => return analysis_tables().into_iter().find(|(n, _)| *n == name).map(|(_, f)| f.to_vec()),
+    })
+}
+
+/// Every table name, in the order `analyze` reports them.
+pub const TABLES: &[&str] = &[
+    "run",
+    "stages",
+    "macro",
+    "particles",
+    "contacts",
+    "walls",
+    "breakage_events",
+    "breakage_fragments",
+    "breakage_contacts",
+];
+
 /// Every file of `schemas/` as the code defines it: (path under `schemas/`, contents).
 pub fn contract_files() -> Vec<(String, String)> {
     let pretty = |v: &Value| serde_json::to_string_pretty(v).expect("json") + "\n";
@@ -715,11 +765,11 @@ pub fn contract_files() -> Vec<(String, String)> {
     for c in channels {
         let t = c.topic();
         let file = format!("mcap/{}.json", t.trim_start_matches('/').replace('/', "."));
-        let v = match super::mcap_log::bulk_fields(c) {
+        let v = match bulk_fields(c) {
             Some(fields) => {
                 field_table_json(&format!("crushdem{}", t.replace('/', ".")), super::ARROW_ENCODING, fields)
             }
-            None => super::mcap_log::json_channel_schema(c),
+            None => json_channel_schema(c),
         };
         out.push((file, pretty(&v)));
         if c == Channel::Scene {
@@ -732,8 +782,8 @@ pub fn contract_files() -> Vec<(String, String)> {
         let v = json!({ "group": format!("/{}", hdf5_group(c)), "schema_version": SCHEMA_VERSION, "tables": tables });
         out.push((format!("hdf5/{}.json", hdf5_group(c)), pretty(&v)));
     }
-    for name in crate::tables::TABLES {
-        let fields = crate::tables::table_fields(name).expect("known table");
+    for name in TABLES {
+        let fields = table_fields(name).expect("known table");
         out.push((format!("parquet/{name}.json"), pretty(&field_table_json(name, "parquet", &fields))));
     }
     for (name, fields) in analysis_tables() {
@@ -777,9 +827,9 @@ pub fn table_summary(name: &str) -> (&'static str, &'static str) {
 
 /// Every table page of `docs/tables/` as the code defines it: (file name, Markdown).
 pub fn table_pages() -> Vec<(String, String)> {
-    let mut all: Vec<(String, Vec<FieldSpec>, bool)> = crate::tables::TABLES
+    let mut all: Vec<(String, Vec<FieldSpec>, bool)> = TABLES
         .iter()
-        .map(|n| (n.to_string(), crate::tables::table_fields(n).expect("known table"), false))
+        .map(|n| (n.to_string(), table_fields(n).expect("known table"), false))
         .collect();
     all.extend(analysis_tables().into_iter().map(|(n, f)| (n.to_string(), f.to_vec(), true)));
     let mut index = String::from(
