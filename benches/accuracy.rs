@@ -17,16 +17,16 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use crushdem::boundary::{Segment, WallGroup, WallMotion};
-use crushdem::contact::{ContactLaw, Damping};
-use crushdem::integrate::Dashpot;
-use crushdem::math::Vec2;
-use crushdem::particles::NewParticle;
-use crushdem::plots::{Chart, Series};
-use crushdem::scene::Scene;
-use crushdem::sink::{EventSink, NullSink, SinkResult};
-use crushdem::stage::Stage;
-use crushdem::world::{Material, TimeStepPolicy, World};
+use crushdem::analysis::plots::{Chart, Series};
+use crushdem::engine::boundary::{Segment, WallGroup, WallMotion};
+use crushdem::engine::contact::{ContactLaw, Damping};
+use crushdem::engine::integrate::Dashpot;
+use crushdem::engine::math::Vec2;
+use crushdem::engine::particles::NewParticle;
+use crushdem::engine::sink::{EventSink, NullSink, SinkResult};
+use crushdem::engine::stage::Stage;
+use crushdem::engine::world::{Material, TimeStepPolicy, World};
+use crushdem::io::scene::Scene;
 
 const RHO: f64 = 1900.0;
 const FACTORS: [f64; 7] = [0.05, 0.1, 0.2, 0.35, 0.5, 0.7, 0.9];
@@ -98,7 +98,7 @@ fn run_until_apart(w: &mut World, apart: impl Fn(&World) -> bool) -> u64 {
     (w.energy.initial_kinetic_j, w.energy.kinetic_j, w.energy.input_bound_j) = (ke, ke, ke);
     let (mut touched, mut in_contact) = (false, 0u64);
     for _ in 0..50_000_000u64 {
-        crushdem::stepper::step(w).expect("a single contact is stable at these factors");
+        crushdem::engine::stepper::step(w).expect("a single contact is stable at these factors");
         let active = w.contacts.record.iter().chain(&w.contacts.wrecord).any(|r| r.active);
         touched |= active;
         in_contact += u64::from(active);
@@ -111,7 +111,7 @@ fn run_until_apart(w: &mut World, apart: impl Fn(&World) -> bool) -> u64 {
 
 /// e of the unclipped linear spring–dashpot: exp(−ζπ/√(1−ζ²)), zero when over-damped.
 fn analytic_e(r: f64) -> (f64, f64) {
-    let m = RHO * std::f64::consts::PI * r * r * crushdem::math::THICKNESS_M;
+    let m = RHO * std::f64::consts::PI * r * r * crushdem::engine::math::THICKNESS_M;
     let reduced = 0.5 * m;
     let zeta = 2.7e3 / (2.0 * (3.5e7 * reduced).sqrt());
     let e = if zeta < 1.0 { (-zeta * std::f64::consts::PI / (1.0 - zeta * zeta).sqrt()).exp() } else { 0.0 };
@@ -188,7 +188,7 @@ struct Curves {
     gamma: Vec<f64>,
     values: [Vec<f64>; 3],
     breakages: usize,
-    shear_box: Option<crushdem::shear::ShearBox>,
+    shear_box: Option<crushdem::lab::shear::ShearBox>,
 }
 
 impl EventSink for Curves {
@@ -199,7 +199,7 @@ impl EventSink for Curves {
     }
     fn step_done(&mut self, w: &World) -> SinkResult {
         if self.shearing && w.step.is_multiple_of(self.every) {
-            let s = crushdem::shear::measure(w, self.shear_box.as_ref().expect("a shear box"));
+            let s = crushdem::lab::shear::measure(w, self.shear_box.as_ref().expect("a shear box"));
             self.gamma.push(s.shear_strain.unwrap_or(0.0));
             self.values[0].push(s.shear_stress_top_pa / s.vertical_stress_pa);
             self.values[1].push(s.volumetric_strain.unwrap_or(0.0));
@@ -207,7 +207,7 @@ impl EventSink for Curves {
         }
         Ok(())
     }
-    fn breakage(&mut self, _w: &World, _e: &crushdem::events::BreakageEvent) -> SinkResult {
+    fn breakage(&mut self, _w: &World, _e: &crushdem::engine::events::BreakageEvent) -> SinkResult {
         self.breakages += 1;
         Ok(())
     }
@@ -246,10 +246,10 @@ fn specimen(seed: u64, dir: &Path) -> PathBuf {
     let o = [format!("seed={seed}")];
     let scene = Scene::from_file(&repo().join("examples/shear_small_specimen.toml"), &o).expect("specimen scene");
     let mut w = scene.world;
-    crushdem::stages::run(&mut w, &scene.stages, &mut NullSink).expect("specimen");
+    crushdem::engine::stages::run(&mut w, &scene.stages, &mut NullSink).expect("specimen");
     let path = dir.join(format!("specimen_seed{seed}.parquet"));
     let provenance = serde_json::json!({ "spec": scene.specimen.unwrap().spec.describe() });
-    crushdem::specimen_file::write(&path, &w, &provenance).expect("write specimen");
+    crushdem::io::specimen_file::write(&path, &w, &provenance).expect("write specimen");
     path
 }
 
@@ -266,11 +266,11 @@ fn shear(specimen: &Path, seed: u64, overrides: &[String]) -> RunResult {
     let mut w = scene.world.clone();
     let mut c = Curves { shear_box: scene.shear_box.clone(), ..Default::default() };
     let t = Instant::now();
-    crushdem::stages::run(&mut w, &scene.stages, &mut c).expect("the small shear runs");
+    crushdem::engine::stages::run(&mut w, &scene.stages, &mut c).expect("the small shear runs");
     let wall_s = t.elapsed().as_secs_f64();
     let g = grid();
     let curves = [0, 1, 2].map(|q| g.iter().map(|&x| at(&c.gamma, &c.values[q], x)).collect());
-    let (have, put_in) = crushdem::measure::energy_balance(&w);
+    let (have, put_in) = crushdem::engine::measure::energy_balance(&w);
     RunResult { curves, wall_s, dt_s: w.dt_s, steps: w.step, breakages: c.breakages, balance: (have - put_in) / put_in }
 }
 
@@ -438,7 +438,7 @@ fn pareto(points: &[(String, f64, f64)], seeds: f64, out: &Path) {
         log_x: true,
         series,
     };
-    crushdem::plots::write(&chart, &out.join("pareto")).expect("write the Pareto plot");
+    crushdem::analysis::plots::write(&chart, &out.join("pareto")).expect("write the Pareto plot");
 }
 
 /// Redraws the Pareto plot from `shear.csv` (a restyle without rerunning the study).

@@ -24,10 +24,10 @@ fn main() {
     write_lammps(&w, &dir);
 
     // One warm-up step, then the timed steps.
-    crushdem::stepper::step(&mut w).expect("step");
+    crushdem::engine::stepper::step(&mut w).expect("step");
     let t = Instant::now();
     for _ in 0..STEPS {
-        crushdem::stepper::step(&mut w).expect("step");
+        crushdem::engine::stepper::step(&mut w).expect("step");
     }
     let ours = (n as f64 * STEPS as f64) / t.elapsed().as_secs_f64();
     println!(
@@ -59,14 +59,14 @@ fn main() {
 }
 
 /// `packing.data` (atom_style sphere, with velocities and spins) and `in.packing`.
-fn write_lammps(w: &crushdem::world::World, dir: &std::path::Path) {
+fn write_lammps(w: &crushdem::engine::world::World, dir: &std::path::Path) {
     let p = &w.particles;
     let (mut lo, mut hi) =
-        (crushdem::math::Vec2::new(f64::MAX, f64::MAX), crushdem::math::Vec2::new(f64::MIN, f64::MIN));
+        (crushdem::engine::math::Vec2::new(f64::MAX, f64::MAX), crushdem::engine::math::Vec2::new(f64::MIN, f64::MIN));
     for s in &w.walls.segments {
         for q in [s.a, s.b] {
-            lo = crushdem::math::Vec2::new(lo.x.min(q.x), lo.y.min(q.y));
-            hi = crushdem::math::Vec2::new(hi.x.max(q.x), hi.y.max(q.y));
+            lo = crushdem::engine::math::Vec2::new(lo.x.min(q.x), lo.y.min(q.y));
+            hi = crushdem::engine::math::Vec2::new(hi.x.max(q.x), hi.y.max(q.y));
         }
     }
     let mut d = String::new();
@@ -86,8 +86,10 @@ fn write_lammps(w: &crushdem::world::World, dir: &std::path::Path) {
     let m = &w.materials[0];
     let law = &m.law;
     let (eta_n, eta_t) = match law.damping {
-        crushdem::contact::Damping::Constant { normal_n_s_m, tangential_n_s_m } => (normal_n_s_m, tangential_n_s_m),
-        crushdem::contact::Damping::Ratio { .. } => panic!("the bench packing uses constant dashpots"),
+        crushdem::engine::contact::Damping::Constant { normal_n_s_m, tangential_n_s_m } => {
+            (normal_n_s_m, tangential_n_s_m)
+        }
+        crushdem::engine::contact::Damping::Ratio { .. } => panic!("the bench packing uses constant dashpots"),
     };
     let model = format!(
         "hooke {:e} {:e} tangential linear_history {:e} {} {} damping velocity",

@@ -11,9 +11,9 @@ use std::time::Duration;
 
 use common::packing;
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use crushdem::log::{Backend, Logger, McapLog, RunInfo};
-use crushdem::format::{ChannelSettings, LogSettings};
-use crushdem::sink::{EventSink, NullSink};
+use crushdem::engine::sink::{EventSink, NullSink};
+use crushdem::io::format::{ChannelSettings, LogSettings};
+use crushdem::io::log::{Backend, Logger, McapLog, RunInfo};
 
 fn settings(every: u64) -> LogSettings {
     let ch = Some(ChannelSettings { interval_steps: every, at_stage_end: true });
@@ -49,7 +49,7 @@ fn log_cost(c: &mut Criterion) {
         g.bench_with_input(BenchmarkId::new("none", n), &n, |b, _| {
             b.iter(|| {
                 for _ in 0..100 {
-                    crushdem::stepper::step(&mut w).unwrap();
+                    crushdem::engine::stepper::step(&mut w).unwrap();
                     NullSink.step_done(&w).unwrap();
                 }
             })
@@ -60,7 +60,7 @@ fn log_cost(c: &mut Criterion) {
         g.bench_with_input(BenchmarkId::new("every_100", n), &n, |b, _| {
             b.iter(|| {
                 for _ in 0..100 {
-                    crushdem::stepper::step(&mut w).unwrap();
+                    crushdem::engine::stepper::step(&mut w).unwrap();
                     log.step_done(&w).unwrap();
                 }
             })
@@ -78,10 +78,10 @@ fn frame_parts(c: &mut Criterion) {
     let w = packing(20_000);
     let mut g = c.benchmark_group("frame_parts");
     g.sample_size(20);
-    g.bench_function("particles_batch", |b| b.iter(|| crushdem::format::frames::particles_batch(&w).unwrap()));
-    g.bench_function("contacts_batch", |b| b.iter(|| crushdem::format::frames::contacts_batch(&w).unwrap()));
-    g.bench_function("macro_sample", |b| b.iter(|| crushdem::format::frames::macro_sample(&w, None, 0, "s")));
-    let batch = crushdem::format::frames::particles_batch(&w).unwrap();
+    g.bench_function("particles_batch", |b| b.iter(|| crushdem::io::format::frames::particles_batch(&w).unwrap()));
+    g.bench_function("contacts_batch", |b| b.iter(|| crushdem::io::format::frames::contacts_batch(&w).unwrap()));
+    g.bench_function("macro_sample", |b| b.iter(|| crushdem::io::format::frames::macro_sample(&w, None, 0, "s")));
+    let batch = crushdem::io::format::frames::particles_batch(&w).unwrap();
     g.bench_function("ipc_encode_particles", |b| {
         b.iter(|| {
             let mut buf = Vec::new();
@@ -95,7 +95,7 @@ fn frame_parts(c: &mut Criterion) {
     let mut mc = McapLog::create(&dir.join("parts.mcap"), &settings(1)).unwrap();
     g.bench_function("mcap_write_particles", |b| {
         b.iter(|| {
-            mc.batch(crushdem::format::Channel::Particles, 0.0, &batch).unwrap();
+            mc.batch(crushdem::io::format::Channel::Particles, 0.0, &batch).unwrap();
             mc.flush().unwrap();
         })
     });
@@ -109,11 +109,11 @@ fn replay(c: &mut Criterion) {
     let mut log = logger(&dir.join("run.mcap"), 1);
     log.run_started(&w).unwrap();
     for _ in 0..30 {
-        crushdem::stepper::step(&mut w).unwrap();
+        crushdem::engine::stepper::step(&mut w).unwrap();
         log.step_done(&w).unwrap();
     }
     log.run_ended(&w, Ok(())).unwrap();
-    let rep = crushdem::tables::write_tables(&dir, &dir.join("analysis")).unwrap();
+    let rep = crushdem::io::tables::write_tables(&dir, &dir.join("analysis")).unwrap();
     eprintln!(
         "replay log: {:.1} MB on disk, {:.1} MB of frames",
         rep.bytes_read as f64 / 1e6,
@@ -125,14 +125,14 @@ fn replay(c: &mut Criterion) {
     g.bench_function("read", |b| {
         b.iter(|| {
             let mut n = 0;
-            for e in crushdem::replay::open(&dir).unwrap() {
+            for e in crushdem::io::replay::open(&dir).unwrap() {
                 e.unwrap();
                 n += 1;
             }
             n
         })
     });
-    g.bench_function("tables", |b| b.iter(|| crushdem::tables::write_tables(&dir, &dir.join("analysis")).unwrap()));
+    g.bench_function("tables", |b| b.iter(|| crushdem::io::tables::write_tables(&dir, &dir.join("analysis")).unwrap()));
     // Every analysis table of the same 31 frames of 20 000 discs (PSD, Hardin, A_f, fabric,
     // chains, rose, pictures kept): the per-frame analysis against the plain replay above.
     let opts = crushdem::analysis::pass::Options::default();

@@ -43,11 +43,11 @@ fn main() {
         let mut w1 = one.install(|| packing(n));
         let mut w2 = w1.clone();
         let steps = block_steps(n);
-        let block = |pool: &rayon::ThreadPool, w: &mut crushdem::world::World| {
+        let block = |pool: &rayon::ThreadPool, w: &mut crushdem::engine::world::World| {
             pool.install(|| {
                 let t = Instant::now();
                 for _ in 0..steps {
-                    crushdem::stepper::step(w).expect("the bench packing steps");
+                    crushdem::engine::stepper::step(w).expect("the bench packing steps");
                 }
                 (n as f64 * steps as f64) / t.elapsed().as_secs_f64()
             })

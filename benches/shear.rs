@@ -10,8 +10,8 @@ mod common;
 use std::path::Path;
 use std::time::Instant;
 
-use crushdem::scene::Scene;
-use crushdem::sink::NullSink;
+use crushdem::engine::sink::NullSink;
+use crushdem::io::scene::Scene;
 
 fn main() {
     if std::env::args().skip(1).any(|a| !a.starts_with("--") && !"shear".contains(a.as_str())) {
@@ -22,13 +22,13 @@ fn main() {
     let spec = Scene::from_file(&examples.join("shear_small_specimen.toml"), &[]).expect("specimen scene");
     let mut w = spec.world;
     let t = Instant::now();
-    crushdem::stages::run(&mut w, &spec.stages, &mut NullSink).expect("specimen");
+    crushdem::engine::stages::run(&mut w, &spec.stages, &mut NullSink).expect("specimen");
     let prep_s = t.elapsed().as_secs_f64();
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/bench-shear");
     std::fs::create_dir_all(&dir).expect("target/bench-shear");
     let file = dir.join("specimen.parquet");
     let provenance = serde_json::json!({ "spec": spec.specimen.unwrap().spec.describe() });
-    crushdem::specimen_file::write(&file, &w, &provenance).expect("write specimen");
+    crushdem::io::specimen_file::write(&file, &w, &provenance).expect("write specimen");
     println!("specimen: {} discs in {prep_s:.2} s ({} threads)", w.particles.len(), rayon::current_num_threads());
 
     let mut medians = Vec::new();
@@ -40,12 +40,12 @@ fn main() {
         for _ in 0..repeats.max(1) {
             let mut w = scene.world.clone();
             let t = Instant::now();
-            crushdem::stages::run(&mut w, &scene.stages, &mut NullSink).expect("the small shear runs");
+            crushdem::engine::stages::run(&mut w, &scene.stages, &mut NullSink).expect("the small shear runs");
             times.push(t.elapsed().as_secs_f64());
             last = Some(w);
         }
         let w = last.unwrap();
-        let s = crushdem::shear::measure(&w, scene.shear_box.as_ref().expect("a shear box"));
+        let s = crushdem::lab::shear::measure(&w, scene.shear_box.as_ref().expect("a shear box"));
         let m = common::median(times.clone());
         println!(
             "shear_small, {dashpot}: median {m:.3} s over {} runs (min {:.3}, max {:.3}); {} steps, Δt {:.3e} s, \

@@ -11,8 +11,8 @@ mod common;
 use std::path::Path;
 use std::time::Instant;
 
-use crushdem::scene::Scene;
-use crushdem::sink::NullSink;
+use crushdem::engine::sink::NullSink;
+use crushdem::io::scene::Scene;
 
 fn main() {
     // `cargo bench` passes `--bench`; a filter argument that is not ours means "not me".
@@ -28,7 +28,7 @@ fn main() {
         let mut scene = Scene::from_file(&path, &[]).expect("the example loads");
         layout_s.push(t.elapsed().as_secs_f64());
         let t = Instant::now();
-        crushdem::stages::run(&mut scene.world, &scene.stages, &mut NullSink).expect("the preparation runs");
+        crushdem::engine::stages::run(&mut scene.world, &scene.stages, &mut NullSink).expect("the preparation runs");
         prep_s.push(t.elapsed().as_secs_f64());
         last = Some(scene);
     }

@@ -15,9 +15,9 @@ mod common;
 
 use common::{packing, packing_with, pool, Packing};
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use crushdem::integrate::Dashpot;
+use crushdem::engine::integrate::Dashpot;
 
-fn report(label: &str, w: &crushdem::world::World) {
+fn report(label: &str, w: &crushdem::engine::world::World) {
     let n = w.particles.len();
     let active = w.contacts.record.iter().filter(|r| r.active).count();
     eprintln!(
@@ -41,7 +41,7 @@ fn step(c: &mut Criterion) {
             g.sample_size(10);
         }
         g.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
-            b.iter(|| crushdem::stepper::step(&mut w).unwrap())
+            b.iter(|| crushdem::engine::stepper::step(&mut w).unwrap())
         });
     }
     // The same packing one pair at a time: what the pair loop's eight lanes save (none where
@@ -52,7 +52,7 @@ fn step(c: &mut Criterion) {
     g.sample_size(20);
     g.throughput(Throughput::Elements(n as u64));
     g.bench_with_input(BenchmarkId::new("scalar_loop", n), &n, |b, _| {
-        b.iter(|| crushdem::stepper::step(&mut w).unwrap())
+        b.iter(|| crushdem::engine::stepper::step(&mut w).unwrap())
     });
     g.finish();
 }
@@ -71,12 +71,14 @@ fn rebuild_and_check(c: &mut Criterion) {
     g.finish();
 
     // Every disc a candidate by size (d_min 0), so the check reads every disc's contacts.
-    let settings =
-        crushdem::criterion::BreakageSettings { d_min_break_m: 0.0, ..crushdem::criterion::BreakageSettings::study(1) };
+    let settings = crushdem::engine::criterion::BreakageSettings {
+        d_min_break_m: 0.0,
+        ..crushdem::engine::criterion::BreakageSettings::study(1)
+    };
     let mut g = c.benchmark_group("breakage_check");
     g.sample_size(20);
     g.throughput(Throughput::Elements(n as u64));
-    g.bench_function(BenchmarkId::from_parameter(n), |b| b.iter(|| crushdem::breakage::find(&w, &settings)));
+    g.bench_function(BenchmarkId::from_parameter(n), |b| b.iter(|| crushdem::engine::breakage::find(&w, &settings)));
     g.finish();
 }
 
@@ -107,16 +109,16 @@ fn skip(c: &mut Criterion) {
             true,
         ),
     ];
-    let settings = crushdem::criterion::BreakageSettings::study(1);
+    let settings = crushdem::engine::criterion::BreakageSettings::study(1);
     for (name, spec, check) in cases {
         let mut w = packing_with(n, &spec);
         report(name, &w);
         let (steps0, rebuilds0) = (w.step, w.verlet.rebuilds);
         g.bench_function(name, |b| {
             b.iter(|| {
-                crushdem::stepper::step(&mut w).unwrap();
+                crushdem::engine::stepper::step(&mut w).unwrap();
                 if check {
-                    criterion::black_box(crushdem::breakage::find(&w, &settings));
+                    criterion::black_box(crushdem::engine::breakage::find(&w, &settings));
                 }
             })
         });

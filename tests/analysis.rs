@@ -13,8 +13,8 @@ use arrow_array::{Array, BooleanArray, Float64Array, UInt64Array};
 use common::{read_parquet, scratch};
 use crushdem::analysis::event::{replay_event, EventError, Which};
 use crushdem::analysis::pass::{self, Analysis, Options};
-use crushdem::replay::Ending;
-use crushdem::world::World;
+use crushdem::engine::world::World;
+use crushdem::io::replay::Ending;
 
 fn examples() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("examples")
@@ -44,7 +44,7 @@ fn crushing() -> &'static Run {
         ];
         let (scene, r) = common::run_logged(&text, &overrides, &dir, false);
         r.unwrap();
-        crushdem::tables::write_tables(&dir, &dir.join("analysis")).unwrap();
+        crushdem::io::tables::write_tables(&dir, &dir.join("analysis")).unwrap();
         let analysis = pass::analyze(&dir, Some(&dir.join("analysis")), &Options::default()).unwrap();
         Run { dir, world: scene.world, analysis }
     })
@@ -107,7 +107,7 @@ fn anisotropy_from_the_logged_contacts_equals_the_engines() {
     // The engine's A_f, as `breakage::find` computes it, of every particle at the end.
     let engine: std::collections::HashMap<u64, f64> = (0..w.particles.len())
         .map(|k| {
-            let a = crushdem::criterion::anisotropy(w.contacts.contacts_of(k).map(|v| (v.normal, v.normal_n)));
+            let a = crushdem::engine::criterion::anisotropy(w.contacts.contacts_of(k).map(|v| (v.normal, v.normal_n)));
             (w.particles.id[k], a)
         })
         .collect();
@@ -208,18 +208,18 @@ fn a_truncated_log_gives_the_frames_before_the_cut() {
 fn vtk_export_writes_every_frame_and_a_series() {
     let run = crushing();
     let out = run.dir.join("vtk");
-    let e = crushdem::vtk::export(&run.dir, &out, 1, None).unwrap();
+    let e = crushdem::analysis::vtk::export(&run.dir, &out, 1, None).unwrap();
     assert_eq!(e.frames.len(), run.analysis.rows.len());
     assert!(e.frames.iter().all(|f| f.2.is_file() && f.3.as_ref().is_some_and(|c| c.is_file())));
     assert!(e.frames.windows(2).all(|w| w[0].0 < w[1].0));
     let pvd = std::fs::read_to_string(out.join("discs.pvd")).unwrap();
     assert_eq!(pvd.matches("<DataSet ").count(), e.frames.len());
-    let every3 = crushdem::vtk::export(&run.dir, &run.dir.join("vtk3"), 3, None).unwrap();
+    let every3 = crushdem::analysis::vtk::export(&run.dir, &run.dir.join("vtk3"), 3, None).unwrap();
     assert_eq!(every3.frames.len(), e.frames.len().div_ceil(3));
     let bytes = std::fs::read(run.dir.join("run.mcap")).unwrap();
     let cut = scratch("vtk-cut");
     std::fs::write(cut.join("run.mcap"), &bytes[..bytes.len() / 2]).unwrap();
-    let part = crushdem::vtk::export(&cut, &cut.join("vtk"), 1, None).unwrap();
+    let part = crushdem::analysis::vtk::export(&cut, &cut.join("vtk"), 1, None).unwrap();
     assert!(matches!(part.ending, Ending::Truncated { .. }));
     assert!(!part.frames.is_empty() && part.frames.len() < e.frames.len());
 }

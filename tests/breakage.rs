@@ -6,15 +6,15 @@
 mod common;
 
 use common::*;
-use crushdem::boundary::{WallGroup, WallMotion};
-use crushdem::breakage::{self, Candidate};
-use crushdem::criterion::{BreakageSettings, Insertion, FRAGMENT_SCALE};
-use crushdem::events::BreakageEvent;
-use crushdem::math::{Rng, Vec2};
-use crushdem::psd::hardin_potential;
-use crushdem::sink::{EventSink, SinkResult};
-use crushdem::stages::run;
-use crushdem::world::World;
+use crushdem::engine::boundary::{WallGroup, WallMotion};
+use crushdem::engine::breakage::{self, Candidate};
+use crushdem::engine::criterion::{BreakageSettings, Insertion, FRAGMENT_SCALE};
+use crushdem::engine::events::BreakageEvent;
+use crushdem::engine::math::{Rng, Vec2};
+use crushdem::engine::sink::{EventSink, SinkResult};
+use crushdem::engine::stages::run;
+use crushdem::engine::world::World;
+use crushdem::lab::psd::hardin_potential;
 
 /// π t σ_max,1mm · 1 mm: the study's breaking force for every radius (N).
 const F_STUDY: f64 = std::f64::consts::PI * 5.0e6 * 1e-3;
@@ -251,7 +251,7 @@ fn crushing_is_bit_identical_on_one_and_two_threads() {
 #[test]
 fn the_single_grain_example_logs_its_breakage_and_force_displacement_curve() {
     use arrow_array::{Array, Float64Array, StringArray};
-    use crushdem::replay::{self, Entry, Frame};
+    use crushdem::io::replay::{self, Entry, Frame};
     let dir = scratch("single-grain");
     let scene = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/single_grain.toml");
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_simulate"))
@@ -339,7 +339,7 @@ fn a_fragment_left_squeezed_after_relaxing_is_named_as_such() {
     let mut rec = Recorder::default();
     let e = run(&mut w, &[stage("crush", 0.1 * 20e-3 / 0.05)], &mut rec).unwrap_err();
     let text = e.to_string();
-    assert!(matches!(e, crushdem::world::EngineError::UnrelaxedBreakage { .. }), "{text}");
+    assert!(matches!(e, crushdem::engine::world::EngineError::UnrelaxedBreakage { .. }), "{text}");
     assert!(text.contains("breakage.d_min_break_m"), "{text}");
 }
 

@@ -8,7 +8,7 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use common::{run_bin as run, scratch};
-use crushdem::replay;
+use crushdem::io::replay;
 
 /// Runs a binary to its end: (success, stdout, stderr).
 fn simulate(args: &[&str]) -> (bool, String, String) {
@@ -38,7 +38,7 @@ fn default_scene_runs_and_summarises() {
     let (ok, stdout, stderr) = analyze(&[o]);
     assert!(ok, "{stderr}");
     assert!(stdout.contains("log complete; run completed"), "{stdout}");
-    for t in crushdem::format::schema::TABLES {
+    for t in crushdem::io::format::schema::TABLES {
         assert!(out.join(format!("analysis/{t}.parquet")).is_file(), "{t}");
     }
     let (ok, stdout, _) = analyze(&["inspect", o]);

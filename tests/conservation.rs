@@ -2,13 +2,13 @@
 
 mod common;
 use common::*;
-use crushdem::contact::Damping;
-use crushdem::math::{Rng, Vec2};
-use crushdem::measure::energy_balance;
-use crushdem::particles::NewParticle;
-use crushdem::sink::NullSink;
-use crushdem::stages::run;
-use crushdem::world::World;
+use crushdem::engine::contact::Damping;
+use crushdem::engine::math::{Rng, Vec2};
+use crushdem::engine::measure::energy_balance;
+use crushdem::engine::particles::NewParticle;
+use crushdem::engine::sink::NullSink;
+use crushdem::engine::stages::run;
+use crushdem::engine::world::World;
 
 /// Polydisperse discs dropped into a box under gravity, with the study's contact law.
 fn deposition(nx: usize, ny: usize, seed: u64, r_min: f64, r_max: f64) -> World {
@@ -50,7 +50,8 @@ fn damped_deposition_energy_balance_converges_at_second_order() {
     // the mid-step velocity: the residual is second order in Δt. So halving Δt must divide it by
     // about four (at least three here), and at half the default factor it is under 0.5 % (the
     // semi-implicit Δt is ≈ 12× the explicit one at equal factor, hence its larger residual).
-    for dashpot in [crushdem::integrate::Dashpot::Explicit, crushdem::integrate::Dashpot::SemiImplicit] {
+    for dashpot in [crushdem::engine::integrate::Dashpot::Explicit, crushdem::engine::integrate::Dashpot::SemiImplicit]
+    {
         let err = |factor: f64| {
             let mut w = deposition(15, 10, 5, 0.25, 0.45);
             w.time_step.dashpot = dashpot;
@@ -98,7 +99,10 @@ fn state_is_bit_identical_for_one_and_two_threads() {
     // have run). The pair loop one pair at a time (`scalar_loop`) gives the bits of its
     // eight-lane form where the processor has AVX-512F; elsewhere both are the scalar loop and
     // only the thread counts are compared here (the lanes' own test then reports itself ignored).
-    let go = |threads: usize, dashpot: crushdem::integrate::Dashpot, scalar_loop: bool, (nx, steps): (usize, u64)| {
+    let go = |threads: usize,
+              dashpot: crushdem::engine::integrate::Dashpot,
+              scalar_loop: bool,
+              (nx, steps): (usize, u64)| {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         pool.install(|| {
             // A jammed box: discs start overlapping their neighbours, so thousands of
@@ -108,7 +112,7 @@ fn state_is_bit_identical_for_one_and_two_threads() {
             w.time_step.dashpot = dashpot;
             w.gravity_m_s2 = Vec2::new(0.0, -9.81);
             let g = w.walls.segments[0].group;
-            w.walls.segments.push(crushdem::boundary::Segment {
+            w.walls.segments.push(crushdem::engine::boundary::Segment {
                 a: Vec2::new(0.0, 0.4),
                 b: Vec2::new(0.6, 0.4),
                 group: g,
@@ -116,7 +120,7 @@ fn state_is_bit_identical_for_one_and_two_threads() {
             let mut st = stage("deposit", 1.0);
             st.max_steps = Some(steps);
             run(&mut w, &[st], &mut NullSink).unwrap();
-            assert!(w.contacts.pair_count() > 2 * crushdem::team::CHUNK, "{} pairs", w.contacts.pair_count());
+            assert!(w.contacts.pair_count() > 2 * crushdem::engine::team::CHUNK, "{} pairs", w.contacts.pair_count());
             if nx > 60 && threads > 1 {
                 let whole = &w.contacts.segments().whole;
                 assert!(whole.contains(&true) && whole.contains(&false), "chunks whole: {whole:?}");
@@ -126,9 +130,12 @@ fn state_is_bit_identical_for_one_and_two_threads() {
     };
     // Both schemes long enough for many rebuilds; the explicit one again on a box twice as
     // wide, whose segments span several chunks, for fewer steps.
-    let explicit = crushdem::integrate::Dashpot::Explicit;
-    let cases =
-        [(explicit, (60, 3000)), (crushdem::integrate::Dashpot::SemiImplicit, (60, 3000)), (explicit, (120, 600))];
+    let explicit = crushdem::engine::integrate::Dashpot::Explicit;
+    let cases = [
+        (explicit, (60, 3000)),
+        (crushdem::engine::integrate::Dashpot::SemiImplicit, (60, 3000)),
+        (explicit, (120, 600)),
+    ];
     for (dashpot, size) in cases {
         let one = go(1, dashpot, true, size);
         for threads in [1, 2, 3] {
@@ -152,7 +159,7 @@ fn removal_keeps_contacts_and_history_consistent() {
     let n = w.particles.len();
     let idx = w.particles.index_of(victim).unwrap();
     w.remove_particle(idx);
-    crushdem::stepper::ensure_forces(&mut w).unwrap();
+    crushdem::engine::stepper::ensure_forces(&mut w).unwrap();
     assert_eq!(w.particles.len(), n - 1);
     assert!(w.particles.index_of(victim).is_none());
     // No contact refers to the removed id, every index is in range and matches its ids.
@@ -163,7 +170,7 @@ fn removal_keeps_contacts_and_history_consistent() {
         assert!(a < b, "pairs are oriented by id");
     }
     // Surviving contacts kept their tangential history across the rebuild.
-    let kept = |w: &crushdem::world::World, before: Vec<((u64, u64), f64)>| {
+    let kept = |w: &crushdem::engine::world::World, before: Vec<((u64, u64), f64)>| {
         for ((a, b), s) in before.into_iter().filter(|((a, b), _)| *a != victim && *b != victim) {
             let k = w.contacts.ids.iter().position(|&key| key == (a, b)).expect("contact survived");
             assert_eq!(w.contacts.spring_n[k], s, "history of ({a}, {b})");
@@ -177,7 +184,7 @@ fn removal_keeps_contacts_and_history_consistent() {
         w.contacts.ids.iter().zip(&w.contacts.spring_n).filter(|(_, &s)| s != 0.0).map(|(k, &s)| (*k, s)).collect();
     w.verlet.invalidate();
     w.forces_current = false;
-    crushdem::stepper::ensure_forces(&mut w).unwrap();
+    crushdem::engine::stepper::ensure_forces(&mut w).unwrap();
     kept(&w, before);
     // New ids are never reused.
     let id = w.add_particle(NewParticle::at(Vec2::new(0.04, 0.2), 0.003));
@@ -227,7 +234,10 @@ fn a_rebuild_carries_every_contacts_history_on_any_team() {
                             assert_eq!(&got, was, "history of ({a}, {b}) on {threads} threads");
                             carried += 1;
                         }
-                        None => assert_eq!(got, format!("{:?} {:?}", 0.0, crushdem::contacts::PairRecord::default())),
+                        None => assert_eq!(
+                            got,
+                            format!("{:?} {:?}", 0.0, crushdem::engine::contacts::PairRecord::default())
+                        ),
                     }
                 }
                 // Nothing moved: every contact is still a candidate and kept its history.
@@ -241,11 +251,13 @@ fn a_rebuild_carries_every_contacts_history_on_any_team() {
 fn wall_candidates_match_brute_force() {
     let w = deposition(20, 10, 4, 0.25, 0.45);
     let mut got = Vec::new();
-    crushdem::neighbor::wall_candidates(&w.particles.x, &w.particles.radius_m, &w.walls, 0.002, &mut got);
+    crushdem::engine::neighbor::wall_candidates(&w.particles.x, &w.particles.radius_m, &w.walls, 0.002, &mut got);
     let mut want = Vec::new();
     for k in 0..w.particles.len() {
         for (s, seg) in w.walls.segments.iter().enumerate() {
-            if crushdem::geometry::segment_distance(w.particles.x[k], seg.a, seg.b) < w.particles.radius_m[k] + 0.002 {
+            if crushdem::engine::geometry::segment_distance(w.particles.x[k], seg.a, seg.b)
+                < w.particles.radius_m[k] + 0.002
+            {
                 want.push((k as u32, s as u32));
             }
         }
@@ -277,7 +289,7 @@ fn radius_growth_books_its_work_and_the_mass_follows_the_radius() {
     assert_eq!(w.particles.x[0], Vec2::new(r0, 0.0), "symmetric: the disc does not move");
     let delta = r - r0;
     let stored = 1e6 * delta * delta;
-    assert!((crushdem::measure::stored_energy(&w) / stored - 1.0).abs() < 1e-9);
+    assert!((crushdem::engine::measure::stored_energy(&w) / stored - 1.0).abs() < 1e-9);
     let booked = w.energy.growth_work_j;
     assert!(booked < stored && (stored - booked) / stored < 2.0 / n, "booked {booked}, stored {stored}, {n} steps");
     let (have, put_in) = energy_balance(&w);

@@ -12,7 +12,7 @@ use std::sync::atomic::Ordering;
 
 use counting::{NOW, PEAK};
 
-use crushdem::math::{Rng, Vec2};
+use crushdem::engine::math::{Rng, Vec2};
 
 #[test]
 fn the_engine_holds_under_one_kibibyte_per_particle() {
@@ -32,12 +32,12 @@ fn the_engine_holds_under_one_kibibyte_per_particle() {
     w.verlet.skin_m = 0.3e-3;
     let mut st = common::stage("press", 1.0);
     st.max_steps = Some(200);
-    crushdem::stages::run(&mut w, std::slice::from_ref(&st), &mut crushdem::sink::NullSink).unwrap();
+    crushdem::engine::stages::run(&mut w, std::slice::from_ref(&st), &mut crushdem::engine::sink::NullSink).unwrap();
     // A rebuild with every contact's history in flight, then steps again.
     PEAK.store(NOW.load(Ordering::Relaxed), Ordering::Relaxed);
     w.verlet.invalidate();
     for _ in 0..20 {
-        crushdem::stepper::step(&mut w).unwrap();
+        crushdem::engine::stepper::step(&mut w).unwrap();
     }
     let n = w.particles.len();
     let active = w.contacts.record.iter().filter(|r| r.active).count();

@@ -8,16 +8,16 @@
 
 mod common;
 use common::*;
-use crushdem::contact::Damping;
-use crushdem::integrate::Dashpot;
-use crushdem::math::Vec2;
-use crushdem::sink::NullSink;
-use crushdem::stepper::step;
+use crushdem::engine::contact::Damping;
+use crushdem::engine::integrate::Dashpot;
+use crushdem::engine::math::Vec2;
+use crushdem::engine::sink::NullSink;
+use crushdem::engine::stepper::step;
 
 const R: f64 = 0.005;
 const KN: f64 = 1e6;
 
-fn floor_world(ks: f64, mu: f64, eta_n: f64, eta_s: f64, dashpot: Dashpot) -> crushdem::world::World {
+fn floor_world(ks: f64, mu: f64, eta_n: f64, eta_s: f64, dashpot: Dashpot) -> crushdem::engine::world::World {
     let mut w = world(law(KN, ks, Damping::Constant { normal_n_s_m: eta_n, tangential_n_s_m: eta_s }, mu, false));
     w.time_step.dashpot = dashpot;
     fixed_wall(&mut w, "floor", &[(Vec2::new(-10.0, 0.0), Vec2::new(10.0, 0.0))]);
@@ -30,7 +30,7 @@ fn oblique(ks: f64, mu: f64, vx: f64, vz: f64, dashpot: Dashpot) -> (f64, f64, f
     disc(&mut w, Vec2::new(0.0, R + 1e-6), R, Vec2::new(vx, -vz), 0.0);
     let omega = (KN / mass(R)).sqrt();
     w.time_step.fixed_dt_s = Some(0.005 / omega);
-    crushdem::stages::run(&mut w, &[], &mut NullSink).unwrap();
+    crushdem::engine::stages::run(&mut w, &[], &mut NullSink).unwrap();
     let mut touched = false;
     loop {
         step(&mut w).unwrap();
@@ -83,7 +83,7 @@ fn incline(theta_deg: f64, mu: f64, t_end: f64, dashpot: Dashpot) -> (f64, f64, 
     disc(&mut w, Vec2::new(0.0, R - m * g * th.cos() / KN), R, Vec2::ZERO, 0.0);
     let omega = (KN / m).sqrt();
     w.time_step.fixed_dt_s = Some(0.02 / omega);
-    crushdem::stages::run(&mut w, &[common::stage("roll", t_end)], &mut NullSink).unwrap();
+    crushdem::engine::stages::run(&mut w, &[common::stage("roll", t_end)], &mut NullSink).unwrap();
     let p = &w.particles;
     (p.x[0].x, p.v[0].x, p.omega[0])
 }
@@ -128,7 +128,7 @@ fn sliding_disc_settles_into_rolling() {
         disc(&mut w, Vec2::new(0.0, R - m * g / KN), R, Vec2::new(v0, 0.0), 0.0);
         w.time_step.fixed_dt_s = Some(0.02 / (KN / m).sqrt());
         let t_star = v0 / (3.0 * mu * g);
-        crushdem::stages::run(&mut w, &[common::stage("slide", 2.0 * t_star)], &mut NullSink).unwrap();
+        crushdem::engine::stages::run(&mut w, &[common::stage("slide", 2.0 * t_star)], &mut NullSink).unwrap();
         let p = &w.particles;
         assert!((p.v[0].x / (2.0 * v0 / 3.0) - 1.0).abs() < 1e-2, "v = {}", p.v[0].x);
         assert!((p.omega[0] * R + p.v[0].x).abs() < 1e-2 * v0, "rolling: ω r = {}", p.omega[0] * R);
@@ -140,7 +140,7 @@ fn sliding_disc_settles_into_rolling() {
 
 /// A disc of radius R sliding at `v0` on the floor at its static overlap, under gravity, with
 /// the study's dashpots (η_s = 1.6e3 N·s/m: at 1 m/s the dashpot alone is ≈ 2 000 μF_n).
-fn sliding_on_the_floor(w: &mut crushdem::world::World, x: f64, v0: f64) -> u64 {
+fn sliding_on_the_floor(w: &mut crushdem::engine::world::World, x: f64, v0: f64) -> u64 {
     let m = mass(R);
     disc(w, Vec2::new(x, R - m * 9.81 / KN), R, Vec2::new(v0, 0.0), 0.0)
 }
@@ -152,7 +152,7 @@ fn a_disc_sliding_at_a_runs_start_feels_only_coulomb_friction() {
         w.gravity_m_s2 = Vec2::new(0.0, -9.81);
         sliding_on_the_floor(&mut w, 0.0, 1.0);
         // The forces a run starts from (no step yet): the tangential force is μ k_n δ against the slip.
-        crushdem::stages::run(&mut w, &[], &mut NullSink).unwrap();
+        crushdem::engine::stages::run(&mut w, &[], &mut NullSink).unwrap();
         let c = w.contacts.wrecord[0];
         assert!(c.active && c.sliding, "the disc slides on the floor");
         let cap = 0.4 * KN * c.overlap_m;
@@ -176,17 +176,17 @@ fn a_disc_sliding_at_a_runs_start_feels_only_coulomb_friction() {
 /// Records the sliding disc's velocity at every step, and the steps of breakages.
 struct Track(u64, Vec<(u64, f64)>, Vec<u64>);
 
-impl crushdem::sink::EventSink for Track {
-    fn step_done(&mut self, w: &crushdem::world::World) -> crushdem::sink::SinkResult {
+impl crushdem::engine::sink::EventSink for Track {
+    fn step_done(&mut self, w: &crushdem::engine::world::World) -> crushdem::engine::sink::SinkResult {
         let k = w.particles.id.iter().position(|&id| id == self.0).expect("the sliding disc");
         self.1.push((w.step, w.particles.v[k].x));
         Ok(())
     }
     fn breakage(
         &mut self,
-        w: &crushdem::world::World,
-        _e: &crushdem::events::BreakageEvent,
-    ) -> crushdem::sink::SinkResult {
+        w: &crushdem::engine::world::World,
+        _e: &crushdem::engine::events::BreakageEvent,
+    ) -> crushdem::engine::sink::SinkResult {
         self.2.push(w.step);
         Ok(())
     }
@@ -207,9 +207,9 @@ fn a_breakage_elsewhere_leaves_a_sliding_disc_alone() {
         fixed_wall(&mut w, "floor", &[(Vec2::new(-1.0, 0.0), Vec2::new(1.0, 0.0))]);
         let rg = 8e-3;
         fixed_wall(&mut w, "platen", &[(Vec2::new(0.45, 2.0 * rg), Vec2::new(0.55, 2.0 * rg))]);
-        w.walls.groups[1] = crushdem::boundary::WallGroup::new(
+        w.walls.groups[1] = crushdem::engine::boundary::WallGroup::new(
             "platen",
-            crushdem::boundary::WallMotion::Velocity { velocity_m_s: Vec2::new(0.0, -0.02) },
+            crushdem::engine::boundary::WallMotion::Velocity { velocity_m_s: Vec2::new(0.0, -0.02) },
             0,
         );
         w.gravity_m_s2 = Vec2::new(0.0, -9.81);
@@ -219,11 +219,11 @@ fn a_breakage_elsewhere_leaves_a_sliding_disc_alone() {
         // One Δt throughout: the fragments would otherwise lower it, and the runs would part there.
         w.time_step.fixed_dt_s = Some(2e-6);
         if crushing {
-            w.breakage = Some(crushdem::criterion::BreakageSettings::study(1));
+            w.breakage = Some(crushdem::engine::criterion::BreakageSettings::study(1));
         }
         let mut track = Track(id, Vec::new(), Vec::new());
         let travel = 2.0 * 1.2 * std::f64::consts::PI * 5.0e6 * 1e-3 / 3.5e7;
-        crushdem::stages::run(&mut w, &[common::stage("crush", travel / 0.02)], &mut track).unwrap();
+        crushdem::engine::stages::run(&mut w, &[common::stage("crush", travel / 0.02)], &mut track).unwrap();
         (track.1, track.2)
     };
     let (with, breakages) = run(true);

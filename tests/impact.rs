@@ -11,12 +11,12 @@
 
 mod common;
 use common::*;
-use crushdem::contact::Damping;
-use crushdem::integrate::Dashpot;
-use crushdem::math::Vec2;
-use crushdem::sink::NullSink;
-use crushdem::stepper::step;
-use crushdem::world::World;
+use crushdem::engine::contact::Damping;
+use crushdem::engine::integrate::Dashpot;
+use crushdem::engine::math::Vec2;
+use crushdem::engine::sink::NullSink;
+use crushdem::engine::stepper::step;
+use crushdem::engine::world::World;
 
 /// Closed-form restitution and contact time of a linear spring–dashpot impact.
 /// `clip`: no tension (contact ends when the force vanishes, Schwager & Pöschel 2007).
@@ -87,7 +87,7 @@ fn run_impact(zeta: f64, clip: bool, disc_disc: bool, omega_dt: f64, dashpot: Da
     }
     w.time_step.fixed_dt_s = Some(omega_dt / omega);
     w.time_step.dashpot = dashpot;
-    crushdem::stages::run(&mut w, &[], &mut NullSink).unwrap();
+    crushdem::engine::stages::run(&mut w, &[], &mut NullSink).unwrap();
     let (mut t_in, mut t_out) = (None, None);
     for _ in 0..2_000_000 {
         step(&mut w).unwrap();
@@ -152,7 +152,7 @@ fn undamped_bouncing_conserves_energy_over_many_impacts() {
     let omega = (kn / mass(r)).sqrt();
     let wdt = 0.05;
     w.time_step.fixed_dt_s = Some(wdt / omega);
-    crushdem::stages::run(&mut w, &[], &mut NullSink).unwrap();
+    crushdem::engine::stages::run(&mut w, &[], &mut NullSink).unwrap();
     let e0 = w.particles.kinetic_energy_j();
     let mut impacts = 0;
     let mut touching = false;

@@ -9,8 +9,8 @@ use arrow_array::cast::AsArray;
 use arrow_array::types::{Float64Type, UInt64Type};
 use arrow_array::Array;
 use common::{read_parquet, run_logged, scratch, DEPOSITION};
-use crushdem::replay::{self, Ending, Entry, Frame, ReplayError};
-use crushdem::tables::write_tables;
+use crushdem::io::replay::{self, Ending, Entry, Frame, ReplayError};
+use crushdem::io::tables::write_tables;
 
 const SHORT: &[&str] = &[
     "stages.0.max_time_s=0.02",
@@ -162,12 +162,12 @@ fn logs_are_bit_identical_for_any_thread_count() {
         let dir = scratch(&format!("threads{threads}"));
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         let (pairs, split) = pool.install(|| {
-            let before = crushdem::team::split_runs();
+            let before = crushdem::engine::team::split_runs();
             let (scene, r) = run_logged(DEPOSITION, &args, &dir, false);
             r.unwrap();
-            (scene.world.contacts.pair_count(), crushdem::team::split_runs() - before)
+            (scene.world.contacts.pair_count(), crushdem::engine::team::split_runs() - before)
         });
-        assert!(pairs > crushdem::team::CHUNK, "{pairs} candidate pairs: the loop would not split");
+        assert!(pairs > crushdem::engine::team::CHUNK, "{pairs} candidate pairs: the loop would not split");
         assert_eq!(split > 0, threads > 1, "{threads} threads: {split} runs split over the team");
         logs.push(messages(&dir.join("run.mcap")));
     }
@@ -370,18 +370,19 @@ fn a_replay_into_an_old_output_leaves_no_stale_table() {
 /// flattens into the three breakage tables.
 #[test]
 fn breakage_events_round_trip_into_their_tables() {
-    use crushdem::events::{BreakageEvent, ContactAtBreak, Fragment};
-    use crushdem::log::{Backend, Logger, McapLog, RunInfo};
-    use crushdem::sink::EventSink;
+    use crushdem::engine::events::{BreakageEvent, ContactAtBreak, Fragment};
+    use crushdem::engine::sink::EventSink;
+    use crushdem::io::log::{Backend, Logger, McapLog, RunInfo};
     let dir = scratch("breakage");
-    let scene = crushdem::scene::Scene::from_str(DEPOSITION, "test.toml", None, &[]).unwrap();
+    let scene = crushdem::io::scene::Scene::from_str(DEPOSITION, "test.toml", None, &[]).unwrap();
     let mut w = scene.world.clone();
-    crushdem::stepper::ensure_forces(&mut w).unwrap();
+    crushdem::engine::stepper::ensure_forces(&mut w).unwrap();
     #[allow(unused_mut)]
     let mut backends: Vec<Box<dyn Backend>> =
         vec![Box::new(McapLog::create(&dir.join("run.mcap"), &scene.output.log).unwrap())];
     #[cfg(feature = "hdf5")]
-    backends.push(Box::new(crushdem::log::hdf5_log::Hdf5Log::create(&dir.join("run.h5"), &scene.output.log).unwrap()));
+    backends
+        .push(Box::new(crushdem::io::log::hdf5_log::Hdf5Log::create(&dir.join("run.h5"), &scene.output.log).unwrap()));
     let mut log = Logger::new(backends, scene.output.log.clone(), RunInfo::of_scene(&scene, &[]));
     let event = |k: u64| BreakageEvent {
         step: 10 + k,
@@ -489,7 +490,10 @@ fn the_foxglove_channel_draws_every_particles_frame_and_changes_no_table() {
         (sch.name.as_str(), sch.encoding.as_str(), ch.message_encoding.as_str()),
         ("foxglove.SceneUpdate", "jsonschema", "json")
     );
-    assert!(&sch.data[..] == crushdem::format::foxglove::SCENE_UPDATE_SCHEMA.as_bytes(), "not Foxglove's schema verbatim");
+    assert!(
+        &sch.data[..] == crushdem::io::format::foxglove::SCENE_UPDATE_SCHEMA.as_bytes(),
+        "not Foxglove's schema verbatim"
+    );
     let scenes: Vec<&(String, u64, Vec<u8>)> = msgs.iter().filter(|m| m.0 == "/foxglove/scene").collect();
     let frames: Vec<&(String, u64, Vec<u8>)> = msgs.iter().filter(|m| m.0 == "/frame/particles").collect();
     assert_eq!(scenes.len(), frames.len());
@@ -505,7 +509,7 @@ fn the_foxglove_channel_draws_every_particles_frame_and_changes_no_table() {
     let plain = scratch("foxglove-off");
     run_logged(DEPOSITION, SHORT, &plain, false).1.unwrap();
     let other = write_tables(&plain.join("run.mcap"), &plain.join("analysis")).unwrap();
-    let rows = |t: &crushdem::tables::TablesReport| t.tables.iter().map(|x| (x.0.clone(), x.2)).collect::<Vec<_>>();
+    let rows = |t: &crushdem::io::tables::TablesReport| t.tables.iter().map(|x| (x.0.clone(), x.2)).collect::<Vec<_>>();
     assert_eq!(rows(&tables), rows(&other));
     if cfg!(feature = "hdf5") {
         assert!(dir.join("run.h5").is_file());

@@ -116,10 +116,10 @@ damping = { model = "constant", normal_n_s_m = 2.7e3, tangential_n_s_m = 1.6e3 }
 "#;
 
 /// Loads a scene and runs its stages to their end, or its first error.
-fn run_scene(text: &str, sets: &[&str]) -> Result<(), crushdem::world::EngineError> {
+fn run_scene(text: &str, sets: &[&str]) -> Result<(), crushdem::engine::world::EngineError> {
     let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
-    let mut scene = crushdem::scene::Scene::from_str(text, "test.toml", None, &sets).unwrap();
-    crushdem::stages::run(&mut scene.world, &scene.stages, &mut crushdem::sink::NullSink).map(|_| ())
+    let mut scene = crushdem::io::scene::Scene::from_str(text, "test.toml", None, &sets).unwrap();
+    crushdem::engine::stages::run(&mut scene.world, &scene.stages, &mut crushdem::engine::sink::NullSink).map(|_| ())
 }
 
 /// Whatever moves farther than its smallest radius in one step — a disc under absurd gravity, a
@@ -127,7 +127,7 @@ fn run_scene(text: &str, sets: &[&str]) -> Result<(), crushdem::world::EngineErr
 /// the distance, instead of passing through walls and discs and "succeeding".
 #[test]
 fn a_step_that_would_tunnel_stops_the_run() {
-    use crushdem::world::EngineError::Tunnelling;
+    use crushdem::engine::world::EngineError::Tunnelling;
     let deposition = std::fs::read_to_string(example("deposition.toml")).unwrap();
     match run_scene(&deposition, &["gravity_m_s2=[0.0, -1e9]"]) {
         Err(Tunnelling { what, distance_m, min_radius_m, .. }) => {
@@ -153,7 +153,7 @@ max_steps = 200
         other => panic!("a disc at 1e6 m/s: {other:?}"),
     }
     // Just below the bound the same disc runs (and bounces off the box): the guard is the bound.
-    let dt = crushdem::scene::Scene::from_str(&fast, "t", None, &[]).unwrap().world.dt_s;
+    let dt = crushdem::io::scene::Scene::from_str(&fast, "t", None, &[]).unwrap().world.dt_s;
     let slow = fast.replace("vx_m_s = 1e6", &format!("vx_m_s = {}", 0.9 * 0.002 / dt));
     assert_eq!(run_scene(&slow, &[]), Ok(()));
     let lid = format!(
@@ -173,11 +173,11 @@ fn a_particle_that_leaves_the_domain_stops_the_run() {
         "{MATERIAL}[particles]\nlist = [{{ x_m = 0.0, y_m = 0.0, radius_m = 0.001 }}, {{ x_m = 0.01, y_m = 0.0, \
          radius_m = 0.001 }}]\n[[stages]]\nname = \"run\"\nmax_steps = 10\n"
     );
-    let mut scene = crushdem::scene::Scene::from_str(&two, "t", None, &[]).unwrap();
+    let mut scene = crushdem::io::scene::Scene::from_str(&two, "t", None, &[]).unwrap();
     scene.world.particles.x[1].x = 2e3;
     scene.world.verlet.invalidate();
-    match crushdem::stages::run(&mut scene.world, &scene.stages, &mut crushdem::sink::NullSink) {
-        Err(crushdem::world::EngineError::LeftDomain { particle_id, .. }) => assert_eq!(particle_id, 1),
+    match crushdem::engine::stages::run(&mut scene.world, &scene.stages, &mut crushdem::engine::sink::NullSink) {
+        Err(crushdem::engine::world::EngineError::LeftDomain { particle_id, .. }) => assert_eq!(particle_id, 1),
         other => panic!("{other:?}"),
     }
 }

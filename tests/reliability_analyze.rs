@@ -248,9 +248,9 @@ fn a_closed_stdout_neither_panics_nor_loses_a_table() {
 #[test]
 fn the_unbalanced_force_ratio_is_nan_without_contact_force_to_compare_with() {
     use arrow_array::{Float64Array, UInt64Array};
-    use crushdem::contact::Damping;
-    use crushdem::math::Vec2;
-    use crushdem::measure::unbalanced_force_ratio;
+    use crushdem::engine::contact::Damping;
+    use crushdem::engine::math::Vec2;
+    use crushdem::engine::measure::unbalanced_force_ratio;
     let mut w = common::world(common::law(1e6, 3e5, Damping::Ratio { normal: 0.3, tangential: 0.3 }, 0.3, false));
     common::disc(&mut w, Vec2::new(0.0, 0.1), 0.005, Vec2::ZERO, 0.0);
     // Nothing pulls and nothing touches: nothing is out of balance.

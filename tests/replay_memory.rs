@@ -10,11 +10,11 @@ use std::sync::atomic::Ordering;
 
 use counting::{NOW, PEAK};
 
-use crushdem::log::{Backend, Logger, McapLog, RunInfo};
-use crushdem::format::LogSettings;
-use crushdem::math::Vec2;
-use crushdem::particles::NewParticle;
-use crushdem::sink::EventSink;
+use crushdem::engine::math::Vec2;
+use crushdem::engine::particles::NewParticle;
+use crushdem::engine::sink::EventSink;
+use crushdem::io::format::LogSettings;
+use crushdem::io::log::{Backend, Logger, McapLog, RunInfo};
 
 #[test]
 fn replay_memory_is_bounded_by_a_frame_not_the_log() {
@@ -23,7 +23,7 @@ fn replay_memory_is_bounded_by_a_frame_not_the_log() {
     let mut w = common::world(common::law(
         1e6,
         0.0,
-        crushdem::contact::Damping::Constant { normal_n_s_m: 0.0, tangential_n_s_m: 0.0 },
+        crushdem::engine::contact::Damping::Constant { normal_n_s_m: 0.0, tangential_n_s_m: 0.0 },
         0.0,
         false,
     ));
@@ -32,9 +32,9 @@ fn replay_memory_is_bounded_by_a_frame_not_the_log() {
         w.add_particle(NewParticle::at(Vec2::new(0.01 * i as f64, 0.01 * j as f64), 0.004 + 1e-6 * (k % 100) as f64));
     }
     w.refresh_time_step().unwrap();
-    crushdem::stepper::ensure_forces(&mut w).unwrap();
+    crushdem::engine::stepper::ensure_forces(&mut w).unwrap();
     let settings = LogSettings {
-        particles: Some(crushdem::format::ChannelSettings { interval_steps: 1, at_stage_end: true }),
+        particles: Some(crushdem::io::format::ChannelSettings { interval_steps: 1, at_stage_end: true }),
         ..LogSettings::default()
     };
     let info = RunInfo {
@@ -61,7 +61,7 @@ fn replay_memory_is_bounded_by_a_frame_not_the_log() {
 
     let base = NOW.load(Ordering::Relaxed);
     PEAK.store(base, Ordering::Relaxed);
-    let rep = crushdem::tables::write_tables(&dir, &dir.join("analysis")).unwrap();
+    let rep = crushdem::io::tables::write_tables(&dir, &dir.join("analysis")).unwrap();
     let peak = PEAK.load(Ordering::Relaxed) - base;
     let frame = rep.payload_bytes / 61;
     eprintln!("payload {} MB, frame {} MB, replay peak {} MB", rep.payload_bytes >> 20, frame >> 20, peak >> 20);

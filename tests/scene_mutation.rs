@@ -7,7 +7,7 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use crushdem::scene::{Scene, SceneError};
+use crushdem::io::scene::{Scene, SceneError};
 use proptest::prelude::*;
 
 fn scenes() -> Vec<PathBuf> {
@@ -149,7 +149,7 @@ proptest! {
                         st.max_steps = Some(st.max_steps.unwrap_or(u64::MAX).min(30));
                         st.stop_when.required = false;
                     }
-                    let _ = crushdem::stages::run(&mut s.world, &s.stages, &mut crushdem::sink::NullSink);
+                    let _ = crushdem::engine::stages::run(&mut s.world, &s.stages, &mut crushdem::engine::sink::NullSink);
                     Ok(())
                 }
                 Err(e) => Err(e),

@@ -7,7 +7,7 @@
 use std::collections::BTreeSet;
 use std::path::Path;
 
-use crushdem::scene::Scene;
+use crushdem::io::scene::Scene;
 
 const PROBE: &str = "zz_probe";
 

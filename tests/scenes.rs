@@ -3,8 +3,8 @@
 
 use std::path::Path;
 
-use crushdem::scene::Scene;
-use crushdem::sink::NullSink;
+use crushdem::engine::sink::NullSink;
+use crushdem::io::scene::Scene;
 
 fn files(dir: &str) -> Vec<std::path::PathBuf> {
     let mut v: Vec<_> = std::fs::read_dir(Path::new(env!("CARGO_MANIFEST_DIR")).join(dir))
@@ -35,7 +35,7 @@ fn good_scenes_load_and_run() {
         scene.stages[0].max_steps = Some(20);
         // A stage that must meet its criteria (a shear box's consolidation) cannot in 20 steps.
         scene.stages[0].stop_when.required = false;
-        crushdem::stages::run(&mut scene.world, &scene.stages, &mut NullSink)
+        crushdem::engine::stages::run(&mut scene.world, &scene.stages, &mut NullSink)
             .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     }
 }

@@ -7,7 +7,7 @@ mod common;
 use std::path::Path;
 
 use common::{run_logged, scratch, DEPOSITION};
-use crushdem::format::schema::{self, contract_files, fields_of_arrow};
+use crushdem::io::format::schema::{self, contract_files, fields_of_arrow};
 use serde_json::Value;
 
 fn schemas_dir() -> &'static Path {
@@ -60,8 +60,8 @@ fn written_logs_and_tables_match_the_schema_files() {
         assert_eq!(written, read_json(&rel), "{rel}");
     }
     // Parquet: the field lists of the files written.
-    let rep = crushdem::tables::write_tables(&dir.join("run.mcap"), &dir.join("analysis")).unwrap();
-    assert_eq!(rep.tables.len(), crushdem::format::schema::TABLES.len());
+    let rep = crushdem::io::tables::write_tables(&dir.join("run.mcap"), &dir.join("analysis")).unwrap();
+    assert_eq!(rep.tables.len(), crushdem::io::format::schema::TABLES.len());
     for (name, path, _) in &rep.tables {
         let f = std::fs::File::open(path).unwrap();
         let b = parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder::try_new(f).unwrap();
@@ -89,7 +89,7 @@ fn written_logs_and_tables_match_the_schema_files() {
 
 #[test]
 fn breakage_events_serialise_with_the_schema_fields() {
-    let e = crushdem::events::BreakageEvent {
+    let e = crushdem::engine::events::BreakageEvent {
         step: 1,
         sim_time_s: 0.5,
         parent_id: 3,
@@ -106,7 +106,7 @@ fn breakage_events_serialise_with_the_schema_fields() {
         anisotropy: 0.4,
         tensile_stress_pa: 1.0,
         strength_pa: 1.0,
-        fragments: vec![crushdem::events::Fragment { id: 9, radius_m: 0.001, x_m: 0.0, y_m: 0.0 }],
+        fragments: vec![crushdem::engine::events::Fragment { id: 9, radius_m: 0.001, x_m: 0.0, y_m: 0.0 }],
         contacts: vec![],
     };
     let v = serde_json::to_value(&e).unwrap();

@@ -8,14 +8,14 @@ mod common;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-use crushdem::boundary::{WallMotion, Walls};
-use crushdem::math::Vec2;
-use crushdem::scene::Scene;
-use crushdem::shear::{add_apparatus, measure, ShearBox, ShearBoxSpec, ShearState};
-use crushdem::sink::{EventSink, SinkResult};
-use crushdem::stages::run;
-use crushdem::stage::Stage;
-use crushdem::world::World;
+use crushdem::engine::boundary::{WallMotion, Walls};
+use crushdem::engine::math::Vec2;
+use crushdem::engine::sink::{EventSink, SinkResult};
+use crushdem::engine::stage::Stage;
+use crushdem::engine::stages::run;
+use crushdem::engine::world::World;
+use crushdem::io::scene::Scene;
+use crushdem::lab::shear::{add_apparatus, measure, ShearBox, ShearBoxSpec, ShearState};
 
 /// One recorded sample of a run: stage index, step and the shear state.
 #[derive(Clone, Debug)]
@@ -36,7 +36,7 @@ struct Recorder {
     stack_error_m: f64,
     created: usize,
     /// Why each stage ended.
-    reasons: Vec<crushdem::stage::StopReason>,
+    reasons: Vec<crushdem::engine::stage::StopReason>,
     /// The scene's apparatus (what `measure` reads).
     sb: Option<ShearBox>,
 }
@@ -78,13 +78,19 @@ impl EventSink for Recorder {
         }
         Ok(())
     }
-    fn stage_ended(&mut self, w: &World, _i: usize, _s: &Stage, o: &crushdem::stage::StageOutcome) -> SinkResult {
+    fn stage_ended(
+        &mut self,
+        w: &World,
+        _i: usize,
+        _s: &Stage,
+        o: &crushdem::engine::stage::StageOutcome,
+    ) -> SinkResult {
         self.reasons.push(o.reason.clone());
         let s = self.sample(w);
         self.stage_end.push(s);
         Ok(())
     }
-    fn breakage(&mut self, _w: &World, e: &crushdem::events::BreakageEvent) -> SinkResult {
+    fn breakage(&mut self, _w: &World, e: &crushdem::engine::events::BreakageEvent) -> SinkResult {
         self.created += e.fragments.len();
         Ok(())
     }
@@ -121,7 +127,7 @@ fn the_servo_holds_the_vertical_stress_after_consolidation() {
     let target = scene.shear.as_ref().unwrap().vertical_stress_pa;
     // What can be wrong: the consolidation ended because its criteria held, not at its cap (its
     // criterion is σ_y within 1 %, so σ_y's value at the end is an invariant, not evidence).
-    assert_eq!(rec.reasons[0], crushdem::stage::StopReason::Settled, "consolidation ended at its cap");
+    assert_eq!(rec.reasons[0], crushdem::engine::stage::StopReason::Settled, "consolidation ended at its cap");
     let end = &rec.stage_end[0];
     let dev = (end.state.vertical_stress_pa - target).abs() / target;
     assert!(dev <= 0.02, "σ_y = {:.1} kPa at the end of consolidation", end.state.vertical_stress_pa / 1e3);
@@ -204,7 +210,7 @@ fn the_shear_stops_at_its_strain_and_the_run_stays_quasi_static() {
     }
     // Every joule the walls put in is stored, dissipated or kinetic (the rings' stretching is
     // booked at their middles: first order in one ring's share of the height).
-    let (have, put_in) = crushdem::measure::energy_balance(w);
+    let (have, put_in) = crushdem::engine::measure::energy_balance(w);
     assert!((have - put_in).abs() <= 0.01 * put_in, "energy balance {have} J vs {put_in} J");
 }
 
@@ -307,7 +313,7 @@ fn a_disc_cannot_leave_through_the_step_between_rings() {
     let mut w = common::world(common::law(
         3.5e7,
         1.2e7,
-        crushdem::contact::Damping::Constant { normal_n_s_m: 2.7e3, tangential_n_s_m: 1.6e3 },
+        crushdem::engine::contact::Damping::Constant { normal_n_s_m: 2.7e3, tangential_n_s_m: 1.6e3 },
         0.5,
         false,
     ));
@@ -366,7 +372,7 @@ fn a_consolidation_that_cannot_reach_its_stress_in_time_stops_the_run_before_any
     let mut rec = Recorder { every: 10, sb: scene.shear_box.clone(), ..Default::default() };
     let e = run(&mut w, &scene.stages, &mut rec).unwrap_err();
     let text = e.to_string();
-    assert!(matches!(e, crushdem::world::EngineError::Unsettled { .. }), "{text}");
+    assert!(matches!(e, crushdem::engine::world::EngineError::Unsettled { .. }), "{text}");
     assert!(text.contains("consolidate") && text.contains("servo cap"), "{text}");
     // Not one sample of the shear stage: the drive never started.
     assert!(rec.samples.iter().all(|s| s.stage == 0), "the run sheared an unconsolidated specimen");
@@ -440,20 +446,22 @@ fn breakage_finds_what_asking_every_disc_finds_whatever_the_size_law() {
             for scale in [0.5, 1.0, 2.0] {
                 // σ_1mm such that a 5 mm disc breaks at `scale` × the mean contact force.
                 let r = 5e-3;
-                let sigma =
-                    scale * f_mean / (std::f64::consts::PI * r * crushdem::math::THICKNESS_M) / (1e-3 / r).powf(k);
-                let s = crushdem::criterion::BreakageSettings {
+                let sigma = scale * f_mean
+                    / (std::f64::consts::PI * r * crushdem::engine::math::THICKNESS_M)
+                    / (1e-3 / r).powf(k);
+                let s = crushdem::engine::criterion::BreakageSettings {
                     strength_1mm_pa: sigma,
                     size_exponent: k,
                     d_min_break_m: d_min,
                     anisotropy_threshold: 0.2,
-                    ..crushdem::criterion::BreakageSettings::study(1)
+                    ..crushdem::engine::criterion::BreakageSettings::study(1)
                 };
                 let every: Vec<usize> = (0..w.particles.len())
-                    .filter_map(|i| crushdem::breakage::check_one(w, &s, i))
+                    .filter_map(|i| crushdem::engine::breakage::check_one(w, &s, i))
                     .map(|c| c.index)
                     .collect();
-                let mut found: Vec<usize> = crushdem::breakage::find(w, &s).into_iter().map(|c| c.index).collect();
+                let mut found: Vec<usize> =
+                    crushdem::engine::breakage::find(w, &s).into_iter().map(|c| c.index).collect();
                 found.sort_unstable();
                 assert_eq!(found, every, "k = {k}, d_min = {d_min}, scale = {scale}");
                 tried += usize::from(!every.is_empty());
@@ -490,11 +498,11 @@ fn a_crushing_shear_is_bit_identical_on_one_and_two_threads() {
     let dir = common::scratch("shear-threads-specimen");
     let path = dir.join("specimen.parquet");
     let provenance = serde_json::json!({ "spec": prep.specimen.unwrap().spec.describe() });
-    crushdem::specimen_file::write(&path, &w, &provenance).unwrap();
+    crushdem::io::specimen_file::write(&path, &w, &provenance).unwrap();
     let on = |threads: usize| {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         pool.install(|| {
-            let before = crushdem::team::split_runs();
+            let before = crushdem::engine::team::split_runs();
             let o = [
                 format!("particles.specimen = \"{}\"", path.display()),
                 "breakage = { strength_1mm_pa = 5e5, d_min_break_m = 0.010 }".to_string(),
@@ -505,8 +513,8 @@ fn a_crushing_shear_is_bit_identical_on_one_and_two_threads() {
             let mut w = scene.world.clone();
             let mut rec = Recorder { every: 10, sb: scene.shear_box.clone(), ..Default::default() };
             run(&mut w, &scene.stages, &mut rec).unwrap();
-            let split = crushdem::team::split_runs() - before;
-            assert!(w.contacts.pair_count() > crushdem::team::CHUNK, "{} pairs", w.contacts.pair_count());
+            let split = crushdem::engine::team::split_runs() - before;
+            assert!(w.contacts.pair_count() > crushdem::engine::team::CHUNK, "{} pairs", w.contacts.pair_count());
             assert_eq!(split > 0, threads > 1, "{threads} threads: {split} runs split");
             assert!(rec.created > 0, "nothing broke");
             let p = &w.particles;

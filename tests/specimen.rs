@@ -7,11 +7,11 @@ mod common;
 use std::path::Path;
 
 use common::{run_bin as run, scratch};
-use crushdem::math::Rng;
-use crushdem::psd::{self, Grading, Sampler, SamplerKind};
-use crushdem::scene::Scene;
-use crushdem::specimen::{self, SpecimenCapture, SpecimenReport};
-use crushdem::world::World;
+use crushdem::engine::math::Rng;
+use crushdem::engine::world::World;
+use crushdem::io::scene::Scene;
+use crushdem::lab::psd::{self, Grading, Sampler, SamplerKind};
+use crushdem::lab::specimen::{self, SpecimenCapture, SpecimenReport};
 
 fn study() -> Grading {
     Grading::PowerLaw { d_min_m: 0.0025, d_max_m: 0.060, exponent: 0.35 }
@@ -134,7 +134,7 @@ fn prepare(scene: &mut Scene) -> (SpecimenReport, Box<World>) {
         last_stage: plan.stage_count - 1,
         captured: None,
     };
-    crushdem::stages::run(&mut scene.world, &scene.stages, &mut capture).expect("preparation runs");
+    crushdem::engine::stages::run(&mut scene.world, &scene.stages, &mut capture).expect("preparation runs");
     capture.captured.expect("captured at the end of preparation")
 }
 
@@ -170,12 +170,12 @@ fn preparation_is_bit_identical_on_one_and_two_threads() {
     let on = |threads: usize| {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         pool.install(|| {
-            let before = crushdem::team::split_runs();
+            let before = crushdem::engine::team::split_runs();
             let sets = ["specimen.box_m=[0.0, 0.0, 0.13, 0.13]".to_string()];
             let mut scene = Scene::from_file(&fixture("specimen_small.toml"), &sets).unwrap();
             let (_, w) = prepare(&mut scene);
-            let split = crushdem::team::split_runs() - before;
-            assert!(w.contacts.pair_count() > crushdem::team::CHUNK, "{} pairs", w.contacts.pair_count());
+            let split = crushdem::engine::team::split_runs() - before;
+            assert!(w.contacts.pair_count() > crushdem::engine::team::CHUNK, "{} pairs", w.contacts.pair_count());
             assert_eq!(split > 0, threads > 1, "{threads} threads: {split} runs split");
             let p = &w.particles;
             (0..p.len())
@@ -232,9 +232,9 @@ fn placement_at_the_study_size_ratio_scales() {
         radii.push(r);
     }
     radii.sort_by(|a, b| b.total_cmp(a));
-    let (lo, hi) = (crushdem::math::Vec2::ZERO, crushdem::math::Vec2::new(0.9, 0.9));
+    let (lo, hi) = (crushdem::engine::math::Vec2::ZERO, crushdem::engine::math::Vec2::new(0.9, 0.9));
     let x = specimen::place(&radii, lo, hi, &mut rng, 20_000).unwrap();
-    let pairs = crushdem::neighbor::brute_force_pairs(&x, &radii, 0.0);
+    let pairs = crushdem::engine::neighbor::brute_force_pairs(&x, &radii, 0.0);
     let overlapping = pairs.iter().filter(|&&(a, b)| {
         let (a, b) = (a as usize, b as usize);
         (x[a] - x[b]).norm() < radii[a] + radii[b]
@@ -254,8 +254,8 @@ fn a_saved_specimen_starts_a_later_scene_exactly() {
     );
     assert!(ok, "{stderr}");
     assert!(stdout.contains("e₀ 0.25000 (target 0.25)"), "{stdout}");
-    let file = prep.join(crushdem::specimen_file::SPECIMEN_FILE);
-    let saved = crushdem::specimen_file::read(&file).unwrap();
+    let file = prep.join(crushdem::io::specimen_file::SPECIMEN_FILE);
+    let saved = crushdem::io::specimen_file::read(&file).unwrap();
     assert_eq!(saved.provenance["report"]["particle_count"].as_u64().unwrap() as usize, saved.particles.len());
     assert_eq!(saved.provenance["seed"], 11);
     assert_eq!(saved.provenance["spec"]["grading"]["exponent"], 0.5);
@@ -301,8 +301,9 @@ particles = {{ interval_steps = 1000 }}
     let (ok, _, stderr) =
         run(env!("CARGO_BIN_EXE_simulate"), &[scene_file.to_str().unwrap(), "-o", out.to_str().unwrap(), "--quiet"]);
     assert!(ok, "{stderr}");
-    let ins = crushdem::replay::inspect(&out.join("run.mcap")).unwrap();
-    let record = ins.metadata[crushdem::format::META_RUN].get("specimen_source").expect("specimen_source in crushdem.run");
+    let ins = crushdem::io::replay::inspect(&out.join("run.mcap")).unwrap();
+    let record =
+        ins.metadata[crushdem::io::format::META_RUN].get("specimen_source").expect("specimen_source in crushdem.run");
     assert!(record.contains(&saved.sha256), "{record}");
 }
 
@@ -332,7 +333,7 @@ fn a_cut_or_corrupted_specimen_file_is_an_error_not_a_panic() {
     let (ok, _, stderr) =
         run(env!("CARGO_BIN_EXE_simulate"), &[f.to_str().unwrap(), "-o", dir.to_str().unwrap(), "--quiet", "--force"]);
     assert!(ok, "{stderr}");
-    let good = std::fs::read(dir.join(crushdem::specimen_file::SPECIMEN_FILE)).unwrap();
+    let good = std::fs::read(dir.join(crushdem::io::specimen_file::SPECIMEN_FILE)).unwrap();
     let path = dir.join("damaged.parquet");
     let mut rng = Rng::new(77);
     for k in 0..200 {
@@ -348,7 +349,7 @@ fn a_cut_or_corrupted_specimen_file_is_an_error_not_a_panic() {
         std::fs::write(&path, &bytes).unwrap();
         // A cut file has no footer: always an error. A flipped bit is an error or (in a value) a
         // specimen that passes validation. Never a panic.
-        let r = crushdem::specimen_file::read(&path);
+        let r = crushdem::io::specimen_file::read(&path);
         if k % 2 == 0 {
             assert!(r.is_err(), "a file cut to {} of {} bytes was read", bytes.len(), good.len());
         }
@@ -365,5 +366,5 @@ fn an_unreachable_void_ratio_names_the_key() {
     );
     assert!(!ok);
     assert!(stderr.contains("specimen.void_ratio = 0.05"), "{stderr}");
-    assert!(!dir.join(crushdem::specimen_file::SPECIMEN_FILE).exists(), "no specimen is saved");
+    assert!(!dir.join(crushdem::io::specimen_file::SPECIMEN_FILE).exists(), "no specimen is saved");
 }

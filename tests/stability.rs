@@ -10,12 +10,12 @@
 
 mod common;
 use common::*;
-use crushdem::contact::Damping;
-use crushdem::integrate::Dashpot;
-use crushdem::math::Vec2;
-use crushdem::sink::NullSink;
-use crushdem::stages::run;
-use crushdem::world::{EngineError, World};
+use crushdem::engine::contact::Damping;
+use crushdem::engine::integrate::Dashpot;
+use crushdem::engine::math::Vec2;
+use crushdem::engine::sink::NullSink;
+use crushdem::engine::stages::run;
+use crushdem::engine::world::{EngineError, World};
 
 fn pressed_pair(eta: f64, factor: f64, dashpot: Dashpot) -> (World, Result<(), EngineError>) {
     let (r, kn) = (0.003, 1e6);
@@ -36,7 +36,7 @@ fn pressed_pair(eta: f64, factor: f64, dashpot: Dashpot) -> (World, Result<(), E
     let res = run(&mut w, &[st], &mut NullSink).map(|_| ());
     // The semi-implicit update takes the dashpot out of the limit: stiffness alone bounds it.
     let limit_eta = if dashpot == Dashpot::Explicit { 2.0 * eta } else { 0.0 };
-    let expect = crushdem::integrate::mode_limit_s(2.0 * kn, limit_eta, mass(r));
+    let expect = crushdem::engine::integrate::mode_limit_s(2.0 * kn, limit_eta, mass(r));
     // (A run the guard stopped may have thrown the disc off a wall, which changes the limit.)
     if res.is_ok() {
         assert!((w.limit.dt_s / expect - 1.0).abs() < 1e-12, "derived {:e} vs closed form {expect:e}", w.limit.dt_s);
@@ -110,7 +110,7 @@ fn frictional_packing_at_the_default_step_stays_bounded() {
     // single contact; the coordination bound must keep the default step stable.
     let mut w = world(study_law());
     let s = 0.004;
-    let mut rng = crushdem::math::Rng::new(11);
+    let mut rng = crushdem::engine::math::Rng::new(11);
     for j in 0..10 {
         for i in 0..10 {
             disc(
@@ -133,7 +133,7 @@ fn frictional_packing_at_the_default_step_stays_bounded() {
 /// Runs `st` on `w` with each dashpot scheme (the world is rebuilt by `make`).
 fn both_schemes(
     make: impl Fn() -> World,
-    st: crushdem::stage::Stage,
+    st: crushdem::engine::stage::Stage,
 ) -> Vec<(Dashpot, World, Result<(), EngineError>)> {
     [Dashpot::Explicit, Dashpot::SemiImplicit]
         .into_iter()
@@ -182,17 +182,17 @@ fn the_largest_disc_breaking_in_a_die_is_survived_or_named() {
         let l = 5.0 * r;
         fixed_wall(&mut w, "bottom", &[(Vec2::new(-l, 0.0), Vec2::new(l, 0.0))]);
         fixed_wall(&mut w, "top", &[(Vec2::new(-l, 2.0 * r), Vec2::new(l, 2.0 * r))]);
-        let down = crushdem::boundary::WallMotion::Velocity { velocity_m_s: Vec2::new(0.0, -0.05) };
-        w.walls.groups[1] = crushdem::boundary::WallGroup::new("top", down, 0);
+        let down = crushdem::engine::boundary::WallMotion::Velocity { velocity_m_s: Vec2::new(0.0, -0.05) };
+        w.walls.groups[1] = crushdem::engine::boundary::WallGroup::new("top", down, 0);
         fixed_wall(
             &mut w,
             "sides",
             &[(Vec2::new(-r, 0.0), Vec2::new(-r, 3.0 * r)), (Vec2::new(r, 0.0), Vec2::new(r, 3.0 * r))],
         );
         w.verlet.skin_m = 0.2 * r;
-        w.breakage = Some(crushdem::criterion::BreakageSettings {
+        w.breakage = Some(crushdem::engine::criterion::BreakageSettings {
             d_min_break_m: 0.05,
-            ..crushdem::criterion::BreakageSettings::study(1)
+            ..crushdem::engine::criterion::BreakageSettings::study(1)
         });
         w
     };
@@ -233,7 +233,7 @@ fn discs_that_start_overlapped_are_pushed_apart_within_their_stored_energy() {
 /// total energy of 64 frictionless, undamped discs in a box over 5 s at `factor` × the limit.
 fn gas(factor: f64) -> (f64, f64) {
     let mut w = world(law(1e6, 0.0, Damping::Constant { normal_n_s_m: 0.0, tangential_n_s_m: 0.0 }, 0.0, false));
-    let mut rng = crushdem::math::Rng::new(5);
+    let mut rng = crushdem::engine::math::Rng::new(5);
     let s = 0.01;
     for j in 0..8 {
         for i in 0..8 {
@@ -246,10 +246,10 @@ fn gas(factor: f64) -> (f64, f64) {
     fixed_wall(&mut w, "box", &[(a, b), (b, c), (c, d), (d, a)]);
     w.time_step.safety_factor = factor;
     struct Energy(Vec<f64>);
-    impl crushdem::sink::EventSink for Energy {
-        fn step_done(&mut self, w: &World) -> crushdem::sink::SinkResult {
+    impl crushdem::engine::sink::EventSink for Energy {
+        fn step_done(&mut self, w: &World) -> crushdem::engine::sink::SinkResult {
             if w.step.is_multiple_of(50) {
-                self.0.push(w.particles.kinetic_energy_j() + crushdem::measure::stored_energy(w));
+                self.0.push(w.particles.kinetic_energy_j() + crushdem::engine::measure::stored_energy(w));
             }
             Ok(())
         }

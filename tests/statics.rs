@@ -2,16 +2,16 @@
 
 mod common;
 use common::*;
-use crushdem::contact::Damping;
-use crushdem::math::{Rng, Vec2};
-use crushdem::measure::{boundary_stress, love_weber_stress, unbalanced_force_ratio, Region};
-use crushdem::sink::NullSink;
-use crushdem::stage::StopWhen;
+use crushdem::engine::contact::Damping;
+use crushdem::engine::math::{Rng, Vec2};
+use crushdem::engine::measure::{boundary_stress, love_weber_stress, unbalanced_force_ratio, Region};
+use crushdem::engine::sink::NullSink;
+use crushdem::engine::stage::StopWhen;
 
 const KN: f64 = 1e6;
 const G: f64 = 9.81;
 
-fn settled_world(mu: f64, dashpot: crushdem::integrate::Dashpot) -> crushdem::world::World {
+fn settled_world(mu: f64, dashpot: crushdem::engine::integrate::Dashpot) -> crushdem::engine::world::World {
     // Damping ratio 0.7: settles in a few oscillation periods.
     let mut w = world(law(KN, KN / 3.0, Damping::Ratio { normal: 0.7, tangential: 0.7 }, mu, false));
     w.time_step.dashpot = dashpot;
@@ -26,7 +26,7 @@ fn resting_disc_overlap_is_mg_over_kn() {
         let r = 0.004;
         let mut w = settled_world(0.5, dashpot);
         disc(&mut w, Vec2::new(0.0, r), r, Vec2::ZERO, 0.0);
-        crushdem::stages::run(&mut w, &[stage("rest", 0.2)], &mut NullSink).unwrap();
+        crushdem::engine::stages::run(&mut w, &[stage("rest", 0.2)], &mut NullSink).unwrap();
         let delta = w.contacts.wrecord.iter().find(|c| c.active).unwrap().overlap_m;
         let expect = mass(r) * G / KN;
         // Settled to machine precision: the residual motion decays as exp(−ζωt) ≈ e^-300.
@@ -41,7 +41,7 @@ fn two_disc_stack_carries_the_weight_down() {
         let mut w = settled_world(0.5, dashpot);
         disc(&mut w, Vec2::new(0.0, r1), r1, Vec2::ZERO, 0.0);
         disc(&mut w, Vec2::new(0.0, 2.0 * r1 + r2), r2, Vec2::ZERO, 0.0);
-        crushdem::stages::run(&mut w, &[stage("rest", 0.3)], &mut NullSink).unwrap();
+        crushdem::engine::stages::run(&mut w, &[stage("rest", 0.3)], &mut NullSink).unwrap();
         let top = w.contacts.record.iter().find(|c| c.active).unwrap().overlap_m;
         let floor = w.contacts.wrecord.iter().find(|c| c.active).unwrap().overlap_m;
         assert!((top / (mass(r2) * G / KN) - 1.0).abs() < 1e-9, "top δ = {top:e}");
@@ -70,7 +70,7 @@ fn equilibrated_packing_love_weber_equals_boundary_stress() {
         fixed_wall(&mut w, "box", &[(a, b), (b, c), (c, d), (d, a)]);
         let mut st = stage("settle", 5.0);
         st.stop_when = StopWhen { unbalanced_force_ratio_below: Some(1e-6), ..Default::default() };
-        crushdem::stages::run(&mut w, &[st], &mut NullSink).unwrap();
+        crushdem::engine::stages::run(&mut w, &[st], &mut NullSink).unwrap();
         assert!(unbalanced_force_ratio(&w) < 1e-6, "UFR {:e} at t = {}", unbalanced_force_ratio(&w), w.time_s);
         let region = Region { min: Vec2::new(-0.01, -0.01), max: Vec2::new(wx + 0.01, wy + 0.01) };
         let area = wx * wy;

@@ -1,13 +1,13 @@
 //! Shared bench fixtures.
 
-use crushdem::boundary::{Segment, WallGroup, WallMotion};
-use crushdem::contact::{ContactLaw, Damping};
-use crushdem::integrate::Dashpot;
-use crushdem::math::{Rng, Vec2};
-use crushdem::particles::NewParticle;
-use crushdem::sink::NullSink;
-use crushdem::stages::{Stage, StageActions, StopWhen};
-use crushdem::world::{Material, World};
+use crushdem::engine::boundary::{Segment, WallGroup, WallMotion};
+use crushdem::engine::contact::{ContactLaw, Damping};
+use crushdem::engine::integrate::Dashpot;
+use crushdem::engine::math::{Rng, Vec2};
+use crushdem::engine::particles::NewParticle;
+use crushdem::engine::sink::NullSink;
+use crushdem::engine::stage::{Stage, StageActions, StopWhen};
+use crushdem::engine::world::{Material, World};
 
 /// Variations of the bench packing.
 #[derive(Clone, Debug)]
@@ -70,7 +70,7 @@ pub fn packing_with(n: usize, spec: &Packing) -> World {
         check_interval_steps: 100,
         actions: StageActions::default(),
     };
-    crushdem::stages::run(&mut w, &[settle], &mut NullSink).expect("packing settles");
+    crushdem::engine::stages::run(&mut w, &[settle], &mut NullSink).expect("packing settles");
     w
 }
 

@@ -11,12 +11,12 @@ fuzz_target!(|data: &[u8]| {
     if std::fs::write(&path, data).is_err() {
         return;
     }
-    if let Ok(reader) = crushdem::replay::open(&path) {
+    if let Ok(reader) = crushdem::io::replay::open(&path) {
         for entry in reader {
             if entry.is_err() {
                 break;
             }
         }
     }
-    let _ = crushdem::replay::inspect(&path);
+    let _ = crushdem::io::replay::inspect(&path);
 });

@@ -7,7 +7,7 @@
 
 use super::forces::ParticleState;
 use super::snapshot::Snapshot;
-use crate::math::Vec2;
+use crate::engine::math::Vec2;
 
 /// One chain: member rows ordered along it (a closed loop starts at its smallest id).
 #[derive(Clone, Debug, PartialEq)]

@@ -5,8 +5,8 @@ use std::path::Path;
 
 use arrow_array::{Array, Float64Array};
 
-use crate::plots::{Chart, Series};
-use crate::replay::{self, Entry, Frame, ReplayError};
+use crate::analysis::plots::{Chart, Series};
+use crate::io::replay::{self, Entry, Frame, ReplayError};
 
 /// One macro sample of a shear run.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -110,7 +110,7 @@ pub fn shear_charts(runs: &[ShearCurves]) -> Vec<(&'static str, Chart)> {
             .flat_map(|(i, r)| {
                 [(&r.initial_diameters_m, true, "specimen"), (&r.final_diameters_m, false, "end")].map(
                     |(d, light, w)| {
-                        let points = crate::psd::mass_psd(d).into_iter().map(|(d, p)| (1e3 * d, p)).collect();
+                        let points = crate::lab::psd::mass_psd(d).into_iter().map(|(d, p)| (1e3 * d, p)).collect();
                         Series { name: format!("{} ({w})", r.name), points, light, marker: false, group: i }
                     },
                 )

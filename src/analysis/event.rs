@@ -7,12 +7,12 @@ use std::path::{Path, PathBuf};
 use serde_json::json;
 
 use super::snapshot::{Replay, Replayed, Snapshot};
-use crate::criterion;
-use crate::events::BreakageEvent;
-use crate::math::{Vec2, THICKNESS_M};
-use crate::plots::{Chart, Disc, Ink, Line, Picture, Series};
-use crate::replay::{self, Entry, Frame, ReplayError};
-use crate::tables::{TableError, TableSet};
+use crate::analysis::plots::{Chart, Disc, Ink, Line, Picture, Series};
+use crate::engine::criterion;
+use crate::engine::events::BreakageEvent;
+use crate::engine::math::{Vec2, THICKNESS_M};
+use crate::io::replay::{self, Entry, Frame, ReplayError};
+use crate::io::tables::{TableError, TableSet};
 
 /// Which breakage: the K-th event of the log (from 0), or the first of a particle id.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -207,7 +207,7 @@ fn write(r: &EventReplay, dir: &Path) -> Result<(), EventError> {
     };
     let err = |e: String| EventError::Table(TableError::Write { path: PathBuf::from(dir), reason: e });
     std::fs::create_dir_all(dir).map_err(|e| err(e.to_string()))?;
-    crate::plots::write(&chart, &dir.join("event_history")).map_err(err)?;
-    crate::plots::write_picture(&r.neighbourhood, &dir.join("neighbourhood")).map_err(err)?;
+    crate::analysis::plots::write(&chart, &dir.join("event_history")).map_err(err)?;
+    crate::analysis::plots::write_picture(&r.neighbourhood, &dir.join("neighbourhood")).map_err(err)?;
     Ok(())
 }

@@ -4,7 +4,7 @@
 //! al. (1998): contacts with f_n above and below the mean.
 
 use super::snapshot::Snapshot;
-use crate::math::{Mat2, Vec2};
+use crate::engine::math::{Mat2, Vec2};
 
 /// A second-order tensor of directions and its anisotropy.
 #[derive(Clone, Copy, Debug, PartialEq)]

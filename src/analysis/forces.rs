@@ -4,8 +4,8 @@
 //! breakage candidates (A_f above the threshold).
 
 use super::snapshot::Snapshot;
-use crate::criterion;
-use crate::math::THICKNESS_M;
+use crate::engine::criterion;
+use crate::engine::math::THICKNESS_M;
 
 /// One particle of a frame.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -98,7 +98,7 @@ pub fn summarize(s: &Snapshot, states: &[ParticleState], threshold: f64) -> Forc
 mod tests {
     use super::*;
     use crate::analysis::snapshot::ContactRow;
-    use crate::math::Vec2;
+    use crate::engine::math::Vec2;
 
     fn contact(i: usize, j: Option<usize>, n: Vec2, f: f64, at: Vec2) -> ContactRow {
         ContactRow {

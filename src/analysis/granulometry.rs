@@ -1,7 +1,7 @@
 //! Grading of one frame (SPEC §6): the exact mass PSD, the sieve series, Hardin's B_p and the
 //! characteristic sizes. B_t and B_r need the first frame's B_p, kept by the caller.
 
-use crate::psd;
+use crate::lab::psd;
 
 /// The sieve series 2^(k/4) mm, k = −16…28 (0.0625 mm to 128 mm): fixed for every run and frame,
 /// so sieve tables of different runs join on `sieve_m`.

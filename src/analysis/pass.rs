@@ -12,12 +12,12 @@ use super::fabric::{self, Networks};
 use super::forces::{self, ForceSummary, ParticleState};
 use super::granulometry::Grading;
 use super::snapshot::{Replay, Replayed, Snapshot};
-use crate::criterion::{self, ANISOTROPY_BINS};
-use crate::events::BreakageEvent;
-use crate::math::Vec2;
-use crate::plots::{Disc, Ink, Line, Picture};
-use crate::replay::Ending;
-use crate::tables::{TableError, TableSet};
+use crate::analysis::plots::{Disc, Ink, Line, Picture};
+use crate::engine::criterion::{self, ANISOTROPY_BINS};
+use crate::engine::events::BreakageEvent;
+use crate::engine::math::Vec2;
+use crate::io::replay::Ending;
+use crate::io::tables::{TableError, TableSet};
 
 #[derive(Clone, Debug)]
 pub struct Options {

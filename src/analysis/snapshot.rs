@@ -4,7 +4,7 @@
 
 use arrow_array::{Array, BooleanArray, Float64Array, RecordBatch, UInt16Array, UInt32Array, UInt64Array};
 
-use crate::math::{Mat2, Vec2, THICKNESS_M};
+use crate::engine::math::{Mat2, Vec2, THICKNESS_M};
 
 /// A contact of the snapshot: body `i` is a particle row, `j` another row or `None` for a wall.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -247,7 +247,7 @@ pub enum Replayed {
     /// A particles frame, with the contacts frame of its step when logged and the macro γ of
     /// its step when there is one.
     Snapshot(Box<Snapshot>),
-    Breakage(Box<crate::events::BreakageEvent>),
+    Breakage(Box<crate::engine::events::BreakageEvent>),
 }
 
 type Pending = (u64, RecordBatch, Option<RecordBatch>);
@@ -256,7 +256,7 @@ type Pending = (u64, RecordBatch, Option<RecordBatch>);
 /// comes out, so memory is one step's frames. A decoding error or an inconsistent frame ends the
 /// stream; it is kept in `error` and everything before it has come out.
 pub struct Replay {
-    reader: Box<dyn crate::replay::LogReader>,
+    reader: Box<dyn crate::io::replay::LogReader>,
     pending: Option<Pending>,
     gamma: Option<(u64, f64)>,
     out: std::collections::VecDeque<Replayed>,
@@ -265,9 +265,9 @@ pub struct Replay {
 }
 
 impl Replay {
-    pub fn open(log: &std::path::Path) -> Result<Replay, crate::replay::ReplayError> {
+    pub fn open(log: &std::path::Path) -> Result<Replay, crate::io::replay::ReplayError> {
         Ok(Replay {
-            reader: crate::replay::open(log)?,
+            reader: crate::io::replay::open(log)?,
             pending: None,
             gamma: None,
             out: Default::default(),
@@ -276,7 +276,7 @@ impl Replay {
         })
     }
 
-    pub fn ending(&self) -> crate::replay::Ending {
+    pub fn ending(&self) -> crate::io::replay::Ending {
         self.reader.ending()
     }
 
@@ -296,10 +296,10 @@ impl Replay {
 }
 
 impl Iterator for Replay {
-    type Item = Result<Replayed, crate::replay::ReplayError>;
+    type Item = Result<Replayed, crate::io::replay::ReplayError>;
 
     fn next(&mut self) -> Option<Self::Item> {
-        use crate::replay::{Entry, Frame, ReplayError};
+        use crate::io::replay::{Entry, Frame, ReplayError};
         loop {
             if let Some(x) = self.out.pop_front() {
                 return Some(Ok(x));
@@ -322,7 +322,7 @@ impl Iterator for Replay {
                     return Some(Err(e));
                 }
                 Some(Ok(Entry::Metadata { name, values })) => {
-                    if name == crate::format::META_RUN {
+                    if name == crate::io::format::META_RUN {
                         self.out.push_back(Replayed::Run(values));
                     }
                 }

@@ -11,9 +11,9 @@ use anyhow::Result;
 use clap::{Parser, Subcommand};
 use crushdem::analysis::pass::{self, rose_picture, Analysis, Kept, Options, RoseFrame};
 use crushdem::analysis::{frame_charts, kept_charts, shear_charts, shear_curves, summarize, ShearCurves};
-use crushdem::format::{META_ENVIRONMENT, META_RUN, META_RUN_END};
-use crushdem::replay::{self, Ending, ReplayError};
-use crushdem::tables;
+use crushdem::io::format::{META_ENVIRONMENT, META_RUN, META_RUN_END};
+use crushdem::io::replay::{self, Ending, ReplayError};
+use crushdem::io::tables;
 
 /// Set once a write to stdout failed: the report stops there, the work does not.
 static STDOUT_GONE: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
@@ -176,8 +176,8 @@ fn main() {
 /// one; 1 for the rest (options, paths, I/O).
 fn exit_code(e: &anyhow::Error) -> i32 {
     use crushdem::analysis::event::EventError;
-    use crushdem::tables::TableError;
-    use crushdem::vtk::VtkError;
+    use crushdem::analysis::vtk::VtkError;
+    use crushdem::io::tables::TableError;
     let replay = if let Some(r) = e.downcast_ref::<ReplayError>() {
         Some(r)
     } else if let Some(TableError::Replay(r)) = e.downcast_ref() {
@@ -358,7 +358,7 @@ fn with_roses(code: i32, roses: Option<String>) -> i32 {
 /// Every figure of the runs into `dir`: the shear curves and per-frame charts overlaid, and each
 /// run's snapshots and roses. Returns how many figures.
 fn draw(dir: &Path, runs: &[(String, ShearCurves, Analysis)]) -> Result<usize> {
-    use crushdem::plots::{write, write_picture};
+    use crushdem::analysis::plots::{write, write_picture};
     std::fs::create_dir_all(dir)?;
     let fail = |e: String| anyhow::anyhow!(e);
     let mut n = 0;
@@ -424,7 +424,7 @@ fn export_vtk(run: &Path, out: Option<PathBuf>, every: usize, threshold: Option<
         anyhow::ensure!((0.0..1.0).contains(&a), "--anisotropy-threshold {a}: expected a number in [0, 1)");
     }
     let out = out.unwrap_or_else(|| run_dir_of(run).join("vtk"));
-    let e = crushdem::vtk::export(run, &out, every, threshold)?;
+    let e = crushdem::analysis::vtk::export(run, &out, every, threshold)?;
     let with_contacts = e.frames.iter().filter(|f| f.3.is_some()).count();
     say!(
         "{} frames ({} with contacts) in {}: open discs.pvd{} in ParaView",

@@ -12,15 +12,15 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use clap::{Parser, ValueEnum};
-use crushdem::log::{Backend, Logger, McapLog, RunInfo};
-use crushdem::measure;
-use crushdem::scene::Scene;
-use crushdem::shear::{describe, measure as measure_shear};
-use crushdem::sink::{EventSink, SinkResult, Tee};
-use crushdem::specimen::{SpecimenCapture, SpecimenReport};
-use crushdem::specimen_file::{self, SPECIMEN_FILE};
-use crushdem::stage::{Stage, StageOutcome};
-use crushdem::world::{EngineError, World};
+use crushdem::engine::measure;
+use crushdem::engine::sink::{EventSink, SinkResult, Tee};
+use crushdem::engine::stage::{Stage, StageOutcome};
+use crushdem::engine::world::{EngineError, World};
+use crushdem::io::log::{Backend, Logger, McapLog, RunInfo};
+use crushdem::io::scene::Scene;
+use crushdem::io::specimen_file::{self, SPECIMEN_FILE};
+use crushdem::lab::shear::{describe, measure as measure_shear};
+use crushdem::lab::specimen::{SpecimenCapture, SpecimenReport};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 /// The embedded default scene: a small gravity deposition that runs in seconds.
@@ -78,7 +78,7 @@ struct Setup {
     run_id: String,
     scene_sha: String,
     scene_dir: Option<PathBuf>,
-    resume: Option<crushdem::stage::Cursor>,
+    resume: Option<crushdem::engine::stage::Cursor>,
     /// Held until the process ends.
     lock: RunLock,
 }
@@ -99,7 +99,7 @@ struct Progress {
     stop_at: Option<u64>,
     step: u64,
     /// The simple-shear apparatus whose state the status lines show.
-    shear_box: Option<crushdem::shear::ShearBox>,
+    shear_box: Option<crushdem::lab::shear::ShearBox>,
 }
 
 impl Progress {
@@ -259,7 +259,7 @@ fn fresh(args: &Args) -> Result<Setup> {
     }
     let lock = prepare_run_dir(&run_dir, &names, args.force)?;
     // Checkpoints of an earlier run here must not be resumed into this one.
-    let ck_dir = crushdem::log::checkpoint::dir_of(&run_dir);
+    let ck_dir = crushdem::io::log::checkpoint::dir_of(&run_dir);
     if ck_dir.exists() {
         if !args.force {
             bail!(
@@ -273,14 +273,15 @@ fn fresh(args: &Args) -> Result<Setup> {
     let info = RunInfo::of_scene(&scene, &overrides);
     let (info_run_id, info_scene_sha) = (info.run_id(), info.scene_sha256());
     let log_settings = scene.output.log.clone();
-    let sink_err = |e: crushdem::sink::SinkError| anyhow::anyhow!("{e}");
+    let sink_err = |e: crushdem::engine::sink::SinkError| anyhow::anyhow!("{e}");
     let mut backends: Vec<Box<dyn Backend>> = Vec::new();
     if want_mcap {
         backends.push(Box::new(McapLog::create(&run_dir.join("run.mcap"), &log_settings).map_err(sink_err)?));
     }
     #[cfg(feature = "hdf5")]
     if want_hdf5 {
-        let h5 = crushdem::log::hdf5_log::Hdf5Log::create(&run_dir.join("run.h5"), &log_settings).map_err(sink_err)?;
+        let h5 =
+            crushdem::io::log::hdf5_log::Hdf5Log::create(&run_dir.join("run.h5"), &log_settings).map_err(sink_err)?;
         backends.push(Box::new(h5));
     }
     let logger = Logger::new(backends, log_settings, info).with_shear_box(scene.shear_box.clone());
@@ -309,7 +310,7 @@ const LEGACY_PARTIAL: &str = "run.mcap.partial";
 /// that holds more messages than `run.mcap` replaces it (a run is deterministic, so the longer
 /// copy of the same run holds the shorter one); one that holds no more is removed.
 fn settle_leftovers(run_dir: &Path) -> Result<()> {
-    use crushdem::log::mcap_log::probe;
+    use crushdem::io::log::mcap_log::probe;
     let log = run_dir.join("run.mcap");
     for name in [RESUMING, LEGACY_PARTIAL] {
         let copy = run_dir.join(name);
@@ -342,7 +343,7 @@ fn settle_leftovers(run_dir: &Path) -> Result<()> {
 /// The newest checkpoint of `run_dir` that belongs to its log, its scene re-read, and the log
 /// rebuilt up to it in `run.mcap.resuming`.
 fn resume(run_dir: &Path, lock: RunLock) -> Result<Setup> {
-    use crushdem::log::checkpoint;
+    use crushdem::io::log::checkpoint;
     if run_dir.join("run.h5").exists() {
         bail!("{}: the run has an HDF5 log; --resume continues MCAP logs only", run_dir.display());
     }
@@ -354,13 +355,13 @@ fn resume(run_dir: &Path, lock: RunLock) -> Result<Setup> {
         checkpoint::newest(&ck_dir, |_| Ok(()))?;
         bail!("{}: no log to resume (no run.mcap)", run_dir.display());
     }
-    let held = crushdem::log::mcap_log::probe(&log);
+    let held = crushdem::io::log::mcap_log::probe(&log);
     let Some(run_id) = held.run_id.clone() else {
         bail!("{}: not a crushdem log (it has no `crushdem.run` record), so it cannot be resumed", log.display());
     };
     // Only this run's checkpoints, and only one whose log prefix is there.
     let (path, ck, skipped) = checkpoint::newest(&ck_dir, |ck| {
-        let theirs = crushdem::log::run_id_of(&ck.scene_toml);
+        let theirs = crushdem::io::log::run_id_of(&ck.scene_toml);
         if theirs != run_id {
             Err(format!(
                 "it belongs to another run ({theirs}, seed {}, scene {}), not to this log's run {run_id}",
@@ -394,7 +395,7 @@ fn resume(run_dir: &Path, lock: RunLock) -> Result<Setup> {
     let (run_id, scene_sha) = (info.run_id(), info.scene_sha256());
     let next = run_dir.join(RESUMING);
     let settings = scene.output.log.clone();
-    let sink_err = |e: crushdem::sink::SinkError| anyhow::anyhow!("{e}");
+    let sink_err = |e: crushdem::engine::sink::SinkError| anyhow::anyhow!("{e}");
     let mut mcap = McapLog::create(&next, &settings).map_err(sink_err)?;
     mcap.copy_prefix(&log, ck.logger.stats.messages).map_err(sink_err)?;
     let mut logger = Logger::new(vec![Box::new(mcap)], settings, info).with_shear_box(scene.shear_box.clone());
@@ -509,8 +510,8 @@ fn real_main() -> Result<i32> {
     } = setup;
     let resumed = resume.is_some();
     if let Some(n) = scene.output.checkpoint_interval_steps {
-        logger.checkpoint_into(crushdem::log::logger::CheckpointPlan {
-            dir: crushdem::log::checkpoint::dir_of(&run_dir),
+        logger.checkpoint_into(crushdem::io::log::logger::CheckpointPlan {
+            dir: crushdem::io::log::checkpoint::dir_of(&run_dir),
             interval_steps: n,
             keep: scene.output.checkpoints_kept,
             scene_dir,
@@ -565,7 +566,7 @@ fn real_main() -> Result<i32> {
         if let Some(c) = capture.as_mut() {
             sinks.0.push(c);
         }
-        crushdem::stages::run_from(&mut scene.world, &scene.stages, &mut sinks, resume)
+        crushdem::engine::stages::run_from(&mut scene.world, &scene.stages, &mut sinks, resume)
     };
     if resumed {
         // The resumed log is finished: it replaces the one it was rebuilt from. A log that could
@@ -605,7 +606,7 @@ fn real_main() -> Result<i32> {
                 "scene_sha256": info_scene_sha,
                 "seed": scene.seed,
                 "crate_version": env!("CARGO_PKG_VERSION"),
-                "git_revision": crushdem::log::git_revision(),
+                "git_revision": crushdem::io::log::git_revision(),
                 "step": world.step,
                 "sim_time_s": world.time_s,
                 "spec": spec.describe(),
@@ -697,7 +698,7 @@ fn summary(
     (wall_s, first_step): (f64, u64),
     run_dir: &Path,
     logs: &[&str],
-    stats: &crushdem::log::logger::LogStats,
+    stats: &crushdem::io::log::logger::LogStats,
 ) {
     let w = &scene.world;
     let e = &w.energy;

@@ -1,18 +1,18 @@
 //! Builders shared by the integration tests.
 #![allow(dead_code)]
 
-use crushdem::boundary::{Segment, WallGroup, WallMotion};
-use crushdem::contact::{ContactLaw, Damping};
-use crushdem::math::Vec2;
-use crushdem::particles::NewParticle;
-use crushdem::stage::{Stage, StageActions, StopWhen};
-use crushdem::world::{Material, World};
+use crushdem::engine::boundary::{Segment, WallGroup, WallMotion};
+use crushdem::engine::contact::{ContactLaw, Damping};
+use crushdem::engine::math::Vec2;
+use crushdem::engine::particles::NewParticle;
+use crushdem::engine::stage::{Stage, StageActions, StopWhen};
+use crushdem::engine::world::{Material, World};
 
 pub const RHO: f64 = 1900.0;
 
 /// Both dashpot schemes: the closed-form tests run each (the explicit one is the study's letter).
-pub const SCHEMES: [crushdem::integrate::Dashpot; 2] =
-    [crushdem::integrate::Dashpot::Explicit, crushdem::integrate::Dashpot::SemiImplicit];
+pub const SCHEMES: [crushdem::engine::integrate::Dashpot; 2] =
+    [crushdem::engine::integrate::Dashpot::Explicit, crushdem::engine::integrate::Dashpot::SemiImplicit];
 
 pub fn law(kn: f64, ks: f64, damping: Damping, mu: f64, tension: bool) -> ContactLaw {
     ContactLaw { normal_stiffness_n_m: kn, tangential_stiffness_n_m: ks, damping, friction: mu, allow_tension: tension }
@@ -117,10 +117,10 @@ pub fn run_logged(
     overrides: &[&str],
     dir: &std::path::Path,
     hdf5: bool,
-) -> (crushdem::scene::Scene, Result<(), crushdem::world::EngineError>) {
-    use crushdem::log::{Backend, Logger, McapLog, RunInfo};
+) -> (crushdem::io::scene::Scene, Result<(), crushdem::engine::world::EngineError>) {
+    use crushdem::io::log::{Backend, Logger, McapLog, RunInfo};
     let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
-    let mut scene = crushdem::scene::Scene::from_str(text, "test.toml", None, &overrides).expect("scene loads");
+    let mut scene = crushdem::io::scene::Scene::from_str(text, "test.toml", None, &overrides).expect("scene loads");
     let info = RunInfo::of_scene(&scene, &overrides);
     #[allow(unused_mut)]
     let mut backends: Vec<Box<dyn Backend>> =
@@ -128,12 +128,12 @@ pub fn run_logged(
     #[cfg(feature = "hdf5")]
     if hdf5 {
         backends.push(Box::new(
-            crushdem::log::hdf5_log::Hdf5Log::create(&dir.join("run.h5"), &scene.output.log).expect("h5 opens"),
+            crushdem::io::log::hdf5_log::Hdf5Log::create(&dir.join("run.h5"), &scene.output.log).expect("h5 opens"),
         ));
     }
     let _ = hdf5;
     let mut logger = Logger::new(backends, scene.output.log.clone(), info).with_shear_box(scene.shear_box.clone());
-    let r = crushdem::stages::run(&mut scene.world, &scene.stages, &mut logger).map(|_| ());
+    let r = crushdem::engine::stages::run(&mut scene.world, &scene.stages, &mut logger).map(|_| ());
     (scene, r)
 }
 
@@ -161,13 +161,14 @@ pub fn small_specimen_file() -> &'static std::path::PathBuf {
     &FILE
         .get_or_init(|| {
             let examples = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("examples");
-            let scene = crushdem::scene::Scene::from_file(&examples.join("shear_small_specimen.toml"), &[]).unwrap();
+            let scene =
+                crushdem::io::scene::Scene::from_file(&examples.join("shear_small_specimen.toml"), &[]).unwrap();
             let mut w = scene.world;
-            crushdem::stages::run(&mut w, &scene.stages, &mut crushdem::sink::NullSink).unwrap();
+            crushdem::engine::stages::run(&mut w, &scene.stages, &mut crushdem::engine::sink::NullSink).unwrap();
             let dir = scratch("small-specimen");
             let path = dir.join("specimen.parquet");
             let provenance = serde_json::json!({ "spec": scene.specimen.unwrap().spec.describe() });
-            crushdem::specimen_file::write(&path, &w, &provenance).unwrap();
+            crushdem::io::specimen_file::write(&path, &w, &provenance).unwrap();
             (dir, path)
         })
         .1

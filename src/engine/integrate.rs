@@ -1,0 +1,497 @@
+//! Leapfrog (central difference) integration and the stable time step.
+//!
+//! Velocities live at half steps: `v ← v + Δt·a(x, v_lagged)`, then `x ← x + Δt·v`.
+//! The dashpots read the lagged velocity, which makes the restitution error first order in
+//! Δt (SPEC §3); the accuracy benchmark measures it.
+//!
+//! With the study's constant η the smallest discs are over-damped and the explicit dashpot,
+//! not the stiffness, bounds Δt (`Δt ≤ 2m/η`). `Dashpot::SemiImplicit` takes each particle's
+//! own dashpots at the new velocity — `(M + h C_aa) Δq = h F(x, q_lagged)`, C_aa the 3×3
+//! dashpot matrix of its contacts over (v_x, v_y, ω), the other bodies' velocities still lagged,
+//! each contact's share scaled so that its relative rate takes a backward-Euler step (see
+//! the gather in `ContactStore::compute_forces`). That is L-stable in the damping: stable for `h ≤ 2/ω`
+//! whatever η, and a stiff dashpot stops a pair rather than reversing it. Its price is that
+//! a cluster moving rigidly responds as if its over-damped members were heavier (by about
+//! `h η (1 + m/m_other)`) until relative motion appears; the accuracy benchmark measures what
+//! that does.
+
+use crate::engine::contact::LawTable;
+use crate::engine::math::Vec2;
+use crate::engine::particles::Particles;
+use crate::engine::team::CHUNK;
+
+/// Stable step of one damped mode, `Δt ≤ (2/ω)(√(1+ζ²) − ζ)`, written in the form that
+/// stays finite for `k = 0` or `η = 0`: `2 / (c/2 + √(ω² + c²/4))` with `ω² = k/m`, `c = η/m`.
+pub fn mode_limit_s(stiffness_n_m: f64, damping_n_s_m: f64, mass_kg: f64) -> f64 {
+    let omega2 = stiffness_n_m / mass_kg;
+    let c = damping_n_s_m / mass_kg;
+    let denom = 0.5 * c + (omega2 + 0.25 * c * c).sqrt();
+    if denom > 0.0 {
+        2.0 / denom
+    } else {
+        f64::INFINITY
+    }
+}
+
+/// How the dashpots enter the velocity update.
+#[derive(serde::Serialize, serde::Deserialize, Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Dashpot {
+    /// SPEC §3 as written: dashpots read the lagged velocity; damping enters the Δt limit.
+    Explicit,
+    /// Each particle's own dashpots at the new velocity (see the module doc); Δt from stiffness.
+    /// The default: `benches/accuracy.rs` shows the small shear's curves within the seed scatter
+    /// of the explicit reference at a twentieth of its run time.
+    #[default]
+    SemiImplicit,
+}
+
+impl Dashpot {
+    pub fn name(self) -> &'static str {
+        match self {
+            Dashpot::Explicit => "explicit",
+            Dashpot::SemiImplicit => "semi_implicit",
+        }
+    }
+    /// The dashpot coefficient the Δt limit must count (none when the update is implicit in it).
+    #[inline]
+    pub fn limit_damping(self, eta: f64) -> f64 {
+        match self {
+            Dashpot::Explicit => eta,
+            Dashpot::SemiImplicit => 0.0,
+        }
+    }
+}
+
+/// One particle's own dashpot matrix over q = (v_x, v_y, ω) from its active contacts: the
+/// normal part (translation only: xx, xy, yy) and the tangential part (xx, xy, yy, xω, yω, ωω),
+/// kept apart so the energy ledger can book each. Symmetric and positive semi-definite.
+#[derive(serde::Serialize, serde::Deserialize, Clone, Copy, Debug, Default, PartialEq)]
+pub struct SelfDamping {
+    pub normal: [f64; 3],
+    pub tangential: [f64; 6],
+}
+
+impl SelfDamping {
+    /// Adds a contact with normal dashpot `eta_n` along `n`, and tangential dashpot `eta_s`
+    /// along `u = (t_x, t_y, arm)` (the slip rate's gradient in this particle's velocities).
+    #[inline(always)]
+    pub fn add(&mut self, n: Vec2, eta_n: f64, t: Vec2, arm_m: f64, eta_s: f64) {
+        let c = &mut self.normal;
+        c[0] += eta_n * n.x * n.x;
+        c[1] += eta_n * n.x * n.y;
+        c[2] += eta_n * n.y * n.y;
+        let c = &mut self.tangential;
+        c[0] += eta_s * t.x * t.x;
+        c[1] += eta_s * t.x * t.y;
+        c[2] += eta_s * t.y * t.y;
+        c[3] += eta_s * t.x * arm_m;
+        c[4] += eta_s * t.y * arm_m;
+        c[5] += eta_s * arm_m * arm_m;
+    }
+    fn is_zero(&self) -> bool {
+        self.normal == [0.0; 3] && self.tangential == [0.0; 6]
+    }
+}
+
+/// The semi-implicit kick of one particle (mass and moment of inertia; force and torque):
+/// solves `(M + h C) Δq = h f` for Δq = (Δv, Δω) and
+/// returns it with the work the implicit correction `−C Δq` did over the step, normal and
+/// tangential (J, positive when it dissipates). `q_old` is the velocity before the kick.
+#[inline(always)]
+pub fn implicit_kick(
+    c: &SelfDamping,
+    (mass_kg, inertia): (f64, f64),
+    (f, torque): (Vec2, f64),
+    q_old: (Vec2, f64),
+    h: f64,
+    rotation: bool,
+) -> (Vec2, f64, f64, f64) {
+    let (n, t) = (&c.normal, &c.tangential);
+    let (r0, r1, r2) = (f.x * h, f.y * h, torque * h);
+    let a00 = mass_kg + h * (n[0] + t[0]);
+    let a01 = h * (n[1] + t[1]);
+    let a11 = mass_kg + h * (n[2] + t[2]);
+    let (dx, dy, dw) = if rotation {
+        let (a02, a12, a22) = (h * t[3], h * t[4], inertia + h * t[5]);
+        // Cramer's rule on the symmetric positive definite 3×3.
+        let m00 = a11 * a22 - a12 * a12;
+        let m01 = a01 * a22 - a12 * a02;
+        let m02 = a01 * a12 - a11 * a02;
+        let det = a00 * m00 - a01 * m01 + a02 * m02;
+        let inv = 1.0 / det;
+        let dx = (r0 * m00 - a01 * (r1 * a22 - a12 * r2) + a02 * (r1 * a12 - a11 * r2)) * inv;
+        let dy = (a00 * (r1 * a22 - a12 * r2) - r0 * m01 + a02 * (a01 * r2 - r1 * a02)) * inv;
+        let dw = (a00 * (a11 * r2 - r1 * a12) - a01 * (a01 * r2 - r1 * a02) + r0 * m02) * inv;
+        (dx, dy, dw)
+    } else {
+        let det = a00 * a11 - a01 * a01;
+        ((r0 * a11 - a01 * r1) / det, (a00 * r1 - a01 * r0) / det, 0.0)
+    };
+    // Work of −C Δq with the mid-step velocity q_old + Δq/2 (the leapfrog energy identity).
+    let (mx, my, mw) = (q_old.0.x + 0.5 * dx, q_old.0.y + 0.5 * dy, q_old.1 + 0.5 * dw);
+    let cn = ((n[0] * dx + n[1] * dy) * mx + (n[1] * dx + n[2] * dy) * my) * h;
+    let ct = ((t[0] * dx + t[1] * dy + t[3] * dw) * mx
+        + (t[1] * dx + t[2] * dy + t[4] * dw) * my
+        + (t[3] * dx + t[4] * dy + t[5] * dw) * mw)
+        * h;
+    (Vec2::new(dx, dy), dw, cn, ct)
+}
+
+/// Which contact mode sets the limit, for reports.
+#[derive(serde::Serialize, serde::Deserialize, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LimitingMode {
+    DiscDiscNormal,
+    DiscDiscTangential,
+    DiscWallNormal,
+    DiscWallTangential,
+    /// The summed stiffness and damping of one particle's candidate contacts (coordination).
+    Coordination {
+        particle_id: u64,
+    },
+    /// No contact can form (a single disc and no walls).
+    None,
+}
+
+impl std::fmt::Display for LimitingMode {
+    /// What limits the stable step, in the words a summary uses ("set by …").
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            LimitingMode::DiscDiscNormal => f.write_str("the normal contact of the lightest disc pair"),
+            LimitingMode::DiscDiscTangential => f.write_str("the tangential contact of the lightest disc pair"),
+            LimitingMode::DiscWallNormal => f.write_str("the normal contact of the lightest disc with a wall"),
+            LimitingMode::DiscWallTangential => f.write_str("the tangential contact of the lightest disc with a wall"),
+            LimitingMode::Coordination { particle_id } => {
+                write!(f, "the contacts of particle {particle_id} together (its coordination)")
+            }
+            LimitingMode::None => f.write_str("nothing (no contact can form)"),
+        }
+    }
+}
+
+#[derive(serde::Serialize, serde::Deserialize, Clone, Copy, Debug, PartialEq)]
+pub struct StepLimit {
+    pub dt_s: f64,
+    pub mode: LimitingMode,
+}
+
+/// The two-body stability limit over the current particle set (SPEC §3).
+///
+/// For every pair of materials the two smallest discs give the smallest effective masses:
+/// normal `m* = m_i m_j/(m_i+m_j)` (wall: `m`), tangential `1/m_t = 3/m_i + 3/m_j` (wall: `m/3`).
+/// The limit is increasing in the mass, so these pairs bound every contact that can form.
+/// Tangential modes count only where friction is on. A particle touching several others has a
+/// lower limit still: `ContactStore::coordination_limit` bounds that from the Verlet list.
+pub fn stable_limit(p: &Particles, laws: &LawTable, wall_materials: &[u16], dashpot: Dashpot) -> StepLimit {
+    let nm = laws.n_materials;
+    // Two smallest masses per material.
+    let mut small = vec![[f64::INFINITY; 2]; nm];
+    for k in 0..p.len() {
+        let s = &mut small[p.material[k] as usize];
+        let m = p.mass_kg[k];
+        if m < s[0] {
+            s[1] = s[0];
+            s[0] = m;
+        } else if m < s[1] {
+            s[1] = m;
+        }
+    }
+    let mut best = StepLimit { dt_s: f64::INFINITY, mode: LimitingMode::None };
+    let mut consider = |dt: f64, mode| {
+        if dt < best.dt_s {
+            best = StepLimit { dt_s: dt, mode };
+        }
+    };
+    for a in 0..nm {
+        for b in a..nm {
+            let (ma, mb) = if a == b { (small[a][0], small[a][1]) } else { (small[a][0], small[b][0]) };
+            if !ma.is_finite() || !mb.is_finite() {
+                continue;
+            }
+            let law = laws.pair(a as u16, b as u16);
+            let reduced = ma * mb / (ma + mb);
+            let k = law.resolve(reduced);
+            consider(mode_limit_s(k.kn, dashpot.limit_damping(k.eta_n), reduced), LimitingMode::DiscDiscNormal);
+            if k.mu > 0.0 {
+                let mt = 1.0 / (3.0 / ma + 3.0 / mb);
+                consider(mode_limit_s(k.ks, dashpot.limit_damping(k.eta_s), mt), LimitingMode::DiscDiscTangential);
+            }
+        }
+        for &wm in wall_materials {
+            let m = small[a][0];
+            if !m.is_finite() {
+                continue;
+            }
+            let k = laws.wall(a as u16, wm).resolve(m);
+            consider(mode_limit_s(k.kn, dashpot.limit_damping(k.eta_n), m), LimitingMode::DiscWallNormal);
+            if k.mu > 0.0 {
+                consider(mode_limit_s(k.ks, dashpot.limit_damping(k.eta_s), m / 3.0), LimitingMode::DiscWallTangential);
+            }
+        }
+    }
+    best
+}
+
+/// Sums over one integration step, reduced in a fixed order.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StepSummary {
+    /// Kinetic energy (translation + rotation) at the new half-step velocities (J).
+    pub kinetic_j: f64,
+    /// Work of gravity over the step, `Σ m g·Δx` (J).
+    pub gravity_work_j: f64,
+    /// First particle (index) with a non-finite position or velocity.
+    pub non_finite: Option<usize>,
+    /// Work of the semi-implicit dashpot correction, normal and tangential (J, dissipated).
+    pub implicit_normal_j: f64,
+    pub implicit_tangential_j: f64,
+    /// Largest squared displacement from the Verlet reference (see `VerletTracker`), m².
+    pub max_drift2_m2: f64,
+    /// Largest squared displacement of this step, m² (the guard's tunnelling test).
+    pub max_step2_m2: f64,
+}
+
+/// What the kick needs besides the particles.
+#[derive(Clone, Copy)]
+pub struct Kick<'a> {
+    pub gravity: Vec2,
+    /// The kick's span (the mean of the previous and the new Δt) and the drift's Δt.
+    pub kick_s: f64,
+    pub dt_s: f64,
+    pub rotation: bool,
+    /// Each particle's own dashpot matrix: the semi-implicit update (`None`: explicit).
+    pub damping: Option<&'a [SelfDamping]>,
+    /// Positions at the last neighbour rebuild: the drift reports the largest displacement.
+    pub verlet_ref: Option<&'a [Vec2]>,
+    /// Zero each particle's force and torque once they are used, for the force evaluation
+    /// that follows: the kick has their cache lines at hand (a pass of its own was ≈ 2 % of a
+    /// step on two threads, with a synchronisation, and more on one).
+    pub clear_forces: bool,
+}
+
+/// One leapfrog step for every particle: kick with the current forces over `kick_s`, then
+/// drift over `dt_s`.
+pub fn leapfrog(p: &mut Particles, k: &Kick) -> StepSummary {
+    let bodies = (&p.inv_mass[..], &p.inv_inertia[..], &p.mass_kg[..]);
+    let chunks: Vec<_> =
+        p.x.chunks_mut(CHUNK)
+            .zip(p.v.chunks_mut(CHUNK))
+            .zip(p.omega.chunks_mut(CHUNK))
+            .zip(p.force.chunks_mut(CHUNK).zip(p.torque.chunks_mut(CHUNK)))
+            .collect();
+    let sums =
+        crate::engine::team::map(chunks, |c, (((x, v), w), loads)| kick_chunk(c * CHUNK, (x, v, w), loads, bodies, k));
+    sums.into_iter().fold(StepSummary::default(), |a, b| StepSummary {
+        kinetic_j: a.kinetic_j + b.kinetic_j,
+        gravity_work_j: a.gravity_work_j + b.gravity_work_j,
+        non_finite: a.non_finite.or(b.non_finite),
+        implicit_normal_j: a.implicit_normal_j + b.implicit_normal_j,
+        implicit_tangential_j: a.implicit_tangential_j + b.implicit_tangential_j,
+        max_drift2_m2: a.max_drift2_m2.max(b.max_drift2_m2),
+        max_step2_m2: a.max_step2_m2.max(b.max_step2_m2),
+    })
+}
+
+/// Every particle's inverse mass, inverse inertia and mass.
+type Bodies<'a> = (&'a [f64], &'a [f64], &'a [f64]);
+
+/// Kicks and drifts the particles `first..` of one chunk: positions, velocities and spins, with
+/// their forces and torques.
+#[inline(always)]
+fn kick_chunk(
+    first: usize,
+    (x, v, w): (&mut [Vec2], &mut [Vec2], &mut [f64]),
+    (force, torque): (&mut [Vec2], &mut [f64]),
+    (inv_m, inv_i, mass): Bodies,
+    k: &Kick,
+) -> StepSummary {
+    let (gravity, h, dt) = (k.gravity, k.kick_s, k.dt_s);
+    let mut s = StepSummary::default();
+    // Every slice cut to the chunk's length: one bounds check per index covers them all.
+    let len = x.len();
+    let (v, w) = (&mut v[..len], &mut w[..len]);
+    let (force, torque) = (&mut force[..len], &mut torque[..len]);
+    let (inv_m, inv_i, mass) = (&inv_m[first..][..len], &inv_i[first..][..len], &mass[first..][..len]);
+    let damping = k.damping.map(|d| &d[first..][..len]);
+    let verlet_ref = k.verlet_ref.map(|r| &r[first..][..len]);
+    let mut probe = 0.0;
+    for q in 0..len {
+        let m = mass[q];
+        let (vk, wk) = match damping.map(|d| &d[q]).filter(|d| !d.is_zero()) {
+            Some(d) => {
+                let body = (m, 1.0 / inv_i[q]);
+                let load = (force[q] + gravity * m, torque[q]);
+                let (dv, dw, en, et) = implicit_kick(d, body, load, (v[q], w[q]), h, k.rotation);
+                s.implicit_normal_j += en;
+                s.implicit_tangential_j += et;
+                (v[q] + dv, w[q] + dw)
+            }
+            None => {
+                let wk = if k.rotation { w[q] + torque[q] * inv_i[q] * h } else { w[q] };
+                (v[q] + (force[q] * inv_m[q] + gravity) * h, wk)
+            }
+        };
+        if k.clear_forces {
+            force[q] = Vec2::ZERO;
+            torque[q] = 0.0;
+        }
+        let step = vk * dt;
+        // The new position stays in a register for the sums and the test below.
+        let xn = x[q] + step;
+        v[q] = vk;
+        x[q] = xn;
+        let mut ke = 0.5 * m * vk.norm2();
+        if k.rotation {
+            w[q] = wk;
+            ke += 0.5 * wk * wk / inv_i[q];
+        }
+        s.kinetic_j += ke;
+        s.gravity_work_j += m * gravity.dot(step);
+        let step2 = step.norm2();
+        if step2 > s.max_step2_m2 {
+            s.max_step2_m2 = step2;
+        }
+        if let Some(r) = verlet_ref {
+            // A compare, not `f64::max` (whose NaN handling took five instructions): a NaN
+            // drift is caught below either way.
+            let d2 = (xn - r[q]).norm2();
+            if d2 > s.max_drift2_m2 {
+                s.max_drift2_m2 = d2;
+            }
+        }
+        // One sum over the chunk tests every value: an infinity or a NaN makes it non-finite
+        // (so could an overflow of finite values, which the search below then clears). No
+        // test per particle: per-value `is_finite` tests were a quarter of the kick's
+        // instructions, and a test per particle cost ≈ 3 % of a step.
+        let nv = xn + vk;
+        probe += (nv.x + nv.y) + wk;
+    }
+    if !probe.is_finite() {
+        s.non_finite =
+            (0..len).find(|&q| !(x[q].is_finite() && v[q].is_finite() && w[q].is_finite())).map(|q| first + q);
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn implicit_kick_solves_its_system_and_books_the_correction() {
+        // A particle with three contacts (normal and tangential dashpots, lever arms): the
+        // returned Δq solves (M + hC) Δq = h f, and the booked work is that of −CΔq with the
+        // mid-step velocity.
+        let mut c = SelfDamping::default();
+        for (a, eta_n, arm, eta_s) in [(0.3f64, 2e3, 0.004, 1e3), (2.1, 5e3, 0.0039, 0.0), (4.0, 1e2, 0.0041, 7e2)] {
+            let n = Vec2::new(a.cos(), a.sin());
+            c.add(n, eta_n, n.perp(), arm, eta_s);
+        }
+        let (m, inertia, h) = (0.05, 0.05 * 0.004f64.powi(2) / 2.0, 1e-5);
+        let (f, torque, q) = (Vec2::new(3.0, -7.0), 0.02, (Vec2::new(0.1, 0.2), 5.0));
+        let (dv, dw, en, et) = implicit_kick(&c, (m, inertia), (f, torque), q, h, true);
+        let (n, t) = (c.normal, c.tangential);
+        let cq = |d: [f64; 3]| {
+            let cn = [n[0] * d[0] + n[1] * d[1], n[1] * d[0] + n[2] * d[1], 0.0];
+            let ct = [
+                t[0] * d[0] + t[1] * d[1] + t[3] * d[2],
+                t[1] * d[0] + t[2] * d[1] + t[4] * d[2],
+                t[3] * d[0] + t[4] * d[1] + t[5] * d[2],
+            ];
+            (cn, ct)
+        };
+        let d = [dv.x, dv.y, dw];
+        let (cn, ct) = cq(d);
+        let residual = [
+            m * d[0] + h * (cn[0] + ct[0]) - h * f.x,
+            m * d[1] + h * (cn[1] + ct[1]) - h * f.y,
+            inertia * d[2] + h * ct[2] - h * torque,
+        ];
+        let scale = [h * f.x.abs(), h * f.y.abs(), h * torque.abs()];
+        for k in 0..3 {
+            assert!(residual[k].abs() <= 1e-12 * scale[k].max(1e-300), "row {k}: {residual:?}");
+        }
+        let mid = [q.0.x + 0.5 * d[0], q.0.y + 0.5 * d[1], q.1 + 0.5 * d[2]];
+        let work = |c: [f64; 3]| h * (c[0] * mid[0] + c[1] * mid[1] + c[2] * mid[2]);
+        assert!((en - work(cn)).abs() <= 1e-12 * work(cn).abs() && (et - work(ct)).abs() <= 1e-12 * work(ct).abs());
+        // Without rotation the ω row drops out and Δω = 0.
+        let (_, dw, _, _) = implicit_kick(&c, (m, inertia), (f, torque), q, h, false);
+        assert_eq!(dw, 0.0);
+    }
+
+    #[test]
+    fn the_kick_names_the_first_non_finite_particle_and_only_a_non_finite_one() {
+        use crate::engine::particles::{NewParticle, Particles};
+        let mut p = Particles::default();
+        for k in 0..3 * CHUNK {
+            p.push(NewParticle::at(Vec2::new(k as f64 * 0.01, 0.0), 0.004), 2650.0);
+        }
+        let kick = Kick {
+            gravity: Vec2::ZERO,
+            kick_s: 1e-6,
+            dt_s: 1e-6,
+            rotation: true,
+            damping: None,
+            verlet_ref: None,
+            clear_forces: false,
+        };
+        assert_eq!(leapfrog(&mut p, &kick).non_finite, None);
+        // In the second chunk: a NaN torque and, later, an infinite force.
+        let (a, b) = (CHUNK + 7, CHUNK + 9);
+        p.torque[a] = f64::NAN;
+        p.force[b] = Vec2::new(f64::INFINITY, 0.0);
+        assert_eq!(leapfrog(&mut p, &kick).non_finite, Some(a));
+        // Huge but finite values whose sum overflows are not reported.
+        let mut q = Particles::default();
+        for k in 0..4 {
+            q.push(
+                NewParticle { v: Vec2::new(1e308, 1e308), ..NewParticle::at(Vec2::new(k as f64, 0.0), 0.004) },
+                2650.0,
+            );
+        }
+        let still = Kick { dt_s: 0.0, kick_s: 0.0, ..kick };
+        assert_eq!(leapfrog(&mut q, &still).non_finite, None);
+    }
+
+    #[test]
+    fn a_clearing_kick_uses_every_force_then_zeroes_it() {
+        use crate::engine::particles::{NewParticle, Particles};
+        let mut p = Particles::default();
+        for k in 0..2 * CHUNK + 5 {
+            p.push(NewParticle::at(Vec2::new(k as f64 * 0.01, 0.0), 0.004), 2650.0);
+            p.force[k] = Vec2::new(1.0 + k as f64, -2.0);
+            p.torque[k] = 0.5 + k as f64;
+        }
+        let mut q = p.clone();
+        let kick = Kick {
+            gravity: Vec2::new(0.0, -9.81),
+            kick_s: 1e-4,
+            dt_s: 1e-4,
+            rotation: true,
+            damping: None,
+            verlet_ref: None,
+            clear_forces: true,
+        };
+        let cleared = leapfrog(&mut p, &kick);
+        let kept = leapfrog(&mut q, &Kick { clear_forces: false, ..kick });
+        // The same motion and sums, to the bit; only the loads differ.
+        assert_eq!((p.x.clone(), p.v.clone(), p.omega.clone()), (q.x.clone(), q.v.clone(), q.omega.clone()));
+        assert_eq!(cleared.kinetic_j.to_bits(), kept.kinetic_j.to_bits());
+        assert!(p.force.iter().all(|f| *f == Vec2::ZERO) && p.torque.iter().all(|&t| t == 0.0));
+        assert!(q.force.iter().all(|f| f.x != 0.0) && q.torque.iter().all(|&t| t != 0.0));
+        assert!(p.v.iter().all(|v| v.x > 0.0), "every force was used before it was cleared");
+    }
+
+    #[test]
+    fn mode_limit_matches_closed_form() {
+        let (k, m) = (1e6f64, 0.01f64);
+        let omega = (k / m).sqrt();
+        assert!((mode_limit_s(k, 0.0, m) - 2.0 / omega).abs() < 1e-15);
+        for zeta in [0.1, 1.0, 5.0] {
+            let eta = zeta * 2.0 * (k * m).sqrt();
+            let expect = 2.0 / omega * ((1.0 + zeta * zeta).sqrt() - zeta);
+            assert!((mode_limit_s(k, eta, m) / expect - 1.0).abs() < 1e-12);
+        }
+        // Strongly over-damped: tends to 2m/η.
+        assert!((mode_limit_s(1.0, 1e6, 1.0) / (2.0 / 1e6) - 1.0).abs() < 1e-6);
+        assert_eq!(mode_limit_s(0.0, 0.0, 1.0), f64::INFINITY);
+    }
+}

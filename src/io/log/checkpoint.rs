@@ -1,0 +1,165 @@
+//! Checkpoints: the whole world (particles, contacts with their tangential springs, walls with
+//! their servo state, Δt, counters, ledger), where the run is in its stages, and the logger's
+//! own state, written between two steps so a run can go on from there exactly
+//! (`simulate --resume`). One file per checkpoint, `RUN_DIR/checkpoints/step_STEP.ckpt`: a magic
+//! line, then bincode of `Checkpoint` compressed with zstd, then a CRC-32 of what precedes it.
+//! Written to a temporary name, synced and renamed, so a checkpoint is whole or absent; the
+//! newest `keep` are kept.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use super::logger::LoggerState;
+use crate::engine::stage::Cursor;
+use crate::engine::world::World;
+
+const MAGIC: &[u8; 16] = b"crushdem.ckpt.1\n";
+/// A world is far below this uncompressed (≈ 1 KiB per particle); more is a damaged stream.
+const MAX_UNCOMPRESSED_BYTES: u64 = 4 << 30;
+/// Bumped when `Checkpoint` or anything in the world changes shape.
+pub const CHECKPOINT_FORMAT: u32 = 5;
+
+#[derive(Serialize, Deserialize)]
+pub struct Checkpoint {
+    pub format: u32,
+    pub crate_version: String,
+    /// The effective scene text, where it came from, and the folder its relative paths start in.
+    pub scene_toml: String,
+    pub scene_file: String,
+    pub scene_dir: Option<PathBuf>,
+    pub overrides: Vec<String>,
+    pub seed: u64,
+    pub cursor: Cursor,
+    pub logger: LoggerState,
+    pub world: World,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum CheckpointError {
+    #[error("{path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error("{path}: {reason}")]
+    Invalid { path: PathBuf, reason: String },
+    #[error("no checkpoint in {dir} (a run writes them with output.checkpoint_interval_steps)")]
+    None { dir: PathBuf },
+    #[error("no readable checkpoint in {dir}: {}", reasons.join("; "))]
+    NoneReadable { dir: PathBuf, reasons: Vec<String> },
+}
+
+/// Where a run directory keeps its checkpoints.
+pub fn dir_of(run_dir: &Path) -> PathBuf {
+    run_dir.join("checkpoints")
+}
+
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> CheckpointError + '_ {
+    move |source| CheckpointError::Io { path: path.to_path_buf(), source }
+}
+
+/// What `write` serialises: `Checkpoint` field for field, borrowed (no copy of the world).
+#[derive(Serialize)]
+pub struct CheckpointRef<'a> {
+    pub format: u32,
+    pub crate_version: &'a str,
+    pub scene_toml: &'a str,
+    pub scene_file: &'a str,
+    pub scene_dir: &'a Option<PathBuf>,
+    pub overrides: &'a [String],
+    pub seed: u64,
+    pub cursor: &'a Cursor,
+    pub logger: &'a LoggerState,
+    pub world: &'a World,
+}
+
+/// Writes `ck` atomically into `dir` and keeps the newest `keep` checkpoints there.
+pub fn write(dir: &Path, ck: &CheckpointRef, keep: usize) -> Result<PathBuf, CheckpointError> {
+    std::fs::create_dir_all(dir).map_err(io(dir))?;
+    let path = dir.join(format!("step_{:012}.ckpt", ck.world.step));
+    let tmp = dir.join(format!(".step_{:012}.ckpt.tmp", ck.world.step));
+    let invalid = |reason: String| CheckpointError::Invalid { path: path.clone(), reason };
+    let raw = bincode::serialize(ck).map_err(|e| invalid(e.to_string()))?;
+    let mut bytes = MAGIC.to_vec();
+    bytes.extend(zstd::bulk::compress(&raw, 1).map_err(io(&path))?);
+    let crc = crc32fast::hash(&bytes);
+    bytes.extend(crc.to_le_bytes());
+    {
+        let mut f = std::fs::File::create(&tmp).map_err(io(&tmp))?;
+        f.write_all(&bytes).map_err(io(&tmp))?;
+        f.sync_all().map_err(io(&tmp))?;
+    }
+    std::fs::rename(&tmp, &path).map_err(io(&path))?;
+    if let Ok(d) = std::fs::File::open(dir) {
+        let _ = d.sync_all();
+    }
+    let mut all = list(dir)?;
+    while all.len() > keep.max(1) {
+        let old = all.remove(0);
+        std::fs::remove_file(&old).map_err(io(&old))?;
+    }
+    Ok(path)
+}
+
+/// The checkpoint files of `dir`, oldest first.
+pub fn list(dir: &Path) -> Result<Vec<PathBuf>, CheckpointError> {
+    let mut v: Vec<PathBuf> = match std::fs::read_dir(dir) {
+        Ok(rd) => rd
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| {
+                let name = p.file_name().and_then(|n| n.to_str()).unwrap_or("");
+                name.starts_with("step_") && name.ends_with(".ckpt")
+            })
+            .collect(),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Vec::new(),
+        Err(e) => return Err(CheckpointError::Io { path: dir.to_path_buf(), source: e }),
+    };
+    v.sort();
+    Ok(v)
+}
+
+/// Reads one checkpoint, checking its magic, CRC and format.
+pub fn read(path: &Path) -> Result<Checkpoint, CheckpointError> {
+    let bytes = std::fs::read(path).map_err(io(path))?;
+    let invalid = |reason: &str| CheckpointError::Invalid { path: path.to_path_buf(), reason: reason.to_string() };
+    if bytes.len() < MAGIC.len() + 4 || &bytes[..MAGIC.len()] != MAGIC {
+        return Err(invalid("not a crushdem checkpoint"));
+    }
+    let (body, crc) = bytes.split_at(bytes.len() - 4);
+    if crc32fast::hash(body).to_le_bytes() != crc {
+        return Err(invalid("damaged (checksum mismatch)"));
+    }
+    // Streamed, so memory follows the checkpoint's real size (a bulk decompression reserves its
+    // whole cap up front); the cap stops a damaged stream from growing without end.
+    let mut raw = Vec::new();
+    let decoder = zstd::stream::read::Decoder::new(&body[MAGIC.len()..]).map_err(|e| invalid(&e.to_string()))?;
+    std::io::Read::read_to_end(&mut std::io::Read::take(decoder, MAX_UNCOMPRESSED_BYTES), &mut raw)
+        .map_err(|e| invalid(&e.to_string()))?;
+    let ck: Checkpoint = bincode::deserialize(&raw).map_err(|e| invalid(&e.to_string()))?;
+    if ck.format != CHECKPOINT_FORMAT {
+        return Err(invalid(&format!("format {} (this build reads {CHECKPOINT_FORMAT})", ck.format)));
+    }
+    Ok(ck)
+}
+
+/// The newest readable checkpoint of `dir` that `fits` (e.g. belongs to this run), with the
+/// reasons any newer one was skipped.
+pub fn newest(
+    dir: &Path,
+    fits: impl Fn(&Checkpoint) -> Result<(), String>,
+) -> Result<(PathBuf, Checkpoint, Vec<String>), CheckpointError> {
+    let mut skipped = Vec::new();
+    for p in list(dir)?.into_iter().rev() {
+        match read(&p) {
+            Ok(ck) => match fits(&ck) {
+                Ok(()) => return Ok((p, ck, skipped)),
+                Err(why) => skipped.push(format!("{}: {why}", p.display())),
+            },
+            Err(e) => skipped.push(e.to_string()),
+        }
+    }
+    if skipped.is_empty() {
+        Err(CheckpointError::None { dir: dir.to_path_buf() })
+    } else {
+        Err(CheckpointError::NoneReadable { dir: dir.to_path_buf(), reasons: skipped })
+    }
+}
