@@ -24,10 +24,13 @@ The convention:
 - A command must exit 0, unless its expected output ends with a line `[N]` (N an integer,
   as in cram): then it must exit with N.
 
-A file without a transcript passes. A failure names the file and line of the command, the
-command, the first expected line that did not match, the expected and the actual output (and
-the command's standard error), and stops that file (later commands build on earlier ones); the
-script exits 1 if any command failed, 2 on a malformed transcript or a missing file.
+A command still running after `--timeout` seconds (3600 by default, room for a first `cargo run`
+that builds the crate) is killed and fails. A file without a transcript passes. A failure names
+the file and line of the command, the command, the first expected line that did not match, the
+expected and the actual output (and the command's standard error), and stops that file (later
+commands build on earlier ones); the script exits 1 if any command failed, 2 on a malformed
+transcript or a missing file. `--list` prints the commands and their expected outputs without
+running them.
 """
 import argparse
 import functools
@@ -207,7 +210,8 @@ def check(cmd, timeout):
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("files", nargs="+", help="Markdown files, each run from its first transcript to its last")
-    parser.add_argument("--timeout", type=float, default=600, help="seconds one command may take (default 600)")
+    parser.add_argument("--timeout", type=float, default=3600,
+                        help="seconds one command may take, a first build included (default 3600)")
     parser.add_argument("--list", action="store_true", help="print the commands and expected outputs, run nothing")
     args = parser.parse_args()
     status = 0
