@@ -1,4 +1,4 @@
-//! Frictional contacts against rigid-body results (SPEC §7; Chung & Ooi 2011 with the 2D
+//! Frictional contacts against rigid-body results (docs/physics.md §7; Chung & Ooi 2011 with the 2D
 //! factor `1/m + R²/I = 3/m` of a disc).
 //!
 //! The normal law is undamped here so the Coulomb cap `μ k_n δ` equals `μ F_n` and the

@@ -1,4 +1,4 @@
-//! Stacked-ring simple shear (SPEC §5) on the small scene (`examples/shear_small.toml`): the
+//! Stacked-ring simple shear (docs/physics.md §5) on the small scene (`examples/shear_small.toml`): the
 //! servo holds σ_y, the rings keep the width and follow the height, τ from the top ring equals τ
 //! across the plane at its bottom, the shear stops at its γ, energy is accounted for, and an
 //! uncrushable run never creates a particle (while a weak crushable one does, so that test can fail).
@@ -274,7 +274,7 @@ fn ring_stack_follows_the_cap() {
 
 /// Every shear example in `examples/` loads against a prepared specimen (in a fresh clone the
 /// study's specimen is not there yet, so the small one stands in: this checks keys, not the box),
-/// and the study's four ask for what SPEC §5 says.
+/// and the study's four ask for what docs/physics.md §5 says.
 #[test]
 fn the_shear_examples_load() {
     let set = format!("particles.specimen = \"{}\"", common::small_specimen_file().display());
@@ -287,7 +287,7 @@ fn the_shear_examples_load() {
         }
         let mut o = vec![set.clone()];
         if name.contains("kpa") {
-            // The small specimen in a study-height box, so the 0.07 m rings leave SPEC's 0.16 m zone.
+            // The small specimen in a study-height box, so the 0.07 m rings leave the study's 0.16 m zone.
             o.push("simple_shear.box_m = [0.0, 0.0, 0.12, 0.30]".into());
         }
         let scene = Scene::from_file(&path, &o).unwrap_or_else(|e| panic!("{name}: {e}"));

@@ -173,7 +173,7 @@ fn a_size_ratio_of_one_to_one_hundred_stays_stable() {
 #[test]
 fn the_largest_disc_breaking_in_a_die_is_survived_or_named() {
     // A 60 mm disc (the study's largest) crushed between platens inside side walls that touch it:
-    // its eight fragments, enlarged to 1.05 r (SPEC §4), are inserted against the walls and each
+    // its eight fragments, enlarged to 1.05 r (docs/physics.md §4), are inserted against the walls and each
     // other — the largest insertion overlap a run can meet.
     let make = || {
         let mut w = world(study_law());

@@ -1,5 +1,5 @@
 //! Analysis products computed from a log alone. So far: the simple-shear curves of a run and the
-//! study's comparison charts (SPEC §5–6).
+//! study's comparison charts (docs/physics.md §5–6).
 
 use std::path::Path;
 

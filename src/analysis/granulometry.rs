@@ -1,4 +1,4 @@
-//! Grading of one frame (SPEC §6): the exact mass PSD, the sieve series, Hardin's B_p and the
+//! Grading of one frame (docs/physics.md §6): the exact mass PSD, the sieve series, Hardin's B_p and the
 //! characteristic sizes. B_t and B_r need the first frame's B_p, kept by the caller.
 
 use crate::lab::psd;
@@ -58,7 +58,7 @@ impl Grading {
 mod tests {
     use super::*;
 
-    /// SPEC §6's worked example: all mass at 7.4 mm gives B_p = 2; moving half of it to 0.74 mm
+    /// docs/physics.md §6's worked example: all mass at 7.4 mm gives B_p = 2; moving half of it to 0.74 mm
     /// gives B_r = 0.25.
     #[test]
     fn hardin_worked_example() {

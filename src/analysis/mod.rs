@@ -1,4 +1,4 @@
-//! Products computed from a log alone (SPEC §6): the shear curves, and per particles frame the
+//! Products computed from a log alone (docs/physics.md §6): the shear curves, and per particles frame the
 //! PSD and Hardin's indices, A_f and the contact forces of all particles and of the breakage
 //! candidates, fabric and the strong/weak networks, force chains, contact-force roses and
 //! snapshots; the replay of one breakage. Pure functions of a `Snapshot` each, driven by `pass`.

@@ -20,10 +20,10 @@ pub enum WallMotion {
         damping_n_s_m: f64,
     },
     /// Stress servo along `direction` (unit, pointing into the specimen):
-    /// `v = G (F_target − F_measured)`, |v| ≤ `max_speed_m_s`, with SPEC §5's `G = α / (K_c Δt)`
+    /// `v = G (F_target − F_measured)`, |v| ≤ `max_speed_m_s`, with docs/physics.md §5's `G = α / (K_c Δt)`
     /// extended by the contacts' dashpots to `G = α / (K_c Δt + C_c)`: within one step the force
     /// answers a wall speed v by (K_c Δt + C_c) v, and with the study's constant η, C_c is ~150 ×
-    /// K_c Δt, so SPEC's gain alone makes the loop gain ~75 α and the servo chatters at its cap;
+    /// K_c Δt, so the study's gain alone makes the loop gain ~75 α and the servo chatters at its cap;
     /// plus a prescribed `drive_m_s` across it (the top ring of a simple-shear box: driven
     /// horizontally, servo-controlled vertically). The drive pauses while a breakage relaxes.
     Servo {
@@ -37,7 +37,7 @@ pub enum WallMotion {
     Follow {
         leader: u16,
     },
-    /// One ring of a stacked-ring shear box (SPEC §5): free along x under the particle forces
+    /// One ring of a stacked-ring shear box (docs/physics.md §5): free along x under the particle forces
     /// (mass, damper to ground); vertically it spans the share [`lo`, `hi`] of the gap between
     /// `base_y_m` and the bottom of group `leader` (`leader_bottom_y0_m` + its displacement), so
     /// the stack follows the specimen height and never jams or opens. Its segments are vertical

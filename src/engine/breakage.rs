@@ -1,4 +1,4 @@
-//! Grain crushing on a world (SPEC §4): who meets the criterion now (`find`, in id order) and
+//! Grain crushing on a world (docs/physics.md §4): who meets the criterion now (`find`, in id order) and
 //! the mass-conserving eight-fragment replacement (`replace`, a transaction between steps). The
 //! criterion itself is `criterion`'s; the relaxation that follows is the stage runner's.
 

@@ -1,7 +1,7 @@
 //! Contact laws as pure kernels (LAMMPS GRANULAR style): geometry and rates in, forces and
 //! the new tangential history out. No state lives here; the store in `contacts` owns it.
 //!
-//! Sign conventions (SPEC §3): body 1 is `i`, body 2 is `j`, `n` points from i to j and
+//! Sign conventions (docs/physics.md §3): body 1 is `i`, body 2 is `j`, `n` points from i to j and
 //! `t = ẑ × n`. `normal_n > 0` is repulsive; the force on j is `normal_n·n + tangential_n·t`
 //! and on i its negative; the torque on each disc is `−R·tangential_n`.
 

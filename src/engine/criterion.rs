@@ -1,4 +1,4 @@
-//! The breakage criterion and what a breakage makes (SPEC §4), as pure functions of one grain:
+//! The breakage criterion and what a breakage makes (docs/physics.md §4), as pure functions of one grain:
 //! the contact-force anisotropy A_f over 18 fixed bins, the size-dependent tensile strength
 //! (optionally with a Weibull spread), the settings that hold them, and the eight-fragment
 //! pattern of Tsoungui et al. (1999). `breakage` applies them to a world; `analysis` replays
@@ -21,7 +21,7 @@ const STRENGTH_STREAM: u64 = 0x57E6_1417;
 #[derive(serde::Serialize, serde::Deserialize, Clone, Copy, Debug, PartialEq, Eq, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum Insertion {
-    /// The study's (SPEC §4): the tangent pattern scaled by √(6/5) at the material's density.
+    /// The study's (docs/physics.md §4): the tangent pattern scaled by √(6/5) at the material's density.
     /// The fragments reach 1.048 r and overlap each other and the neighbours at once.
     #[default]
     Enlarged,
@@ -74,7 +74,7 @@ pub struct BreakageSettings {
 }
 
 impl BreakageSettings {
-    /// The study's model (SPEC §1 and §4).
+    /// The study's model (docs/physics.md §1 and §4).
     pub fn study(seed: u64) -> Self {
         BreakageSettings {
             strength_1mm_pa: 5.0e6,

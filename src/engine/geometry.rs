@@ -2,7 +2,7 @@
 //!
 //! Convention: the normal points from the first body (always a disc) to the second, and
 //! the contact point sits in the middle of the overlap, so the lever arm of a disc is
-//! `R = r − δ/2` (SPEC §3 lets us choose; this keeps the point symmetric for both discs).
+//! `R = r − δ/2` (docs/physics.md §3 lets us choose; this keeps the point symmetric for both discs).
 
 use crate::engine::math::Vec2;
 

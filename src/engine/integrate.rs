@@ -2,7 +2,7 @@
 //!
 //! Velocities live at half steps: `v ← v + Δt·a(x, v_lagged)`, then `x ← x + Δt·v`.
 //! The dashpots read the lagged velocity, which makes the restitution error first order in
-//! Δt (SPEC §3); the accuracy benchmark measures it.
+//! Δt (docs/physics.md §3); the accuracy benchmark measures it.
 //!
 //! With the study's constant η the smallest discs are over-damped and the explicit dashpot,
 //! not the stiffness, bounds Δt (`Δt ≤ 2m/η`). `Dashpot::SemiImplicit` takes each particle's
@@ -36,7 +36,7 @@ pub fn mode_limit_s(stiffness_n_m: f64, damping_n_s_m: f64, mass_kg: f64) -> f64
 /// How the dashpots enter the velocity update.
 #[derive(serde::Serialize, serde::Deserialize, Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Dashpot {
-    /// SPEC §3 as written: dashpots read the lagged velocity; damping enters the Δt limit.
+    /// docs/physics.md §3 as written: dashpots read the lagged velocity; damping enters the Δt limit.
     Explicit,
     /// Each particle's own dashpots at the new velocity (see the module doc); Δt from stiffness.
     /// The default: `benches/accuracy.rs` shows the small shear's curves within the seed scatter
@@ -174,7 +174,7 @@ pub struct StepLimit {
     pub mode: LimitingMode,
 }
 
-/// The two-body stability limit over the current particle set (SPEC §3).
+/// The two-body stability limit over the current particle set (docs/physics.md §3).
 ///
 /// For every pair of materials the two smallest discs give the smallest effective masses:
 /// normal `m* = m_i m_j/(m_i+m_j)` (wall: `m`), tangential `1/m_t = 3/m_i + 3/m_j` (wall: `m/3`).

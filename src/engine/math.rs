@@ -5,7 +5,7 @@
 
 use std::ops::{Add, AddAssign, Mul, Neg, Sub, SubAssign};
 
-/// Out-of-plane thickness of every disc (SPEC §1): forces are per metre of thickness.
+/// Out-of-plane thickness of every disc (docs/physics.md §1): forces are per metre of thickness.
 pub const THICKNESS_M: f64 = 1.0;
 
 #[derive(serde::Serialize, serde::Deserialize, Clone, Copy, Debug, Default, PartialEq)]
@@ -38,7 +38,7 @@ impl Vec2 {
     pub fn norm(self) -> f64 {
         self.norm2().sqrt()
     }
-    /// Rotated by +90°: `ẑ × self`, the tangent `t = (−n_y, n_x)` of SPEC §3.
+    /// Rotated by +90°: `ẑ × self`, the tangent `t = (−n_y, n_x)` of docs/physics.md §3.
     #[inline(always)]
     pub fn perp(self) -> Vec2 {
         Vec2::new(-self.y, self.x)

@@ -109,7 +109,7 @@ pub fn love_weber_stress_of(w: &World, inside: impl Fn(Vec2) -> bool, area_m2: f
 /// Stress on the packing from its boundary, compression positive:
 /// `σ = −(1/A) Σ_wall contacts x_c ⊗ f_c`, `f_c` the force of the wall on the particle.
 /// Equals the Love–Weber stress of the whole packing when it is in equilibrium without
-/// body forces (SPEC §7).
+/// body forces (docs/physics.md §7).
 pub fn boundary_stress(w: &World, area_m2: f64) -> Mat2 {
     let (c, p) = (&w.contacts, &w.particles);
     let mut s = Mat2::default();

@@ -46,7 +46,7 @@ fn crush(w: &mut World, sink: &mut dyn EventSink) -> Result<Vec<u64>, EngineErro
     Ok(events.iter().flat_map(|e| e.fragments.iter().map(|f| f.id)).collect())
 }
 
-/// The study's supplementary cycles after a breakage (SPEC §4): prescribed wall motions paused,
+/// The study's supplementary cycles after a breakage (docs/physics.md §4): prescribed wall motions paused,
 /// servos and free walls still acting, no breakage, Δt from the new smallest masses, until the
 /// unbalanced-force ratio is below the threshold or the step cap ends it (with a warning).
 ///
@@ -68,7 +68,7 @@ fn relax(w: &mut World, sink: &mut dyn EventSink, fragments: &[u64]) -> Result<(
         w.growth.take()
     };
     let grown = |w: &World| w.growth.as_ref().is_none_or(|g| g.finished());
-    // The enlarged fragments start overlapped (SPEC §4: up to ≈ 0.1 of a parent radius, more for a
+    // The enlarged fragments start overlapped (docs/physics.md §4: up to ≈ 0.1 of a parent radius, more for a
     // small fragment next to a loaded contact). That is geometry, not instability: the guard
     // allows what the insertion made (+10 %) while it relaxes, and catches any growth beyond.
     let guard = w.guard.max_overlap_ratio;

@@ -71,7 +71,7 @@ pub struct EnergyLedger {
     pub growth_work_j: f64,
     /// Kinetic energy taken out by zeroing velocities (a stage's reset, kinetic damping).
     pub removed_kinetic_j: f64,
-    /// Energy the fragment replacements put in: the enlarged fragments overlap (SPEC §4), so
+    /// Energy the fragment replacements put in: the enlarged fragments overlap (docs/physics.md §4), so
     /// stored (and a little kinetic) energy jumps at each breakage.
     pub breakage_energy_j: f64,
     /// Upper bound of the energy that entered the system: initial energy plus the absolute

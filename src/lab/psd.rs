@@ -1,4 +1,4 @@
-//! Gradings and size distributions (SPEC §2): the cumulative mass distribution Φ(D), the
+//! Gradings and size distributions (docs/physics.md §2): the cumulative mass distribution Φ(D), the
 //! number density of diameters p(D) = (dΦ/dD / V_D) / ∫ dΦ/V_D with V_D = π D²/4, its CDF and
 //! inverse in closed form, the two samplers, and the mass PSD of a particle set.
 //!
@@ -10,7 +10,7 @@ use crate::engine::math::Rng;
 /// A cumulative mass distribution on [D₁, D₂] with Φ(D₁) = 0 and Φ(D₂) = 1.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Grading {
-    /// `Φ(D) = (Dⁿ − D₁ⁿ) / (D₂ⁿ − D₁ⁿ)`, n > 0 (SPEC §2's stand-in for the study's Figure 3a).
+    /// `Φ(D) = (Dⁿ − D₁ⁿ) / (D₂ⁿ − D₁ⁿ)`, n > 0 (docs/physics.md §2's stand-in for the study's Figure 3a).
     PowerLaw { d_min_m: f64, d_max_m: f64, exponent: f64 },
     /// Points (D_k, Φ_k), D strictly increasing, Φ non-decreasing from 0 to 1.
     Table { diameters_m: Vec<f64>, passing: Vec<f64> },
@@ -391,7 +391,7 @@ pub fn mass_psd_deviation(diameters_m: &[f64], grading: &Grading) -> f64 {
 /// Hardin's (1985) lower size of the breakage potential: 0.074 mm (the No. 200 sieve).
 pub const HARDIN_CUTOFF_M: f64 = 0.074e-3;
 
-/// Hardin's breakage potential of a set of discs, exact from the particle list (SPEC §6):
+/// Hardin's breakage potential of a set of discs, exact from the particle list (docs/physics.md §6):
 /// `B_p = Σ m_i max(0, log₁₀(D_i / 0.074 mm)) / Σ m_i`, with m ∝ D² for discs of one density.
 pub fn hardin_potential(diameters_m: &[f64]) -> f64 {
     let masses: Vec<f64> = diameters_m.iter().map(|d| d * d).collect();
@@ -535,7 +535,7 @@ mod tests {
 
     #[test]
     fn hardin_worked_example() {
-        // SPEC §6: all mass at 7.4 mm gives B_p = 2; half of it moved to 0.74 mm gives B_r = 0.25.
+        // docs/physics.md §6: all mass at 7.4 mm gives B_p = 2; half of it moved to 0.74 mm gives B_r = 0.25.
         let all = vec![7.4e-3; 10];
         assert!((hardin_potential(&all) - 2.0).abs() < 1e-12);
         // Equal mass at 0.74 mm: 100 discs of a tenth the diameter per disc of 7.4 mm.

@@ -1,4 +1,4 @@
-//! The stacked-ring simple-shear apparatus (SPEC §5): its walls, its two stages and what it
+//! The stacked-ring simple-shear apparatus (docs/physics.md §5): its walls, its two stages and what it
 //! measures. The apparatus is ordinary wall groups and stages; this module only lays them out
 //! and reads the shear quantities off the world.
 //!
@@ -39,7 +39,7 @@ pub struct Consolidation {
     pub friction: Option<(f64, f64)>,
 }
 
-/// Everything that defines the apparatus and its loading; SPEC §5 defaults in `ShearBoxSpec::study`.
+/// Everything that defines the apparatus and its loading; docs/physics.md §5 defaults in `ShearBoxSpec::study`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ShearBoxSpec {
     /// The specimen's box (min, max corner); the apparatus encloses it exactly.
@@ -65,7 +65,7 @@ pub struct ShearBoxSpec {
 }
 
 impl ShearBoxSpec {
-    /// SPEC §5's apparatus around a box, at `vertical_stress_pa`: base and top rings 0.07 m,
+    /// docs/physics.md §5's apparatus around a box, at `vertical_stress_pa`: base and top rings 0.07 m,
     /// eight rings in between, α = 0.5.
     pub fn study(box_min_m: Vec2, box_max_m: Vec2, vertical_stress_pa: f64, shear_speed_m_s: f64) -> Self {
         ShearBoxSpec {
@@ -100,7 +100,7 @@ impl ShearBoxSpec {
         self.box_max_m.x - self.box_min_m.x
     }
 
-    /// Height of the shear zone at the start: H of γ = Δx_top / H (SPEC: 0.16 m).
+    /// Height of the shear zone at the start: H of γ = Δx_top / H (the study: 0.16 m).
     pub fn zone_height_m(&self) -> f64 {
         self.box_max_m.y - self.box_min_m.y - self.base_ring_height_m - self.top_ring_height_m
     }
@@ -240,7 +240,7 @@ pub fn stages(spec: &ShearBoxSpec, cap: usize, crushable: bool) -> Vec<Stage> {
             stop_when: StopWhen {
                 unbalanced_force_ratio_below: Some(c.unbalanced_force_ratio_below),
                 servo_within: Some(c.stress_tolerance),
-                // A consolidation that has not reached σ_y is not sheared (SPEC §5).
+                // A consolidation that has not reached σ_y is not sheared (docs/physics.md §5).
                 required: true,
                 ..Default::default()
             },
@@ -269,7 +269,7 @@ pub fn stages(spec: &ShearBoxSpec, cap: usize, crushable: bool) -> Vec<Stage> {
     ]
 }
 
-/// The shear quantities at one step (SPEC §5). Stresses compression positive (Pa); strains
+/// The shear quantities at one step (docs/physics.md §5). Stresses compression positive (Pa); strains
 /// count from the start of shearing and are `None` before it.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ShearState {

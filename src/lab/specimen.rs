@@ -1,4 +1,4 @@
-//! Specimens from a grading (SPEC §2): draw diameters until the solid area for e₀ is reached,
+//! Specimens from a grading (docs/physics.md §2): draw diameters until the solid area for e₀ is reached,
 //! place them without overlap, compact with a reduced friction (radius growth, or a wall
 //! servo to the target height), settle, restore the working friction and equilibrate; then
 //! measure what was achieved. Files are not this module's business (see `specimen_file`).

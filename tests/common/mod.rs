@@ -18,7 +18,7 @@ pub fn law(kn: f64, ks: f64, damping: Damping, mu: f64, tension: bool) -> Contac
     ContactLaw { normal_stiffness_n_m: kn, tangential_stiffness_n_m: ks, damping, friction: mu, allow_tension: tension }
 }
 
-/// The study's contact law (SPEC §3): k_n = 3.5e7 N/m, k_s = 1.2e7 N/m, constant dashpots
+/// The study's contact law (docs/physics.md §3): k_n = 3.5e7 N/m, k_s = 1.2e7 N/m, constant dashpots
 /// η_n = 2.7e3, η_s = 1.6e3 N·s/m, μ = 0.5, no tension.
 pub fn study_law() -> ContactLaw {
     law(3.5e7, 1.2e7, Damping::Constant { normal_n_s_m: 2.7e3, tangential_n_s_m: 1.6e3 }, 0.5, false)

@@ -52,7 +52,7 @@ pub struct MacroSample {
     #[serde(deserialize_with = "f64_or_nan")]
     pub max_overlap_ratio: f64,
     pub neighbor_rebuilds: u64,
-    // Simple shear (SPEC §5); null without a shear box. `None` and NaN both log as null.
+    // Simple shear (docs/physics.md §5); null without a shear box. `None` and NaN both log as null.
     pub shear_strain: Option<f64>,
     pub volumetric_strain: Option<f64>,
     pub shear_stress_top_pa: Option<f64>,

@@ -230,7 +230,7 @@ pub const BREAKAGE: &[FieldSpec] = &[
     f("f_max_n", F64, "N", "Largest normal contact force on it."),
     f("f_max_nx", F64, "1", "Direction of that contact (unit normal from the parent), x."),
     f("f_max_ny", F64, "1", "Direction of that contact, y."),
-    f("anisotropy", F64, "1", "Contact-force anisotropy A_f (SPEC §4)."),
+    f("anisotropy", F64, "1", "Contact-force anisotropy A_f (docs/physics.md §4)."),
     f("tensile_stress_pa", F64, "Pa", "σ_t = F_max / (π r t)."),
     f("strength_pa", F64, "Pa", "The parent's strength σ_max(r) it was tested against."),
 ];
@@ -300,7 +300,7 @@ pub const ANALYSIS_PSD_SIEVES: &[FieldSpec] = &[
     f("mass_passing", F64, "1", "Mass fraction with diameter ≤ sieve_m."),
 ];
 
-/// Hardin's breakage measures and the grading's characteristic sizes per frame (SPEC §6).
+/// Hardin's breakage measures and the grading's characteristic sizes per frame (docs/physics.md §6).
 pub const ANALYSIS_BREAKAGE_INDEX: &[FieldSpec] = &[
     STEP,
     TIME,
@@ -346,7 +346,7 @@ pub const ANALYSIS_PARTICLE_STATES: &[FieldSpec] = &[
     f("id", U64, "", "Particle id."),
     f("generation", U32, "", "0 for an original grain."),
     f("contact_count", U32, "", "Contacts, walls included."),
-    f("anisotropy", F64, "1", "A_f over the 18 fixed 20° bins (SPEC §4)."),
+    f("anisotropy", F64, "1", "A_f over the 18 fixed 20° bins (docs/physics.md §4)."),
     f("f_max_n", F64, "N", "Largest normal contact force."),
     f("tensile_stress_pa", F64, "Pa", "σ_t = F_max / (π r t)."),
     f("major_stress_pa", F64, "Pa", "Major principal stress of the particle (Love), compression positive."),
@@ -484,7 +484,7 @@ pub const RUN: &[FieldSpec] = &[
         "dashpot",
         Utf8,
         "",
-        "How the dashpots entered the velocity update: explicit (SPEC §3 as written) or semi_implicit; empty in logs \
+        "How the dashpots entered the velocity update: explicit (docs/physics.md §3 as written) or semi_implicit; empty in logs \
          older than the field.",
     ),
     f("threads", U32, "", "Worker threads of the run (results do not depend on it)."),

@@ -259,9 +259,9 @@ fn default_gain() -> f64 {
 /// The largest servo gain α a scene may ask for. At α = 1 the loop would close the force gap
 /// in one step; reacting a step late, it overshoots and settles ≈ 10 % off its target (the
 /// small shear consolidates to 181–220 kPa for 200 kPa), while 0.9 holds it within 1 %
-/// (`tests/shear.rs`). SPEC recommends 0.5–0.8.
+/// (`tests/shear.rs`). docs/physics.md §5 recommends 0.5–0.8.
 pub const MAX_SERVO_GAIN: f64 = 0.9;
-const SERVO_GAIN_EXPECTED: &str = "a number in (0, 0.9] (SPEC: 0.5–0.8; at 1 the loop overshoots a step late)";
+const SERVO_GAIN_EXPECTED: &str = "a number in (0, 0.9] (the study's range: 0.5–0.8; at 1 the loop overshoots a step late)";
 
 #[derive(Deserialize, Debug)]
 #[serde(deny_unknown_fields)]
@@ -1108,7 +1108,7 @@ fn particle(
     Ok(NewParticle { v, omega, material, ..NewParticle::at(x, r) })
 }
 
-/// `[breakage]` → `BreakageSettings`; defaults are the study's (SPEC §1, §4).
+/// `[breakage]` → `BreakageSettings`; defaults are the study's (docs/physics.md §1, §4).
 fn breakage_settings(
     c: &Ctx,
     b: &RawBreakage,

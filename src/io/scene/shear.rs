@@ -93,7 +93,7 @@ pub(super) fn shear_spec(
     }
     let ring_count = s.ring_count.unwrap_or(d.ring_count);
     if ring_count == 0 || ring_count > 1000 {
-        return Err(c.invalid(&k("ring_count"), ring_count, "a whole number in [1, 1000] (SPEC: 8)"));
+        return Err(c.invalid(&k("ring_count"), ring_count, "a whole number in [1, 1000] (the study: 8)"));
     }
     let check = s.consolidation.check_interval_steps.unwrap_or(dc.check_interval_steps);
     if check == 0 {
