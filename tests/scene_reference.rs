@@ -1,6 +1,6 @@
-//! The scene reference in README.md is checked against the code: every key the scene parser
+//! The scene reference, docs/scenes.md, is checked against the code: every key the scene parser
 //! accepts (found by probing it: an unknown key is an error that lists the keys expected there)
-//! is named in the README, and every full key path in the README's tables is one the parser
+//! is named on that page, and every full key path in its tables is one the parser
 //! knows. A new key without documentation, or documentation of a key that no longer exists,
 //! fails here.
 
@@ -69,7 +69,7 @@ fn every_scene_key_is_in_the_readme_and_every_readme_key_exists() {
         walk(file, &extra, "", "", &mut keys);
     }
     assert!(keys.len() > 60, "the probe found only {} keys: {keys:?}", keys.len());
-    let readme = std::fs::read_to_string(root().join("README.md")).unwrap();
+    let readme = std::fs::read_to_string(root().join("docs/scenes.md")).unwrap();
     let ticked: BTreeSet<&str> = readme.split('`').skip(1).step_by(2).collect();
     let words: BTreeSet<String> =
         ticked.iter().flat_map(|t| t.split(|c: char| !(c.is_alphanumeric() || c == '_')).map(str::to_string)).collect();
@@ -80,7 +80,7 @@ fn every_scene_key_is_in_the_readme_and_every_readme_key_exists() {
             !words.contains(leaf)
         })
         .collect();
-    assert!(missing.is_empty(), "scene keys the README never names: {missing:?}");
+    assert!(missing.is_empty(), "scene keys docs/scenes.md never names: {missing:?}");
     // The other way: every full key path at the start of a README table row is a key.
     let known = |doc: &str| {
         let doc = doc.replace("[i]", "[]");
@@ -103,8 +103,8 @@ fn every_scene_key_is_in_the_readme_and_every_readme_key_exists() {
             unknown.push(doc.to_string());
         }
     }
-    assert!(unknown.is_empty(), "README names keys the parser does not know: {unknown:?}\nknown: {keys:?}");
-    eprintln!("{} scene keys, all named in README.md", keys.len());
+    assert!(unknown.is_empty(), "docs/scenes.md names keys the parser does not know: {unknown:?}\nknown: {keys:?}");
+    eprintln!("{} scene keys, all named in docs/scenes.md", keys.len());
 }
 
 /// The tutorial shows `examples/tutorial.toml` verbatim (and `tests/scenes.rs` runs the file).
