@@ -14,18 +14,23 @@ fn main() {
     // `.git/index`: `git status` (this script's own, or a user's) rewrites it, and a rerun
     // rebuilds the crate, so the README's second command would recompile after the first.
     // (A path that does not exist would rerun it every time: only existing ones are named.)
-    let mut watched = vec![".git/HEAD".to_string(), ".git/packed-refs".to_string()];
-    if let Ok(head) = std::fs::read_to_string(".git/HEAD") {
+    let run =
+        |args: &[&str]| Command::new("git").args(args).output().ok().filter(|o| o.status.success()).map(|o| o.stdout);
+    // HEAD lives in the git directory, refs in the common one (they differ in a worktree, where
+    // `.git` is a file).
+    let dir = |arg: &str| run(&["rev-parse", arg]).map(|o| String::from_utf8_lossy(&o).trim().to_string());
+    let (git_dir, common_dir) = (dir("--git-dir").unwrap_or(".git".into()), dir("--git-common-dir"));
+    let common_dir = common_dir.unwrap_or_else(|| git_dir.clone());
+    let mut watched = vec![format!("{git_dir}/HEAD"), format!("{common_dir}/packed-refs")];
+    if let Ok(head) = std::fs::read_to_string(format!("{git_dir}/HEAD")) {
         if let Some(r) = head.trim().strip_prefix("ref: ") {
-            watched.push(format!(".git/{r}"));
+            watched.push(format!("{common_dir}/{r}"));
         }
     }
     watched.extend(["src", "examples", "Cargo.toml", "Cargo.lock"].map(String::from));
     for path in watched.iter().filter(|p| std::path::Path::new(p).exists()) {
         println!("cargo:rerun-if-changed={path}");
     }
-    let run =
-        |args: &[&str]| Command::new("git").args(args).output().ok().filter(|o| o.status.success()).map(|o| o.stdout);
     if let Some(rev) = run(&["rev-parse", "--short=12", "HEAD"]) {
         let mut rev = String::from_utf8_lossy(&rev).trim().to_string();
         if run(&["status", "--porcelain", "--untracked-files=no"]).is_some_and(|s| !s.is_empty()) {

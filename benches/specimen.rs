@@ -1,6 +1,6 @@
-//! The study's specimen (examples/specimen.toml, ≈ 1700 discs, D 2.5–60 mm, e₀ = 0.15):
+//! The study's specimen (examples/specimen.toml, ≈ 1 600 discs, D 2.5–60 mm, e₀ = 0.20):
 //! wall time of drawing + placing, and of the whole preparation, medians over
-//! `CRUSHDEM_BENCH_REPEATS` runs (default 3; a preparation takes tens of seconds, too long for
+//! `CRUSHDEM_BENCH_REPEATS` runs (default 3; a preparation takes seconds, too long for
 //! criterion's ten samples).
 //!
 //!     cargo bench --bench specimen
