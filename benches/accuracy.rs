@@ -61,7 +61,7 @@ struct Impact {
 
 fn world(dashpot: Dashpot, factor: f64, skin_m: f64) -> World {
     let mut w = World::new(vec![Material { name: "grain".into(), density_kg_m3: RHO, law: study_law() }], skin_m);
-    w.time_step = TimeStepPolicy { safety_factor: factor, dashpot, ..Default::default() };
+    w.time_step = TimeStepPolicy { safety_factor: factor, dashpot, ..TimeStepPolicy::stability_only() };
     w
 }
 

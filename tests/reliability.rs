@@ -136,7 +136,11 @@ fn a_step_that_would_tunnel_stops_the_run() {
         }
         other => panic!("gravity of 1e9 m/s²: {other:?}"),
     }
+    // At the stability limit (the accuracy rule's smaller step would make the bound's speed a
+    // collision the overlap guard stops instead).
     let box_ = r#"
+[time_step]
+steps_per_contact = 0
 [walls.box]
 segments = [[0.0, 0.0, 0.1, 0.0], [0.1, 0.0, 0.1, 0.1], [0.1, 0.1, 0.0, 0.1], [0.0, 0.1, 0.0, 0.0]]
 [[stages]]

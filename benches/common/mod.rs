@@ -39,6 +39,8 @@ pub fn packing_with(n: usize, spec: &Packing) -> World {
         allow_tension: false,
     };
     let mut w = World::new(vec![Material { name: "grain".into(), density_kg_m3: 1900.0, law }], 0.0005);
+    // The step's cost at the stability limit (the study's setting), not the accuracy rule's.
+    w.time_step = crushdem::engine::world::TimeStepPolicy::stability_only();
     w.time_step.dashpot = spec.dashpot;
     w.time_step.fixed_dt_s = spec.fixed_dt_s;
     w.time_step.allow_beyond_limit = spec.fixed_dt_s.is_some();

@@ -33,6 +33,37 @@ pub fn mode_limit_s(stiffness_n_m: f64, damping_n_s_m: f64, mass_kg: f64) -> f64
     }
 }
 
+/// Duration of a binary impact of the linear spring–dashpot with reduced mass `mass_kg`
+/// (docs/physics.md §3): from first touch until the overlap (`tension`) or the force (no
+/// tension: the contact lets go when `k δ + η δ̇` reaches zero) returns to zero. Closed forms for
+/// every damping regime (Schwager & Pöschel 2007), with `ω₀² = k/m`, `β = η/2m`:
+/// under-damped `(π − atan2(2βω_d, ω₀² − 2β²))/ω_d` without tension and `π/ω_d` with it
+/// (`ω_d² = ω₀² − β²`); critically damped `2/β`, over-damped `atanh(2βω_t/(2β² − ω₀²))/ω_t`
+/// (`ω_t² = β² − ω₀²`) without tension; infinite with tension from critical damping on, where
+/// the overlap only decays.
+pub fn contact_time_s(stiffness_n_m: f64, damping_n_s_m: f64, mass_kg: f64, tension: bool) -> f64 {
+    let w02 = stiffness_n_m / mass_kg;
+    let beta = 0.5 * damping_n_s_m / mass_kg;
+    if !(w02 > 0.0) {
+        return f64::INFINITY;
+    }
+    if beta * beta < w02 {
+        let wd = (w02 - beta * beta).sqrt();
+        if tension {
+            std::f64::consts::PI / wd
+        } else {
+            (std::f64::consts::PI - (2.0 * beta * wd).atan2(w02 - 2.0 * beta * beta)) / wd
+        }
+    } else if tension {
+        f64::INFINITY
+    } else if beta * beta == w02 {
+        2.0 / beta
+    } else {
+        let wt = (beta * beta - w02).sqrt();
+        (2.0 * beta * wt / (2.0 * beta * beta - w02)).atanh() / wt
+    }
+}
+
 /// How the dashpots enter the velocity update.
 #[derive(serde::Serialize, serde::Deserialize, Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Dashpot {
@@ -183,18 +214,7 @@ pub struct StepLimit {
 /// lower limit still: `ContactStore::coordination_limit` bounds that from the Verlet list.
 pub fn stable_limit(p: &Particles, laws: &LawTable, wall_materials: &[u16], dashpot: Dashpot) -> StepLimit {
     let nm = laws.n_materials;
-    // Two smallest masses per material.
-    let mut small = vec![[f64::INFINITY; 2]; nm];
-    for k in 0..p.len() {
-        let s = &mut small[p.material[k] as usize];
-        let m = p.mass_kg[k];
-        if m < s[0] {
-            s[1] = s[0];
-            s[0] = m;
-        } else if m < s[1] {
-            s[1] = m;
-        }
-    }
+    let small = two_smallest_masses(p, nm);
     let mut best = StepLimit { dt_s: f64::INFINITY, mode: LimitingMode::None };
     let mut consider = |dt: f64, mode| {
         if dt < best.dt_s {
@@ -229,6 +249,52 @@ pub fn stable_limit(p: &Particles, laws: &LawTable, wall_materials: &[u16], dash
         }
     }
     best
+}
+
+/// The two smallest masses of each material (kg; infinite where it has fewer discs).
+fn two_smallest_masses(p: &Particles, n_materials: usize) -> Vec<[f64; 2]> {
+    let mut small = vec![[f64::INFINITY; 2]; n_materials];
+    for k in 0..p.len() {
+        let s = &mut small[p.material[k] as usize];
+        let m = p.mass_kg[k];
+        if m < s[0] {
+            s[1] = s[0];
+            s[0] = m;
+        } else if m < s[1] {
+            s[1] = m;
+        }
+    }
+    small
+}
+
+/// The shortest normal contact time any two bodies present can have (`contact_time_s`, s): the
+/// lightest disc pair of every material pair, and the lightest disc of each material against
+/// every wall material. The time falls with the reduced mass, so these pairs bound every
+/// contact that can form; infinite when none can.
+pub fn shortest_contact_time_s(p: &Particles, laws: &LawTable, wall_materials: &[u16]) -> f64 {
+    let nm = laws.n_materials;
+    let small = two_smallest_masses(p, nm);
+    let mut shortest = f64::INFINITY;
+    for a in 0..nm {
+        for b in a..nm {
+            let (ma, mb) = if a == b { (small[a][0], small[a][1]) } else { (small[a][0], small[b][0]) };
+            if ma.is_finite() && mb.is_finite() {
+                let law = laws.pair(a as u16, b as u16);
+                let reduced = ma * mb / (ma + mb);
+                let k = law.resolve(reduced);
+                shortest = shortest.min(contact_time_s(k.kn, k.eta_n, reduced, law.allow_tension));
+            }
+        }
+        for &wm in wall_materials {
+            let m = small[a][0];
+            if m.is_finite() {
+                let law = laws.wall(a as u16, wm);
+                let k = law.resolve(m);
+                shortest = shortest.min(contact_time_s(k.kn, k.eta_n, m, law.allow_tension));
+            }
+        }
+    }
+    shortest
 }
 
 /// Sums over one integration step, reduced in a fixed order.

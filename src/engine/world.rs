@@ -27,11 +27,71 @@ pub struct TimeStepPolicy {
     pub allow_beyond_limit: bool,
     /// How the dashpots enter the velocity update (and so whether they bound Δt).
     pub dashpot: Dashpot,
+    /// Accuracy, not only stability: Δt is at most the shortest binary contact time present
+    /// (`integrate::shortest_contact_time_s`) over this many steps; 0 turns the rule off (Δt
+    /// from stability alone). Ignored under a fixed Δt.
+    #[serde(default)]
+    pub steps_per_contact: f64,
 }
+
+/// Steps per contact by default: the worst restitution error of a no-tension impact, over the
+/// step's phase at first touch, falls as ≈ 0.75 / N under either dashpot scheme (first order:
+/// the instant the force lets go is resolved to a step); at 100 steps it is 0.75 % for two
+/// D = 10 mm discs of the study's law at 0.5 m/s (tests/time_step.rs), inside 1 %.
+pub const DEFAULT_STEPS_PER_CONTACT: f64 = 100.0;
 
 impl Default for TimeStepPolicy {
     fn default() -> Self {
-        TimeStepPolicy { safety_factor: 0.7, fixed_dt_s: None, allow_beyond_limit: false, dashpot: Dashpot::default() }
+        TimeStepPolicy {
+            safety_factor: 0.7,
+            fixed_dt_s: None,
+            allow_beyond_limit: false,
+            dashpot: Dashpot::default(),
+            steps_per_contact: DEFAULT_STEPS_PER_CONTACT,
+        }
+    }
+}
+
+impl TimeStepPolicy {
+    /// Δt from the stability limit alone (the safety factor on it): for runs whose contacts need
+    /// no resolving in time (quasi-static loading, the study) and for tests of the limit itself.
+    pub fn stability_only() -> Self {
+        TimeStepPolicy { steps_per_contact: 0.0, ..Default::default() }
+    }
+}
+
+/// What set the current Δt, for the summary and the log.
+#[derive(serde::Serialize, serde::Deserialize, Clone, Copy, Debug, Default, PartialEq)]
+pub enum TimeStepRule {
+    /// The safety factor times the stability limit (`World::limit`).
+    #[default]
+    Stability,
+    /// The shortest contact time present over `time_step.steps_per_contact` steps.
+    StepsPerContact { steps: f64, contact_time_s: f64 },
+    /// `time_step.fixed_dt_s`.
+    Fixed,
+}
+
+impl TimeStepRule {
+    pub fn name(self) -> &'static str {
+        match self {
+            TimeStepRule::Stability => "stability",
+            TimeStepRule::StepsPerContact { .. } => "steps_per_contact",
+            TimeStepRule::Fixed => "fixed",
+        }
+    }
+}
+
+impl std::fmt::Display for TimeStepRule {
+    /// What set Δt, in the words a summary uses.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            TimeStepRule::Stability => f.write_str("the stability limit times the safety factor"),
+            TimeStepRule::StepsPerContact { steps, contact_time_s } => {
+                write!(f, "the shortest contact ({contact_time_s:.3e} s) resolved in {steps} steps")
+            }
+            TimeStepRule::Fixed => f.write_str("a fixed value (time_step.fixed_dt_s)"),
+        }
     }
 }
 
@@ -164,6 +224,9 @@ pub struct World {
     /// before the first step, so the first kick is the half step `v(Δt/2) = v(0) + a Δt/2`.
     pub dt_prev_s: f64,
     pub limit: StepLimit,
+    /// What set `dt_s` (stability, steps per contact, or a fixed value).
+    #[serde(default)]
+    pub dt_rule: TimeStepRule,
     pub time_s: f64,
     pub step: u64,
     pub energy: EnergyLedger,
@@ -308,6 +371,7 @@ impl World {
             dt_s: 0.0,
             dt_prev_s: 0.0,
             limit: StepLimit { dt_s: f64::INFINITY, mode: crate::engine::integrate::LimitingMode::None },
+            dt_rule: TimeStepRule::Stability,
             time_s: 0.0,
             step: 0,
             energy: EnergyLedger::default(),
@@ -355,7 +419,9 @@ impl World {
     /// Verlet list is current) candidate contacts. Called after particles, materials or
     /// friction change and after every neighbour rebuild.
     ///
-    /// Δt is lowered at once when the limit falls, and raised only when the safe value
+    /// Δt is the safety factor times the limit, or the shortest contact time present over
+    /// `time_step.steps_per_contact` steps where that is shorter (`dt_rule` says which); it is
+    /// lowered at once when the wanted value falls, and raised only when the wanted value
     /// exceeds it by 10 %, so it does not flicker with every rebuild.
     pub fn refresh_time_step(&mut self) -> Result<(), EngineError> {
         let wall_materials: Vec<u16> = {
@@ -376,7 +442,7 @@ impl World {
             }
         }
         self.rotation = self.laws.any_friction() || self.particles.omega.iter().any(|&w| w != 0.0);
-        let wanted = match self.time_step.fixed_dt_s {
+        let (wanted, rule) = match self.time_step.fixed_dt_s {
             Some(dt) if dt > self.limit.dt_s && !self.time_step.allow_beyond_limit => {
                 return Err(EngineError::TimeStepTooLarge {
                     fixed_dt_s: dt,
@@ -384,14 +450,31 @@ impl World {
                     mode: self.limit.mode.to_string(),
                 })
             }
-            Some(dt) => dt,
-            None if self.limit.dt_s.is_finite() => self.time_step.safety_factor * self.limit.dt_s,
-            // No contact can ever form (one disc, no walls): any step is stable.
-            None => 1e-3,
+            Some(dt) => (dt, TimeStepRule::Fixed),
+            None => {
+                let stable = if self.limit.dt_s.is_finite() {
+                    self.time_step.safety_factor * self.limit.dt_s
+                } else {
+                    // No contact can ever form (one disc, no walls): any step is stable.
+                    1e-3
+                };
+                let n = self.time_step.steps_per_contact;
+                let t_c = match n > 0.0 {
+                    true => {
+                        crate::engine::integrate::shortest_contact_time_s(&self.particles, &self.laws, &wall_materials)
+                    }
+                    false => f64::INFINITY,
+                };
+                match n > 0.0 && t_c / n < stable {
+                    true => (t_c / n, TimeStepRule::StepsPerContact { steps: n, contact_time_s: t_c }),
+                    false => (stable, TimeStepRule::Stability),
+                }
+            }
         };
         let fixed = self.time_step.fixed_dt_s.is_some();
         if fixed || self.dt_s == 0.0 || wanted < self.dt_s || wanted > 1.1 * self.dt_s {
             self.dt_s = wanted;
+            self.dt_rule = rule;
         }
         Ok(())
     }

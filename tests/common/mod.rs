@@ -41,7 +41,10 @@ pub fn simulate(args: &[&str]) -> (i32, String) {
 }
 
 pub fn world(law: ContactLaw) -> World {
-    World::new(vec![Material { name: "m".into(), density_kg_m3: RHO, law }], 1e-4)
+    let mut w = World::new(vec![Material { name: "m".into(), density_kg_m3: RHO, law }], 1e-4);
+    // These tests fix Δt or study the stability limit itself (tests/time_step.rs the accuracy rule).
+    w.time_step = crushdem::engine::world::TimeStepPolicy::stability_only();
+    w
 }
 
 pub fn disc(w: &mut World, x: Vec2, r: f64, v: Vec2, omega: f64) -> u64 {

@@ -131,6 +131,7 @@ struct RawTimeStep {
     #[serde(default)]
     allow_beyond_limit: bool,
     dashpot: Option<String>,
+    steps_per_contact: Option<f64>,
 }
 
 #[derive(Deserialize, Debug, Default)]
@@ -261,7 +262,8 @@ fn default_gain() -> f64 {
 /// small shear consolidates to 181–220 kPa for 200 kPa), while 0.9 holds it within 1 %
 /// (`tests/shear.rs`). docs/physics.md §5 recommends 0.5–0.8.
 pub const MAX_SERVO_GAIN: f64 = 0.9;
-const SERVO_GAIN_EXPECTED: &str = "a number in (0, 0.9] (the study's range: 0.5–0.8; at 1 the loop overshoots a step late)";
+const SERVO_GAIN_EXPECTED: &str =
+    "a number in (0, 0.9] (the study's range: 0.5–0.8; at 1 the loop overshoots a step late)";
 
 #[derive(Deserialize, Debug)]
 #[serde(deny_unknown_fields)]
@@ -858,6 +860,16 @@ fn build(raw: RawScene, file: &str, base_dir: Option<&Path>, toml_text: String) 
         time_step.safety_factor = f;
     }
     time_step.fixed_dt_s = raw.time_step.fixed_dt_s.map(|d| c.positive("time_step.fixed_dt_s", d)).transpose()?;
+    if let Some(n) = raw.time_step.steps_per_contact {
+        if !(n == 0.0 || (1.0..=1e6).contains(&n)) {
+            return Err(c.invalid(
+                "time_step.steps_per_contact",
+                n,
+                "0 (Δt from stability alone) or a number of steps per contact in [1, 1e6]",
+            ));
+        }
+        time_step.steps_per_contact = n;
+    }
     time_step.dashpot = match raw.time_step.dashpot.as_deref() {
         None => Dashpot::default(),
         Some("explicit") => Dashpot::Explicit,
