@@ -8,6 +8,9 @@
 //!   wall (normal restitution, rebound tangential velocity and spin), for a large under-damped and
 //!   a small over-damped disc under the study's law, each scheme × Δt safety factor, against a
 //!   fine reference (explicit, factor 0.005) and, for the pair, the analytic e of the unclipped law.
+//! - **Collisions against steps per contact** (`-- collisions` prints them alone): e and the
+//!   contact time of an under- and an over-damped pair against the closed forms, both schemes,
+//!   for `time_step.steps_per_contact` from 3 to 200.
 //! - **Small shear** (`examples/shear_small.toml`, crushable, γ to 6 %, five specimen seeds): τ/σ_y,
 //!   ε_v and B_r against γ for each variant — dashpot scheme, safety factor, Verlet skin, shear
 //!   speed — against the fine reference (explicit, factor 0.35) of the same seed, in units of the
@@ -25,7 +28,7 @@ use crushdem::engine::math::Vec2;
 use crushdem::engine::particles::NewParticle;
 use crushdem::engine::sink::{EventSink, NullSink, SinkResult};
 use crushdem::engine::stage::Stage;
-use crushdem::engine::world::{Material, TimeStepPolicy, World};
+use crushdem::engine::world::{Material, TimeStepPolicy, TimeStepRule, World};
 use crushdem::io::scene::Scene;
 
 const RHO: f64 = 1900.0;
@@ -109,6 +112,86 @@ fn run_until_apart(w: &mut World, apart: impl Fn(&World) -> bool) -> u64 {
     panic!("the impact did not end");
 }
 
+/// e of the no-tension linear spring–dashpot (the study's): minus the relative velocity per unit
+/// approach speed at the contact time `contact_time_s`, where the force lets go.
+fn clipped_e(k: f64, eta: f64, m: f64) -> f64 {
+    let t = crushdem::engine::integrate::contact_time_s(k, eta, m, false);
+    let (w0, beta) = ((k / m).sqrt(), 0.5 * eta / m);
+    let e = (-beta * t).exp();
+    -if beta < w0 {
+        let wd = (w0 * w0 - beta * beta).sqrt();
+        e * ((wd * t).cos() - beta / wd * (wd * t).sin())
+    } else if beta == w0 {
+        e * (1.0 - beta * t)
+    } else {
+        let wt = (beta * beta - w0 * w0).sqrt();
+        e * ((wt * t).cosh() - beta / wt * (wt * t).sinh())
+    }
+}
+
+/// A head-on pair (as `pair`) under the accuracy rule with `steps` steps per contact.
+fn pair_resolved(r: f64, dashpot: Dashpot, steps: f64) -> (Impact, TimeStepRule) {
+    let mut w = world(dashpot, 0.7, 0.5 * r);
+    w.time_step.steps_per_contact = steps;
+    let gap = 0.02 * r;
+    let v = 0.05;
+    w.add_particle(NewParticle { v: Vec2::new(v, 0.0), ..NewParticle::at(Vec2::new(-r - gap, 0.0), r) });
+    w.add_particle(NewParticle { v: Vec2::new(-v, 0.0), ..NewParticle::at(Vec2::new(r + gap, 0.0), r) });
+    w.refresh_time_step().expect("a pair's step");
+    let ke = w.particles.kinetic_energy_j();
+    (w.energy.initial_kinetic_j, w.energy.kinetic_j, w.energy.input_bound_j) = (ke, ke, ke);
+    // The contact lasts while the force acts (without tension it lets go before the overlap
+    // closes): count those steps, to compare with the closed form.
+    let (mut touched, mut pushing) = (false, 0u64);
+    for _ in 0..50_000_000u64 {
+        crushdem::engine::stepper::step(&mut w).expect("a single contact is stable");
+        let force = w.contacts.record.iter().any(|r| r.active && r.normal_n != 0.0);
+        touched |= force;
+        pushing += u64::from(force);
+        if touched && !force {
+            break;
+        }
+    }
+    let rel = w.particles.v[1].x - w.particles.v[0].x;
+    (Impact { e_n: rel / (2.0 * v), v_t: 0.0, spin: 0.0, dt_s: w.dt_s, steps: pushing }, w.dt_rule)
+}
+
+/// Collisions against steps per contact (`time_step.steps_per_contact`): e and the contact time
+/// against the closed forms, under- and over-damped, both schemes.
+fn collisions() -> String {
+    let mut md = String::from(
+        "## Collisions against steps per contact\n\n\
+         Head-on pairs of the study's law (no tension), 0.1 m/s, with `time_step.steps_per_contact` = N \
+         (safety factor 0.7: where N is small the stability limit sets Δt instead), against the closed \
+         forms of the no-tension spring–dashpot (`integrate::contact_time_s`).\n\n\
+         | pair | ζ | scheme | N | Δt set by | steps with force | e | error e / e | t_c error / t_c |\n\
+         |---|---|---|---|---|---|---|---|---|\n",
+    );
+    for r in [0.03, 0.00125] {
+        let m = 0.5 * RHO * std::f64::consts::PI * r * r * crushdem::engine::math::THICKNESS_M;
+        let (k, eta) = (3.5e7, 2.7e3);
+        let zeta = eta / (2.0 * (k * m).sqrt());
+        let (e, tc) = (clipped_e(k, eta, m), crushdem::engine::integrate::contact_time_s(k, eta, m, false));
+        for dashpot in [Dashpot::Explicit, Dashpot::SemiImplicit] {
+            for n in [3.0, 5.0, 10.0, 20.0, 50.0, 100.0, 200.0] {
+                let (i, rule) = pair_resolved(r, dashpot, n);
+                let _ = writeln!(
+                    md,
+                    "| r = {} mm | {zeta:.3} | {} | {n} | {} | {} | {:.5} | {:+.2e} | {:+.2e} |",
+                    r * 1e3,
+                    dashpot.name(),
+                    rule.name(),
+                    i.steps,
+                    i.e_n,
+                    i.e_n / e - 1.0,
+                    i.steps as f64 * i.dt_s / tc - 1.0
+                );
+            }
+        }
+    }
+    md
+}
+
 /// e of the unclipped linear spring–dashpot: exp(−ζπ/√(1−ζ²)), zero when over-damped.
 fn analytic_e(r: f64) -> (f64, f64) {
     let m = RHO * std::f64::consts::PI * r * r * crushdem::engine::math::THICKNESS_M;
@@ -174,6 +257,7 @@ fn contacts(out: &Path) -> String {
         }
         md.push('\n');
     }
+    md.push_str(&collisions());
     std::fs::write(out.join("contacts.md"), &md).expect("write contacts.md");
     md
 }
@@ -305,6 +389,10 @@ fn variants() -> Vec<Variant> {
         v("semi-implicit, 0.7, skin 0.25 r_min (the defaults)", &[si, "time_step.safety_factor = 0.7", quarter]),
         v("semi-implicit, 0.7, skin 1.0 r_min", &[si, "time_step.safety_factor = 0.7", one]),
         v("semi-implicit, 0.7, skin 0.25 r_min, 2× speed", &[si, "time_step.safety_factor = 0.7", quarter, fast]),
+        v(
+            "semi-implicit, 0.7, skin 0.25 r_min, 20 steps per contact",
+            &[si, "time_step.safety_factor = 0.7", quarter, "time_step.steps_per_contact = 20"],
+        ),
     ]
 }
 
@@ -464,6 +552,9 @@ fn main() {
     let want = |part: &str| filter.as_deref().is_none_or(|f| part.contains(f));
     if want("contacts") {
         println!("{}", contacts(&out));
+    } else if filter.as_deref() == Some("collisions") {
+        // The collisions alone (a part of contacts.md), printed.
+        println!("{}", collisions());
     }
     if want("shear") {
         println!("{}", shear_study(&out));

@@ -44,7 +44,7 @@ pub fn mode_limit_s(stiffness_n_m: f64, damping_n_s_m: f64, mass_kg: f64) -> f64
 pub fn contact_time_s(stiffness_n_m: f64, damping_n_s_m: f64, mass_kg: f64, tension: bool) -> f64 {
     let w02 = stiffness_n_m / mass_kg;
     let beta = 0.5 * damping_n_s_m / mass_kg;
-    if !(w02 > 0.0) {
+    if w02.is_nan() || w02 <= 0.0 {
         return f64::INFINITY;
     }
     if beta * beta < w02 {
