@@ -59,7 +59,7 @@ fn end_of_contact(omega: f64, zeta: f64, tension: bool) -> (f64, f64) {
 fn the_contact_time_is_the_oscillators_in_every_regime() {
     let (k, m): (f64, f64) = (3.5e7, 0.07);
     let omega = (k / m).sqrt();
-    for zeta in [0.0, 0.1, 0.2155, 0.5, 0.6, 0.7071, 0.8, 0.95, 1.0, 1.2, 1.5, 3.0, 10.0] {
+    for zeta in [0.0, 0.1, 0.2155, 0.5, 0.6, std::f64::consts::FRAC_1_SQRT_2, 0.8, 0.95, 1.0, 1.2, 1.5, 3.0, 10.0] {
         let eta = zeta * 2.0 * (k * m).sqrt();
         for tension in [false, true] {
             let got = contact_time_s(k, eta, m, tension);
