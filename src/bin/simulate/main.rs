@@ -1,0 +1,273 @@
+//! `simulate [SCENE.toml] [-o RUN_DIR] [--format mcap|hdf5|both] [--seed N] [--threads N] [--set key=value ...]`
+//! `simulate --resume RUN_DIR` — continue a run from its newest checkpoint.
+//!
+//! Thin: parse arguments, load the scene, open the log, run the stages, print a summary.
+//! SIGINT/SIGTERM stop the run cleanly (the log is finalised); a second SIGINT exits at once.
+
+mod progress;
+mod report;
+mod setup;
+
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use clap::{Parser, ValueEnum};
+use crushdem::engine::sink::Tee;
+use crushdem::engine::world::EngineError;
+use crushdem::io::specimen_file::{self, SPECIMEN_FILE};
+use crushdem::lab::specimen::SpecimenCapture;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+
+use progress::Progress;
+use report::{print_specimen, summary, write_timing};
+use setup::{fresh, lock_run_dir, resume, Setup, RESUMING};
+
+/// The embedded default scene: a small gravity deposition that runs in seconds.
+const DEFAULT_SCENE: &str = include_str!("../../../examples/deposition.toml");
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum Format {
+    Mcap,
+    Hdf5,
+    Both,
+}
+
+#[derive(Parser, Debug)]
+#[command(version, about = "Run a crushdem scene and log everything it asks for")]
+struct Args {
+    /// Scene file (TOML). Without one, the embedded deposition example runs.
+    scene: Option<PathBuf>,
+    /// Run directory for the log (run.mcap / run.h5). Default: runs/<scene name>.
+    #[arg(short, long, value_name = "RUN_DIR")]
+    out: Option<PathBuf>,
+    /// Log format.
+    #[arg(long, value_enum, default_value = "mcap")]
+    format: Format,
+    /// Override any scene key, e.g. --set time_step.safety_factor=0.3 (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
+    /// Random seed (overrides the scene's `seed`).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Worker threads (default: all cores). Results do not depend on it.
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Replace a log already in RUN_DIR.
+    #[arg(long)]
+    force: bool,
+    /// No progress on stderr.
+    #[arg(long, short)]
+    quiet: bool,
+    /// Continue the run in RUN_DIR from its newest checkpoint (`output.checkpoint_interval_steps`):
+    /// the log is rebuilt up to the checkpoint and goes on exactly as the uninterrupted run's.
+    #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["scene", "out", "set", "seed", "force", "format"])]
+    resume: Option<PathBuf>,
+    /// Stop cleanly after step N (the log is finalised, exit code 75): a run split into jobs of a
+    /// known length, each resumed by the next with `--resume`.
+    #[arg(long, value_name = "N")]
+    stop_at_step: Option<u64>,
+}
+
+fn main() {
+    match real_main() {
+        Ok(code) => std::process::exit(code),
+        Err(e) => {
+            note(format!("error: {e:#}"));
+            std::process::exit(1);
+        }
+    }
+}
+
+/// More worker threads than this only cost time (each is an OS thread with its own stack).
+fn max_threads() -> usize {
+    4 * std::thread::available_parallelism().map_or(1, |p| p.get())
+}
+
+/// A line on stdout; a closed stdout (`simulate | head`) is not an error of the run.
+fn say(line: impl std::fmt::Display) {
+    use std::io::Write;
+    let _ = writeln!(std::io::stdout().lock(), "{line}");
+}
+
+/// A line on stderr, likewise.
+fn note(line: impl std::fmt::Display) {
+    use std::io::Write;
+    let _ = writeln!(std::io::stderr().lock(), "{line}");
+}
+
+fn real_main() -> Result<i32> {
+    let args = Args::parse();
+    let threads = match args.threads {
+        Some(n) if n > max_threads() => {
+            note(format!(
+                "warning: --threads {n}: this machine runs {} threads at once; using {} (results do not depend on it)",
+                std::thread::available_parallelism().map_or(1, |p| p.get()),
+                max_threads()
+            ));
+            max_threads()
+        }
+        n => n.unwrap_or(0),
+    };
+    // The stepping thread is one of the workers: with one thread every step runs inline, and
+    // with more the main thread works instead of waiting for the pool.
+    rayon::ThreadPoolBuilder::new().num_threads(threads).use_current_thread().build_global().context("--threads")?;
+    let setup = match &args.resume {
+        Some(dir) if !dir.is_dir() => bail!("--resume {}: no such run directory", dir.display()),
+        Some(dir) => resume(dir, lock_run_dir(dir)?)?,
+        None => fresh(&args)?,
+    };
+    let Setup {
+        mut scene,
+        run_dir,
+        names,
+        mut logger,
+        run_id: info_run_id,
+        scene_sha: info_scene_sha,
+        scene_dir,
+        resume,
+        lock: _lock,
+    } = setup;
+    let resumed = resume.is_some();
+    if let Some(n) = scene.output.checkpoint_interval_steps {
+        logger.checkpoint_into(crushdem::io::log::logger::CheckpointPlan {
+            dir: crushdem::io::log::checkpoint::dir_of(&run_dir),
+            interval_steps: n,
+            keep: scene.output.checkpoints_kept,
+            scene_dir,
+            last_step: None,
+        });
+    }
+
+    let sigint = Arc::new(AtomicBool::new(false));
+    let sigterm = Arc::new(AtomicBool::new(false));
+    // A second SIGINT while the first is being honoured exits at once.
+    signal_hook::flag::register_conditional_shutdown(signal_hook::consts::SIGINT, 130, sigint.clone())?;
+    signal_hook::flag::register(signal_hook::consts::SIGINT, sigint.clone())?;
+    signal_hook::flag::register(signal_hook::consts::SIGTERM, sigterm.clone())?;
+
+    let terminal = std::io::stderr().is_terminal();
+    let bar = if terminal && !args.quiet {
+        let b = ProgressBar::with_draw_target(Some(1000), ProgressDrawTarget::stderr_with_hz(5));
+        b.set_style(
+            ProgressStyle::with_template("{spinner} [{bar:16}] {percent:>3}% {wide_msg} ETA {eta}")
+                .expect("static template")
+                .progress_chars("=> "),
+        );
+        b
+    } else {
+        ProgressBar::hidden()
+    };
+    let mut progress = Progress {
+        lines: !args.quiet,
+        bar,
+        stage_started: Instant::now(),
+        stage_step0: 0,
+        stage_t0: 0.0,
+        stage: None,
+        sigint: sigint.clone(),
+        sigterm: sigterm.clone(),
+        interval_steps: scene.output.progress_interval_steps,
+        stop_at: args.stop_at_step,
+        step: scene.world.step,
+        shear_box: scene.shear_box.clone(),
+    };
+
+    let mut capture = scene.specimen.as_ref().map(|p| SpecimenCapture {
+        spec: p.spec.clone(),
+        draw: p.draw.clone(),
+        first_box_group: p.first_box_group,
+        last_stage: p.stage_count - 1,
+        captured: None,
+    });
+    let (t0, step0) = (Instant::now(), scene.world.step);
+    let result = {
+        let mut sinks = Tee(vec![&mut progress, &mut logger]);
+        if let Some(c) = capture.as_mut() {
+            sinks.0.push(c);
+        }
+        crushdem::engine::stages::run_from(&mut scene.world, &scene.stages, &mut sinks, resume)
+    };
+    if resumed {
+        // The resumed log is finished: it replaces the one it was rebuilt from. A log that could
+        // not be finished stays beside it, for the next resume to weigh.
+        if matches!(result, Err(EngineError::Sink { .. })) {
+            note(format!("the resumed log stays in {RESUMING}; run.mcap is the log as it was before this resume"));
+        } else {
+            std::fs::rename(run_dir.join(RESUMING), run_dir.join("run.mcap"))
+                .with_context(|| format!("cannot rename {RESUMING} to run.mcap in {}", run_dir.display()))?;
+        }
+    }
+    let wall = t0.elapsed().as_secs_f64();
+    write_timing(&run_dir, &scene, (wall, step0));
+    summary(&scene, (wall, step0), &run_dir, &names, &logger.stats);
+    if let (Ok(_), Some(SpecimenCapture { captured: Some((report, world)), spec, .. })) = (&result, &capture) {
+        print_specimen(report);
+        if let Err(e) = report.check(spec) {
+            note(format!("error: scene {}: {e}", scene.file));
+            note(format!("the specimen was not saved; the log in {} holds the whole preparation", run_dir.display()));
+            return Ok(1);
+        }
+        if !report.equilibrated {
+            note(format!(
+                "warning: the specimen did not reach specimen.equilibrium.unbalanced_force_ratio_below = {} within \
+                 max_time_s = {} s (it has {:.3e}); it is saved as it is",
+                spec.equilibrium.unbalanced_force_ratio_below,
+                spec.equilibrium.max_time_s,
+                report.unbalanced_force_ratio
+            ));
+        }
+        if scene.output.save_specimen {
+            let path = run_dir.join(SPECIMEN_FILE);
+            let provenance = serde_json::json!({
+                "run_id": info_run_id,
+                "scene_name": scene.name,
+                "scene_file": scene.file,
+                "scene_sha256": info_scene_sha,
+                "seed": scene.seed,
+                "crate_version": env!("CARGO_PKG_VERSION"),
+                "git_revision": crushdem::io::log::git_revision(),
+                "step": world.step,
+                "sim_time_s": world.time_s,
+                "spec": spec.describe(),
+                "report": report,
+            });
+            specimen_file::write(&path, world, &provenance).map_err(|e| anyhow::anyhow!(e))?;
+            say(format!("specimen        {}", path.display()));
+        }
+    }
+    match result {
+        Ok(_) => Ok(0),
+        Err(e @ EngineError::Interrupted { .. }) => {
+            note(format!("{e}; the log is complete up to that step"));
+            if scene.output.checkpoint_interval_steps.is_some() {
+                note(format!("continue it with: simulate --resume {}", run_dir.display()));
+            }
+            Ok(if sigterm.load(Ordering::Relaxed) {
+                143
+            } else if sigint.load(Ordering::Relaxed) {
+                130
+            } else {
+                75
+            })
+        }
+        Err(e) => {
+            note(format!("error: scene {} failed: {e}", scene.file));
+            if let (Some(c), EngineError::Instability { .. }) = (&capture, &e) {
+                if c.captured.is_none() {
+                    note(format!(
+                        "hint: this happened while preparing the specimen: specimen.void_ratio = {} may be denser \
+                         than this grading packs at specimen.compaction.friction = {} (ask for a looser e₀, a lower \
+                         friction, or a slower compaction)",
+                        c.spec.void_ratio, c.spec.compaction_friction
+                    ));
+                }
+            }
+            note(format!("the log in {} holds everything up to step {}", run_dir.display(), scene.world.step));
+            Ok(1)
+        }
+    }
+}
