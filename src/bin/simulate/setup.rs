@@ -20,7 +20,7 @@ pub struct Setup {
     pub scene_dir: Option<PathBuf>,
     pub resume: Option<crushdem::engine::stage::Cursor>,
     /// Held until the process ends.
-    pub lock: RunLock,
+    pub _lock: RunLock,
 }
 
 /// Creates the run directory and refuses to overwrite a log unless asked to.
@@ -118,7 +118,7 @@ pub fn fresh(args: &Args) -> Result<Setup> {
         scene_sha: info_scene_sha,
         scene_dir,
         resume: None,
-        lock,
+        _lock: lock,
     })
 }
 
@@ -238,7 +238,7 @@ pub fn resume(run_dir: &Path, lock: RunLock) -> Result<Setup> {
         scene_sha,
         scene_dir: ck.scene_dir,
         resume: Some(ck.cursor),
-        lock,
+        _lock: lock,
     })
 }
 
