@@ -21,7 +21,6 @@ use crushdem::engine::stage::StageOutcome;
 use crushdem::engine::world::EngineError;
 use crushdem::io::specimen_file::{self, SPECIMEN_FILE};
 use crushdem::lab::specimen::SpecimenCapture;
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use progress::Progress;
 use report::{print_specimen, summary, write_timing};
@@ -194,25 +193,11 @@ impl Signals {
 
 /// Stage lines on stderr, and a progress bar when stderr is a terminal.
 fn progress(args: &Args, scene: &crushdem::io::scene::Scene, signals: &Signals) -> Progress {
-    let terminal = std::io::stderr().is_terminal();
-    let bar = if terminal && !args.quiet {
-        let b = ProgressBar::with_draw_target(Some(1000), ProgressDrawTarget::stderr_with_hz(5));
-        b.set_style(
-            ProgressStyle::with_template("{spinner} [{bar:16}] {percent:>3}% {wide_msg} ETA {eta}")
-                .expect("static template")
-                .progress_chars("=> "),
-        );
-        b
-    } else {
-        ProgressBar::hidden()
-    };
     Progress {
         lines: !args.quiet,
-        bar,
+        bar: progress::bar(std::io::stderr().is_terminal(), args.quiet),
+        clock: progress::StageClock::new(scene.stages.clone()),
         stage_started: Instant::now(),
-        stage_step0: 0,
-        stage_t0: 0.0,
-        stage: None,
         sigint: signals.sigint.clone(),
         sigterm: signals.sigterm.clone(),
         interval_steps: scene.output.progress_interval_steps,
