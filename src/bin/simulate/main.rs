@@ -191,7 +191,7 @@ impl Signals {
     }
 }
 
-/// Stage lines on stderr, and a progress bar when stderr is a terminal.
+/// Stage lines and status lines on stderr, and a progress bar below them when stderr is a terminal.
 fn progress(args: &Args, scene: &crushdem::io::scene::Scene, signals: &Signals) -> Progress {
     Progress {
         lines: !args.quiet,

@@ -1,5 +1,6 @@
-//! What a run shows while it runs: stage lines on stderr, and a progress bar when stderr is a
-//! terminal (else a status line every `output.progress_interval_steps`).
+//! What a run shows while it runs, on stderr: stage lines, a status line every
+//! `output.progress_interval_steps` (with the shear state when there is an apparatus), and below
+//! them a progress bar when stderr is a terminal.
 //!
 //! A stage's progress is counted as its limits count it: steps and simulated time since it
 //! started, less the relaxations after breakages (`Cursor::paused_steps`, `paused_s`), which
@@ -151,8 +152,7 @@ pub fn bar(terminal: bool, quiet: bool) -> ProgressBar {
     b
 }
 
-/// Stage lines on stderr, and a progress bar when stderr is a terminal (else a status line every
-/// `interval_steps`).
+/// Stage lines and status lines on stderr, and a progress bar below them when stderr is a terminal.
 pub struct Progress {
     pub lines: bool,
     pub bar: ProgressBar,
@@ -161,7 +161,7 @@ pub struct Progress {
     pub stage_started: Instant,
     pub sigint: Arc<AtomicBool>,
     pub sigterm: Arc<AtomicBool>,
-    /// Without a terminal, a status line every this many steps (`output.progress_interval_steps`).
+    /// A status line every this many steps (`output.progress_interval_steps`).
     pub interval_steps: u64,
     /// `--stop-at-step`, and the last step seen.
     pub stop_at: Option<u64>,
@@ -246,8 +246,10 @@ impl EventSink for Progress {
         self.clock.step_done(w);
         if !self.bar.is_hidden() && w.step.is_multiple_of(128) {
             self.update_bar(w);
-        } else if self.lines && self.bar.is_hidden() && w.step.is_multiple_of(self.interval_steps.max(1)) {
-            // A log file or a cluster job's output: where the run is, and the shear state if any.
+        }
+        // Where the run is, and the shear state if any: on a terminal above the bar, elsewhere
+        // (a log file, a cluster job's output) alone.
+        if self.lines && w.step.is_multiple_of(self.interval_steps.max(1)) {
             self.say(self.status_line(w));
         }
         Ok(())
