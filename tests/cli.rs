@@ -125,7 +125,7 @@ fn unusable_output_is_refused_before_the_run() {
     #[cfg(not(feature = "hdf5"))]
     {
         let (ok, _, stderr) = simulate(&["--quiet", "-o", dir.join("h").to_str().unwrap(), "--format", "hdf5"]);
-        assert!(!ok && stderr.contains("--features hdf5"), "{stderr}");
+        assert!(!ok && stderr.contains("--format hdf5: ") && stderr.contains("--features hdf5"), "{stderr}");
     }
 }
 

@@ -4,6 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
+use clap::ValueEnum;
 use crushdem::io::log::{Backend, Logger, McapLog, RunInfo};
 use crushdem::io::scene::Scene;
 
@@ -70,7 +71,8 @@ pub fn fresh(args: &Args) -> Result<Setup> {
     let want_mcap = matches!(args.format, Format::Mcap | Format::Both);
     let want_hdf5 = matches!(args.format, Format::Hdf5 | Format::Both);
     if want_hdf5 && !cfg!(feature = "hdf5") {
-        bail!("--format {:?}: this build has no HDF5 support; rebuild with `cargo build --release --features hdf5` (needs libhdf5-dev)", args.format);
+        let format = args.format.to_possible_value().map_or_else(String::new, |v| v.get_name().to_string());
+        bail!("--format {format}: this build has no HDF5 support; rebuild with `cargo build --release --features hdf5` (needs libhdf5-dev)");
     }
     let mut names = Vec::new();
     if want_mcap {
