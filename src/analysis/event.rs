@@ -95,8 +95,16 @@ pub fn replay_event(log: &Path, which: Which, out_dir: Option<&Path>) -> Result<
     let (index, e) = find_event(log, which)?;
     let mut history = Vec::new();
     let mut last: Option<Snapshot> = None;
+    let mut run = std::collections::BTreeMap::new();
     for item in Replay::open(log)? {
-        let Replayed::Snapshot(s) = item? else { continue };
+        let s = match item? {
+            Replayed::Snapshot(s) => s,
+            Replayed::Run(values) => {
+                run = values;
+                continue;
+            }
+            Replayed::Breakage(_) => continue,
+        };
         if s.step > e.step {
             break;
         }
@@ -123,7 +131,7 @@ pub fn replay_event(log: &Path, which: Which, out_dir: Option<&Path>) -> Result<
     let out =
         EventReplay { index, neighbourhood_step: last.as_ref().map(|s| s.step), neighbourhood, history, event: e };
     if let Some(dir) = out_dir {
-        write(&out, dir)?;
+        write(&out, dir, &run)?;
     }
     Ok(out)
 }
@@ -170,8 +178,9 @@ fn neighbourhood_picture(e: &BreakageEvent, index: u64, s: Option<&Snapshot>) ->
     p
 }
 
-fn write(r: &EventReplay, dir: &Path) -> Result<(), EventError> {
+fn write(r: &EventReplay, dir: &Path, run: &std::collections::BTreeMap<String, String>) -> Result<(), EventError> {
     let mut t = TableSet::owning(dir, vec!["event_history"])?;
+    t.set_run_metadata(run);
     for h in &r.history {
         t.push_row(
             "event_history",

@@ -484,6 +484,9 @@ pub fn analyze(log: &Path, out_dir: Option<&Path>, opts: &Options) -> Result<Ana
     for item in reader.by_ref() {
         match item? {
             Replayed::Run(values) => {
+                if let Some(t) = pass.tables.as_mut() {
+                    t.set_run_metadata(&values);
+                }
                 if opts.anisotropy_threshold.is_none() {
                     pass.threshold = threshold_of(&values).unwrap_or(0.33);
                 }

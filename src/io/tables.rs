@@ -1,13 +1,16 @@
 //! Parquet tables from a replayed log: one file per channel (flat columns, SI units in the
-//! names and in the field metadata) plus the run table, each with the run's key-value
-//! metadata. Rows stream through: memory is one row group per table, not the log.
+//! names and in the field metadata) plus the run and materials tables. Every table starts with
+//! the run's `run_id` column and carries the run's key-value metadata (`schema::TABLE_METADATA`)
+//! both in the Parquet footer and in the Arrow schema it embeds. Rows stream through: memory is
+//! one row group per table, not the log.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashMap};
 use std::fs::File;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
-use arrow_array::RecordBatch;
-use arrow_schema::SchemaRef;
+use arrow_array::{ArrayRef, RecordBatch, StringArray};
+use arrow_schema::{Schema, SchemaRef};
 use parquet::arrow::ArrowWriter;
 use parquet::basic::{Compression, ZstdLevel};
 use parquet::file::metadata::KeyValue;
@@ -37,6 +40,7 @@ pub enum TableError {
 
 struct Table {
     path: PathBuf,
+    schema: SchemaRef,
     writer: ArrowWriter<File>,
     rows: u64,
 }
@@ -59,7 +63,10 @@ pub struct TablesReport {
 
 pub struct TableSet {
     out_dir: PathBuf,
-    kv: Vec<KeyValue>,
+    /// The run's metadata (`schema::TABLE_METADATA`), for the files created from now on.
+    metadata: Vec<(String, String)>,
+    /// The value of every row's `run_id`.
+    run_id: String,
     tables: BTreeMap<&'static str, Table>,
     rows: BTreeMap<&'static str, Vec<Value>>,
     next_event: u64,
@@ -84,7 +91,8 @@ impl TableSet {
         std::fs::create_dir_all(out_dir).map_err(|e| TableError::OutDir { path: out_dir.to_path_buf(), source: e })?;
         Ok(TableSet {
             out_dir: out_dir.to_path_buf(),
-            kv: Vec::new(),
+            metadata: Vec::new(),
+            run_id: String::new(),
             tables: BTreeMap::new(),
             rows: BTreeMap::new(),
             next_event: 0,
@@ -92,24 +100,27 @@ impl TableSet {
         })
     }
 
-    /// Key-value metadata for every table created from now on.
+    /// The run (its `crushdem.run` record) of the tables created from now on: their `run_id`
+    /// column and key-value metadata.
     pub fn set_run_metadata(&mut self, run: &BTreeMap<String, String>) {
-        let get = |k: &str| run.get(k).cloned().unwrap_or_default();
-        self.kv = vec![
-            KeyValue::new("crushdem.run_id".into(), get("run_id")),
-            KeyValue::new("crushdem.scene_sha256".into(), get("scene_sha256")),
-            KeyValue::new("crushdem.scene_name".into(), get("scene_name")),
-            KeyValue::new("crushdem.seed".into(), get("seed")),
-            KeyValue::new("crushdem.crate_version".into(), get("crate_version")),
-            KeyValue::new("crushdem.schema_version".into(), get("schema_version")),
-            KeyValue::new("crushdem.writer_version".into(), env!("CARGO_PKG_VERSION").to_string()),
-        ];
+        self.metadata = run_metadata(run);
+        self.run_id = run.get("run_id").cloned().unwrap_or_default();
     }
 
-    fn table(&mut self, name: &'static str, schema: SchemaRef) -> Result<&mut Table, TableError> {
+    fn table(&mut self, name: &'static str) -> Result<&mut Table, TableError> {
         if !self.tables.contains_key(name) {
             let path = self.out_dir.join(format!("{name}.parquet"));
             let werr = |e: &dyn std::fmt::Display| TableError::Write { path: path.clone(), reason: e.to_string() };
+            // The Arrow schema carries the metadata too: pyarrow shows the embedded schema's
+            // (not the footer's), and pandas reads `PANDAS_ATTRS` into `DataFrame.attrs`.
+            let mut md: HashMap<String, String> = self.metadata.iter().cloned().collect();
+            if !self.metadata.is_empty() {
+                let attrs: serde_json::Map<String, Value> =
+                    self.metadata.iter().map(|(k, v)| (k.clone(), Value::String(v.clone()))).collect();
+                md.insert("PANDAS_ATTRS".into(), Value::Object(attrs).to_string());
+            }
+            let fields = schema::table_fields(name).expect("known table");
+            let schema = Arc::new(Schema::clone(&arrow_schema(&fields)).with_metadata(md));
             let file = File::create(&path).map_err(|e| werr(&e))?;
             let props = WriterProperties::builder()
                 .set_compression(Compression::ZSTD(ZstdLevel::try_new(1).map_err(|e| werr(&e))?))
@@ -117,41 +128,45 @@ impl TableSet {
                 // Dictionaries only where values repeat (a frame's step and time, names):
                 // measured floats never do, and trying costs more than the encoding saves.
                 .set_dictionary_enabled(false)
+                .set_column_dictionary_enabled("run_id".into(), true)
                 .set_column_dictionary_enabled("step".into(), true)
                 .set_column_dictionary_enabled("sim_time_s".into(), true)
                 .set_column_dictionary_enabled("name".into(), true)
                 .set_column_dictionary_enabled("motion".into(), true)
                 .set_column_dictionary_enabled("stage".into(), true)
-                .set_key_value_metadata(Some(self.kv.clone()))
+                .set_key_value_metadata(Some(
+                    self.metadata.iter().map(|(k, v)| KeyValue::new(k.clone(), v.clone())).collect(),
+                ))
                 .build();
-            let writer = ArrowWriter::try_new(file, schema, Some(props)).map_err(|e| werr(&e))?;
-            self.tables.insert(name, Table { path, writer, rows: 0 });
+            let writer = ArrowWriter::try_new(file, schema.clone(), Some(props)).map_err(|e| werr(&e))?;
+            self.tables.insert(name, Table { path, schema, writer, rows: 0 });
         }
         Ok(self.tables.get_mut(name).expect("inserted above"))
     }
 
     /// Creates an empty table now, so a channel that was on but wrote nothing still has a file.
     pub fn ensure(&mut self, name: &'static str) -> Result<(), TableError> {
-        let fields = schema::table_fields(name).expect("known table");
-        self.table(name, arrow_schema(&fields)).map(|_| ())
+        self.table(name).map(|_| ())
     }
 
-    /// Appends a batch under the table's documented schema (the log's own frames carry units
-    /// only; the tables carry descriptions too).
+    /// Appends a batch of the table's own columns (`schema::table_columns`: a logged frame, or
+    /// rows) under the table's documented schema, after the run's `run_id` (the log's own frames
+    /// carry units only; the tables carry descriptions too).
     pub fn write_batch(&mut self, name: &'static str, batch: &RecordBatch) -> Result<(), TableError> {
-        let fields = schema::table_fields(name).expect("known table");
-        let schema = arrow_schema(&fields);
-        let path = self.out_dir.join(format!("{name}.parquet"));
-        let batch = RecordBatch::try_new(schema.clone(), batch.columns().to_vec())
-            .map_err(|e| TableError::Write { path, reason: format!("frame does not match the table: {e}") })?;
-        let batch = &batch;
-        let t = self.table(name, schema)?;
-        t.writer.write(batch).map_err(|e| TableError::Write { path: t.path.clone(), reason: e.to_string() })?;
+        let run_id: ArrayRef =
+            Arc::new(StringArray::from_iter_values(std::iter::repeat_n(self.run_id.as_str(), batch.num_rows())));
+        let columns: Vec<ArrayRef> = std::iter::once(run_id).chain(batch.columns().iter().cloned()).collect();
+        let t = self.table(name)?;
+        let batch = RecordBatch::try_new(t.schema.clone(), columns).map_err(|e| TableError::Write {
+            path: t.path.clone(),
+            reason: format!("frame does not match the table: {e}"),
+        })?;
+        t.writer.write(&batch).map_err(|e| TableError::Write { path: t.path.clone(), reason: e.to_string() })?;
         t.rows += batch.num_rows() as u64;
         Ok(())
     }
 
-    /// Appends one row (a JSON object with the table's fields), batched.
+    /// Appends one row (a JSON object with the table's own fields), batched.
     pub fn push_row(&mut self, name: &'static str, row: Value) -> Result<(), TableError> {
         let buf = self.rows.entry(name).or_default();
         buf.push(row);
@@ -163,7 +178,7 @@ impl TableSet {
 
     fn flush_rows(&mut self, name: &'static str) -> Result<(), TableError> {
         let rows = std::mem::take(self.rows.entry(name).or_default());
-        let fields = schema::table_fields(name).expect("known table");
+        let fields = schema::table_columns(name).expect("known table");
         let path = self.out_dir.join(format!("{name}.parquet"));
         let batch = batch_from_rows(&fields, &rows).map_err(|e| TableError::Write { path, reason: e.to_string() })?;
         self.write_batch(name, &batch)
@@ -191,9 +206,13 @@ impl TableSet {
         }
     }
 
-    /// Flushes buffered rows, writes the run table and closes every file.
-    pub fn finish(mut self, run_row: Value) -> Result<Vec<(String, PathBuf, u64)>, TableError> {
+    /// Flushes buffered rows, writes the run and materials tables and closes every file.
+    pub fn finish(mut self, run_row: Value, materials: Vec<Value>) -> Result<Vec<(String, PathBuf, u64)>, TableError> {
         self.push_row("run", run_row)?;
+        self.ensure("materials")?;
+        for m in materials {
+            self.push_row("materials", m)?;
+        }
         self.close()
     }
 
@@ -272,7 +291,7 @@ pub fn write_tables(log: &Path, out_dir: &Path) -> Result<TablesReport, TableErr
     }
     let ending = reader.ending();
     let run_row = run_row(&run, &env, run_end.as_ref(), &ending, last_step, last_time_s);
-    let tables = set.finish(run_row)?;
+    let tables = set.finish(run_row, material_rows(&run))?;
     Ok(TablesReport {
         tables,
         ending,
@@ -306,7 +325,6 @@ fn run_row(
         (None, Ending::Complete) => ("truncated".into(), "log has no end record".into()),
     };
     json!({
-        "run_id": s("run_id"),
         "scene_name": s("scene_name"),
         "scene_file": s("scene_file"),
         "scene_sha256": s("scene_sha256"),
@@ -321,10 +339,84 @@ fn run_row(
             .and_then(|t| serde_json::from_str::<Value>(t).ok())
             .and_then(|t| t["dashpot"].as_str().map(str::to_string))
             .unwrap_or_default(),
+        "thickness_m": run.get("thickness_m").and_then(|t| t.parse::<f64>().ok()),
         "threads": n(env, "threads"),
         "status": status,
         "final_step": last_step.unwrap_or(0),
         "final_sim_time_s": last_time_s.unwrap_or(0.0),
         "message": message,
     })
+}
+
+/// The key-value metadata of a run's tables (`schema::TABLE_METADATA`, in its order).
+pub fn run_metadata(run: &BTreeMap<String, String>) -> Vec<(String, String)> {
+    schema::TABLE_METADATA
+        .iter()
+        .map(|(key, _)| {
+            let from_log = |k: &str| run.get(k).cloned().unwrap_or_default();
+            let value = match *key {
+                "crushdem.writer_version" => env!("CARGO_PKG_VERSION").to_string(),
+                "crushdem.materials" => Value::Array(material_rows(run)).to_string(),
+                k => from_log(k.trim_start_matches("crushdem.")),
+            };
+            (key.to_string(), value)
+        })
+        .collect()
+}
+
+/// The materials table's rows (`schema::MATERIALS`) of a run: index, name and density from the
+/// record's `materials` list (what the world was built with), the contact law from the logged
+/// scene text's `[materials.NAME]` and `contact.allow_tension`. A value the scene text does not
+/// give (a log not written by `simulate`) is null, NaN in a float column.
+pub fn material_rows(run: &BTreeMap<String, String>) -> Vec<Value> {
+    let logged: Vec<Value> = run
+        .get("materials")
+        .and_then(|m| serde_json::from_str::<Value>(m).ok())
+        .and_then(|m| m.as_array().cloned())
+        .unwrap_or_default();
+    let scene: toml::Value = run
+        .get("scene_toml")
+        .and_then(|t| toml::from_str(t).ok())
+        .unwrap_or_else(|| toml::Value::Table(Default::default()));
+    let allow_tension =
+        scene.get("contact").and_then(|c| c.get("allow_tension")).and_then(toml::Value::as_bool).unwrap_or(false);
+    let number = |v: Option<&toml::Value>| -> Value {
+        match v {
+            Some(toml::Value::Float(x)) => json!(x),
+            Some(toml::Value::Integer(i)) => json!(*i as f64),
+            _ => Value::Null,
+        }
+    };
+    logged
+        .iter()
+        .enumerate()
+        .map(|(k, m)| {
+            let name = m["name"].as_str().unwrap_or_default();
+            let law = scene.get("materials").and_then(|t| t.get(name));
+            let get = |k: &str| number(law.and_then(|l| l.get(k)));
+            let damping = law.and_then(|l| l.get("damping"));
+            let model = damping.and_then(|d| d.get("model")).and_then(toml::Value::as_str).unwrap_or_default();
+            let coefficient = |of: &str, k: &str| {
+                if model == of {
+                    number(damping.and_then(|d| d.get(k)))
+                } else {
+                    Value::Null
+                }
+            };
+            json!({
+                "material": m.get("index").filter(|i| i.is_u64()).cloned().unwrap_or(json!(k)),
+                "name": name,
+                "density_kg_m3": if m["density_kg_m3"].is_number() { m["density_kg_m3"].clone() } else { get("density_kg_m3") },
+                "normal_stiffness_n_m": get("normal_stiffness_n_m"),
+                "tangential_stiffness_n_m": get("tangential_stiffness_n_m"),
+                "friction": get("friction"),
+                "damping_model": model,
+                "damping_normal_n_s_m": coefficient("constant", "normal_n_s_m"),
+                "damping_tangential_n_s_m": coefficient("constant", "tangential_n_s_m"),
+                "damping_ratio_normal": coefficient("ratio", "normal"),
+                "damping_ratio_tangential": coefficient("ratio", "tangential"),
+                "allow_tension": allow_tension,
+            })
+        })
+        .collect()
 }

@@ -29,11 +29,12 @@ sieves = pl.read_parquet(a / "psd_sieves.parquet")
 steps_ok = sieves.group_by("step").agg((pl.col("mass_passing").diff().drop_nulls() >= 0).all().alias("ok"))
 assert steps_ok["ok"].all()
 
-# Per-frame tables join on step and time; fabric traces are 1; chains have at least three particles.
+# Per-frame tables join on the run, step and time; fabric traces are 1; chains have at least three
+# particles.
 forces = pl.read_parquet(a / "contact_forces.parquet")
 fabric = pl.read_parquet(a / "fabric.parquet")
 chains = pl.read_parquet(a / "force_chains.parquet")
-key = ["step", "sim_time_s"]
+key = ["run_id", "step", "sim_time_s"]
 joined = forces.join(fabric.drop("shear_strain"), on=key).join(chains.drop("shear_strain"), on=key)
 assert joined.height == forces.height == frames.height
 assert ((joined["fabric_xx"] + joined["fabric_yy"] - 1.0).abs() < 1e-12).all()
@@ -42,7 +43,7 @@ assert per_chain.height > 0 and (per_chain["particle_count"] >= 3).all()
 states = pl.read_parquet(a / "particle_states.parquet")
 assert states.height == particles.height
 members = states.filter(pl.col("chain").is_not_null()).group_by("step").agg(pl.len().alias("m")).sort("step")
-check = members.join(chains.select("step", "particles_in_chains"), on="step")
+check = members.join(chains.select("step", "particles_in_chains"), on="step")  # one run: step alone
 assert (check["m"].cast(pl.UInt64) == check["particles_in_chains"]).all()
 assert ((states["candidate"]) == (states["anisotropy"] > 0.33)).all()
 rose = pl.read_parquet(a / "rose.parquet")

@@ -468,9 +468,19 @@ pub fn analysis_tables() -> Vec<(&'static str, &'static [FieldSpec])> {
     ]
 }
 
-/// The run table: one row of run metadata (what `crushdem.run` and `crushdem.run_end` hold).
+/// The first column of every Parquet table (`table_fields` puts it there; the log's channels
+/// do not have it): which run a row is of, so the rows of many runs read at once stay apart.
+pub const RUN_ID: FieldSpec = f(
+    "run_id",
+    Utf8,
+    "",
+    "The run: first 16 hex digits of the SHA-256 of the effective scene text, seed included (the log's `crushdem.run` \
+     run_id). The same in every row of every table of one run; empty for a log without its run record.",
+);
+
+/// The run table: one row of run metadata (what `crushdem.run` and `crushdem.run_end` hold),
+/// after `run_id`.
 pub const RUN: &[FieldSpec] = &[
-    f("run_id", Utf8, "", "First 16 hex digits of SHA-256 of the effective scene text (seed included)."),
     f("scene_name", Utf8, "", "Scene `name`."),
     f("scene_file", Utf8, "", "Scene path as given to simulate."),
     f("scene_sha256", Utf8, "", "SHA-256 of the effective scene text."),
@@ -487,11 +497,59 @@ pub const RUN: &[FieldSpec] = &[
         "How the dashpots entered the velocity update: explicit (docs/physics.md §3 as written) or semi_implicit; empty in logs \
          older than the field.",
     ),
+    f(
+        "thickness_m",
+        F64,
+        "m",
+        "Disc thickness (the engine's constant, as `crushdem.run` records it): a disc's mass is ρ π r² thickness_m, \
+         forces and stiffnesses are those of a disc this thick, a stress is a force over length × thickness_m. NaN \
+         for a log without it.",
+    ),
     f("threads", U32, "", "Worker threads of the run (results do not depend on it)."),
     f("status", Utf8, "", "completed, failed or interrupted; truncated or damaged when the log lacks its end record."),
     f("final_step", U64, "", "Last step in the log."),
     f("final_sim_time_s", F64, "s", "Simulated time at the last step in the log."),
     f("message", Utf8, "", "Why the run stopped (error text for a failed run)."),
+];
+
+/// The materials table: one row per material of the run, in index order (after `run_id`). The
+/// log's `crushdem.run` record names the materials and their densities; the contact law is
+/// the logged scene text's `[materials.NAME]` and `contact.allow_tension`.
+pub const MATERIALS: &[FieldSpec] = &[
+    f(
+        "material",
+        U16,
+        "",
+        "Material index: the `material` column of the particles table (and a wall group's `material` in the log's \
+         `walls` record). Materials are numbered in the order of their names.",
+    ),
+    f("name", Utf8, "", "Material name (the scene's `[materials.NAME]`)."),
+    f("density_kg_m3", F64, "kg/m^3", "Density ρ: a grain's mass is ρ π r² thickness_m (run table)."),
+    f("normal_stiffness_n_m", F64, "N/m", "Normal contact stiffness k_n (of a disc of thickness_m)."),
+    f("tangential_stiffness_n_m", F64, "N/m", "Tangential contact stiffness k_s."),
+    f("friction", F64, "1", "Coulomb friction coefficient μ."),
+    f(
+        "damping_model",
+        Utf8,
+        "",
+        "`constant` (one dashpot coefficient for every contact) or `ratio` (η = 2β√(k m*) per contact, m* the pair's \
+         reduced mass).",
+    ),
+    opt("damping_normal_n_s_m", F64, "N s/m", "Constant model: the normal dashpot coefficient η_n; null for `ratio`."),
+    opt(
+        "damping_tangential_n_s_m",
+        F64,
+        "N s/m",
+        "Constant model: the tangential dashpot coefficient η_s; null for `ratio`.",
+    ),
+    opt("damping_ratio_normal", F64, "1", "Ratio model: the normal damping ratio β_n; null for `constant`."),
+    opt("damping_ratio_tangential", F64, "1", "Ratio model: the tangential damping ratio β_s; null for `constant`."),
+    f(
+        "allow_tension",
+        Bool,
+        "",
+        "The scene's `contact.allow_tension` (the same for every material): a normal force may pull while discs overlap.",
+    ),
 ];
 
 /// Arrow schema of a field list, with `unit` and `description` as field metadata.
@@ -720,8 +778,15 @@ pub fn bulk_fields(c: Channel) -> Option<&'static [FieldSpec]> {
     }
 }
 
-/// The tables and their field lists. Bulk channels keep their logged schema.
+/// The tables and their field lists: `run_id`, then the table's own columns (`table_columns`).
 pub fn table_fields(name: &str) -> Option<Vec<FieldSpec>> {
+    let own = table_columns(name)?;
+    Some(std::iter::once(RUN_ID).chain(own).collect())
+}
+
+/// A table's own columns, without the leading `run_id` the table writer adds to every row. The
+/// channel tables have the fields of their logged schema.
+pub fn table_columns(name: &str) -> Option<Vec<FieldSpec>> {
     Some(match name {
         "particles" => PARTICLES.to_vec(),
         "contacts" => CONTACTS.to_vec(),
@@ -732,6 +797,7 @@ pub fn table_fields(name: &str) -> Option<Vec<FieldSpec>> {
         "breakage_fragments" => breakage_fragments_table(),
         "breakage_contacts" => breakage_contacts_table(),
         "run" => RUN.to_vec(),
+        "materials" => MATERIALS.to_vec(),
         _ => return analysis_tables().into_iter().find(|(n, _)| *n == name).map(|(_, f)| f.to_vec()),
     })
 }
@@ -739,6 +805,7 @@ pub fn table_fields(name: &str) -> Option<Vec<FieldSpec>> {
 /// Every table name, in the order `analyze` reports them.
 pub const TABLES: &[&str] = &[
     "run",
+    "materials",
     "stages",
     "macro",
     "particles",
@@ -786,8 +853,9 @@ pub fn contract_files() -> Vec<(String, String)> {
         let fields = table_fields(name).expect("known table");
         out.push((format!("parquet/{name}.json"), pretty(&field_table_json(name, "parquet", &fields))));
     }
-    for (name, fields) in analysis_tables() {
-        out.push((format!("parquet/analysis/{name}.json"), pretty(&field_table_json(name, "parquet", fields))));
+    for (name, _) in analysis_tables() {
+        let fields = table_fields(name).expect("known table");
+        out.push((format!("parquet/analysis/{name}.json"), pretty(&field_table_json(name, "parquet", &fields))));
     }
     out
 }
@@ -795,7 +863,8 @@ pub fn contract_files() -> Vec<(String, String)> {
 /// What each Parquet table holds, one line, and what one row is.
 pub fn table_summary(name: &str) -> (&'static str, &'static str) {
     match name {
-        "run" => ("The run: scene, seed, versions, how it ended.", "the run"),
+        "run" => ("The run: scene, seed, versions, disc thickness, how it ended.", "the run"),
+        "materials" => ("The run's materials: density and contact law.", "a material"),
         "stages" => ("Stage starts and ends, with why each ended.", "a stage event"),
         "macro" => ("The macro series: time step, energies, contacts, and the simple-shear measurements.", "a sample"),
         "particles" => ("Every particle of every particles frame.", "a particle at a frame"),
@@ -825,15 +894,147 @@ pub fn table_summary(name: &str) -> (&'static str, &'static str) {
     }
 }
 
+/// The key-value metadata of every Parquet table, in the Parquet footer and in the Arrow schema
+/// the file embeds: (key, meaning). The Arrow schema adds `PANDAS_ATTRS`, the same keys as one
+/// JSON object, which pandas reads into `DataFrame.attrs`.
+pub const TABLE_METADATA: &[(&str, &str)] = &[
+    ("crushdem.run_id", "the run id, as in the `run_id` column"),
+    ("crushdem.scene_sha256", "SHA-256 of the effective scene text"),
+    ("crushdem.scene_name", "the scene's `name`"),
+    ("crushdem.seed", "the random seed"),
+    ("crushdem.crate_version", "crushdem version that wrote the log"),
+    ("crushdem.schema_version", "the log's schema version (`schemas/CHANGELOG.md`)"),
+    ("crushdem.writer_version", "crushdem version that wrote the table (`analyze`)"),
+    ("crushdem.thickness_m", "disc thickness in m (also the run table's `thickness_m`)"),
+    (
+        "crushdem.materials",
+        "JSON list, in index order, one object per material with the materials table's columns except `run_id`: \
+         what the particles' `material` indexes",
+    ),
+];
+
+/// Polars examples of a table page, run as they stand by `tests/python/table_docs.py`.
+fn table_examples(name: &str) -> Option<&'static str> {
+    Some(match name {
+        "particles" => {
+            r#"import polars as pl
+
+particles = pl.scan_parquet("runs/RUN/analysis/particles.parquet")
+# One frame: filter on step (here the last one logged).
+last = particles.select(pl.col("step").max()).collect().item()
+frame = particles.filter(pl.col("step") == last).collect()
+# Frame by frame: how many particles, and their mean radius.
+per_frame = (
+    particles.group_by("step").agg(pl.len().alias("particles"), pl.col("radius_m").mean()).sort("step").collect()
+)
+"#
+        }
+        "contacts" => {
+            r#"import polars as pl
+
+a = "runs/RUN/analysis/"
+particles = pl.scan_parquet(a + "particles.parquet")
+contacts = pl.scan_parquet(a + "contacts.parquet")
+
+
+def body(side):  # the particles' columns, named as body i or j of a contact
+    return particles.select(
+        "run_id",
+        "step",
+        pl.col("id").alias(f"id_{side}"),
+        pl.col("x_m").alias(f"x_{side}_m"),
+        pl.col("y_m").alias(f"y_{side}_m"),
+        pl.col("radius_m").alias(f"radius_{side}_m"),
+    )
+
+
+# One frame (filter on step); its disc–disc contacts with both bodies at the same step:
+# contacts.id_i and id_j are particles.id. A step that only one of the two channels logged
+# joins nothing (each channel logs at its own interval).
+step = contacts.select(pl.col("step").max()).collect().item()
+pairs = (
+    contacts.filter(pl.col("step") == step, ~pl.col("is_wall"))
+    .join(body("i"), on=["run_id", "step", "id_i"])
+    .join(body("j"), on=["run_id", "step", "id_j"])
+    .with_columns(branch_x_m=pl.col("x_j_m") - pl.col("x_i_m"), branch_y_m=pl.col("y_j_m") - pl.col("y_i_m"))
+    .collect()
+)
+# Its wall contacts: body i is the disc, wall_group is the walls table's group at that step.
+walls = pl.scan_parquet(a + "walls.parquet").select("run_id", "step", pl.col("group").alias("wall_group"), "name")
+on_walls = (
+    contacts.filter(pl.col("step") == step, pl.col("is_wall"))
+    .join(body("i"), on=["run_id", "step", "id_i"])
+    .join(walls, on=["run_id", "step", "wall_group"])
+    .collect()
+)
+"#
+        }
+        "materials" => {
+            r#"import math
+
+import polars as pl
+
+a = "runs/RUN/analysis/"
+materials = pl.scan_parquet(a + "materials.parquet")
+thickness_m = pl.read_parquet(a + "run.parquet")["thickness_m"].item()
+# Every particle with its material (particles.material is materials.material), and the mass of
+# a grain from its density and the disc thickness (generation 0; a fragment carries its share of
+# its parent's mass instead, see mass_kg).
+particles = (
+    pl.scan_parquet(a + "particles.parquet")
+    .join(
+        materials.select("run_id", "material", pl.col("name").alias("material_name"), "density_kg_m3"),
+        on=["run_id", "material"],
+    )
+    .with_columns(disc_mass_kg=pl.col("density_kg_m3") * math.pi * pl.col("radius_m") ** 2 * thickness_m)
+    .collect()
+)
+"#
+        }
+        _ => return None,
+    })
+}
+
+/// The index page's examples: the run's metadata in pyarrow, polars and pandas, and many runs.
+const METADATA_EXAMPLE: &str = r#"import json
+
+import pandas as pd
+import polars as pl
+import pyarrow.parquet as pq
+
+path = "runs/RUN/analysis/particles.parquet"
+run_id = pq.read_schema(path).metadata[b"crushdem.run_id"].decode()  # pyarrow; or pq.read_table(path).schema.metadata
+same = pl.read_parquet_metadata(path)["crushdem.run_id"]  # polars
+also = pd.read_parquet(path).attrs["crushdem.run_id"]  # pandas: DataFrame.attrs
+materials = json.loads(pl.read_parquet_metadata(path)["crushdem.materials"])
+"#;
+
+const MANY_RUNS_EXAMPLE: &str = r#"import polars as pl
+
+macro = pl.scan_parquet("runs/*/analysis/macro.parquet")  # every run's samples, told apart by run_id
+runs = pl.scan_parquet("runs/*/analysis/run.parquet").select("run_id", "scene_name", "seed", "status")
+last = (
+    macro.group_by("run_id")
+    .agg(pl.col("step").max().alias("last_sample_step"), pl.col("kinetic_energy_j").sort_by("step").last())
+    .join(runs, on="run_id")
+    .collect()
+)
+# The other way, without the column: the file each row came from.
+by_file = pl.scan_parquet("runs/*/analysis/macro.parquet", include_file_paths="path").collect()
+"#;
+
 /// Every table page of `docs/tables/` as the code defines it: (file name, Markdown).
 pub fn table_pages() -> Vec<(String, String)> {
     let mut all: Vec<(String, Vec<FieldSpec>, bool)> =
         TABLES.iter().map(|n| (n.to_string(), table_fields(n).expect("known table"), false)).collect();
-    all.extend(analysis_tables().into_iter().map(|(n, f)| (n.to_string(), f.to_vec(), true)));
+    all.extend(
+        analysis_tables().into_iter().map(|(n, _)| (n.to_string(), table_fields(n).expect("known table"), true)),
+    );
     let mut index = String::from(
-        "# Parquet tables\n\nGenerated from `src/log/schema.rs` (`CRUSHDEM_BLESS_SCHEMAS=1 cargo test --test schemas` \
-         regenerates; a test keeps them equal to the code). `analyze RUN_DIR` writes all of them into \
-         `RUN_DIR/analysis/`; units are in the column names and in each column's field metadata (`unit`).\n\n\
+        "# Parquet tables\n\nGenerated from `src/io/format/schema.rs` (`CRUSHDEM_BLESS_SCHEMAS=1 cargo test --release --test \
+         schemas` regenerates; a test keeps them equal to the code, and `tests/python/table_docs.py` runs their examples \
+         on real runs). `analyze RUN_DIR` writes all of them into `RUN_DIR/analysis/`; units are in the column names and \
+         in each column's field metadata (`unit`).\n\n\
          | table | one row is | holds |\n|---|---|---|\n",
     );
     let mut pages = Vec::new();
@@ -843,6 +1044,12 @@ pub fn table_pages() -> Vec<(String, String)> {
         let mut p = format!("# `{name}.parquet`\n\n{what} One row is {row}.\n\n");
         p.push_str(if *derived {
             "Computed by `analyze` from the log (not in the log itself); methods in [../analysis.md](../analysis.md).\n\n"
+        } else if name == "run" {
+            "From the log's metadata records (`crushdem.run`, `crushdem.environment`, `crushdem.run_end`; see \
+             [../../schemas/README.md](../../schemas/README.md)), by `analyze`.\n\n"
+        } else if name == "materials" {
+            "From the log's `crushdem.run` record (its `materials` list and the effective scene text; see \
+             [../../schemas/README.md](../../schemas/README.md)), by `analyze`.\n\n"
         } else {
             "A channel of the log, flattened by `analyze` (see [../../schemas/README.md](../../schemas/README.md)).\n\n"
         });
@@ -857,22 +1064,50 @@ pub fn table_pages() -> Vec<(String, String)> {
                 s.doc.replace('|', "\\|")
             ));
         }
-        let keys: Vec<&str> =
-            ["event", "step", "sim_time_s", "id"].into_iter().filter(|k| fields.iter().any(|s| s.name == *k)).collect();
+        let keys: Vec<&str> = ["run_id", "event", "step", "sim_time_s", "id", "material"]
+            .into_iter()
+            .filter(|k| fields.iter().any(|s| s.name == *k))
+            .collect();
         let dir = if name == "event_history" { "analysis/event_K" } else { "analysis" };
         p.push_str(&format!(
-            "\n```python\nimport polars as pl, pandas as pd\ndf = pl.read_parquet(\"runs/RUN/{dir}/{name}.parquet\")\n\
-             many = pl.scan_parquet(\"runs/*/{dir}/{name}.parquet\").collect()   # several runs\n\
-             pdf = pd.read_parquet(\"runs/RUN/{dir}/{name}.parquet\")            # nulls as NaN / <NA>\n```\n"
+            "\n```python\nimport pandas as pd\nimport polars as pl\n\n\
+             df = pl.read_parquet(\"runs/RUN/{dir}/{name}.parquet\")\n\
+             many = pl.scan_parquet(\"runs/*/{dir}/{name}.parquet\").collect()  # several runs, told apart by run_id\n\
+             pdf = pd.read_parquet(\"runs/RUN/{dir}/{name}.parquet\")  # nulls as NaN / <NA>\n```\n"
         ));
-        if !keys.is_empty() {
-            p.push_str(&format!(
-                "\nJoin with the other tables of the run on {}.\n",
-                keys.iter().map(|k| format!("`{k}`")).collect::<Vec<_>>().join(", ")
-            ));
+        p.push_str(&format!(
+            "\nJoin with the other tables of the run on {} (see [README.md](README.md#the-run-in-every-table)).\n",
+            keys.iter().map(|k| format!("`{k}`")).collect::<Vec<_>>().join(", ")
+        ));
+        if let Some(code) = table_examples(name) {
+            p.push_str(&format!("\n## Examples\n\n```python\n{code}```\n"));
         }
         pages.push((format!("{name}.md"), p));
     }
+    index.push_str(
+        "\n## The run in every table\n\n\
+         Every table's first column is `run_id`, the run's id (the first 16 hex digits of the SHA-256 of the effective \
+         scene text, seed included: two runs of one scene text and seed have one id, and bit for bit one log). It is \
+         the same in every row of a run's tables, so the rows of many runs read at once stay apart, and a run's tables \
+         join on it and `step` (and `id`, `event`, … as each page says). A join on `step` alone works within one run \
+         but keeps both `run_id` columns (polars names the copy `run_id_right`, and a second such join fails): join on \
+         both.\n\n\
+         Every file also carries the run as key-value metadata, in the Parquet footer (where polars and DuckDB's \
+         `parquet_kv_metadata` read it) and in the Arrow schema the file embeds (where pyarrow reads it, and pandas, \
+         which puts it in `DataFrame.attrs`):\n\n| key | value |\n|---|---|\n",
+    );
+    for (k, v) in TABLE_METADATA {
+        index.push_str(&format!("| `{k}` | {v} |\n"));
+    }
+    index.push_str(&format!(
+        "\n```python\n{METADATA_EXAMPLE}```\n\n\
+         The materials and the disc thickness are also tables: [materials](materials.md) (one row per material) \
+         and the [run](run.md) table's `thickness_m`.\n\n\
+         ## Many runs\n\n\
+         A glob reads the same table of many runs at once; `run_id` tells their rows apart, and the run table \
+         says which run each id is. Polars' `include_file_paths` is the other way: a column naming the file each row \
+         came from.\n\n```python\n{MANY_RUNS_EXAMPLE}```\n"
+    ));
     pages.push(("README.md".into(), index));
     pages
 }
