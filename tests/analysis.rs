@@ -223,3 +223,112 @@ fn vtk_export_writes_every_frame_and_a_series() {
     assert!(matches!(part.ending, Ending::Truncated { .. }));
     assert!(!part.frames.is_empty() && part.frames.len() < e.frames.len());
 }
+
+/// Standard base64 (RFC 4648, with padding), as the Parquet footer's `ARROW:schema` holds it.
+fn base64_decode(text: &str) -> Vec<u8> {
+    let value = |c: u8| match c {
+        b'A'..=b'Z' => c - b'A',
+        b'a'..=b'z' => c - b'a' + 26,
+        b'0'..=b'9' => c - b'0' + 52,
+        b'+' => 62,
+        b'/' => 63,
+        _ => panic!("not base64: {c}"),
+    };
+    let digits: Vec<u8> = text.bytes().filter(|&c| c != b'=').map(value).collect();
+    let mut out = Vec::with_capacity(digits.len() * 3 / 4);
+    for chunk in digits.chunks(4) {
+        let n = chunk.iter().enumerate().fold(0u32, |n, (k, &d)| n | (u32::from(d) << (18 - 6 * k)));
+        out.extend(n.to_be_bytes()[1..chunk.len()].iter());
+    }
+    out
+}
+
+/// Every table of a run — the channel tables, the run and materials tables, the analysis tables
+/// and `analyze events`'s — starts with the run's `run_id`, the same in every row, and carries
+/// the run's metadata both in the Parquet footer and in the Arrow schema embedded in it (what
+/// pyarrow and pandas read, pandas from `PANDAS_ATTRS`); the materials table and the metadata
+/// hold the scene's materials as the engine built them, and the disc thickness.
+#[test]
+fn every_table_carries_the_run_its_materials_and_the_thickness() {
+    use arrow_array::cast::AsArray;
+    use crushdem::engine::contact::Damping;
+    use crushdem::io::format::schema::{self, TABLE_METADATA};
+    use std::collections::{BTreeMap, HashMap};
+
+    let run = crushing();
+    let events = run.dir.join("event_tables");
+    replay_event(&run.dir, Which::Event(0), Some(&events)).unwrap();
+    let runrow = read_parquet(&run.dir.join("analysis/run.parquet"));
+    let id = crushdem::io::log::run_id_of(runrow.column_by_name("scene_toml").unwrap().as_string::<i32>().value(0));
+    let thickness = crushdem::engine::math::THICKNESS_M;
+    assert_eq!(f64s(&runrow, "thickness_m").value(0), thickness);
+
+    // The materials table is the world's materials, index by index.
+    let m = read_parquet(&run.dir.join("analysis/materials.parquet"));
+    let w = &run.world.materials;
+    assert_eq!(m.num_rows(), w.len());
+    let index: &arrow_array::UInt16Array = m.column_by_name("material").unwrap().as_any().downcast_ref().unwrap();
+    let names = m.column_by_name("name").unwrap().as_string::<i32>();
+    let models = m.column_by_name("damping_model").unwrap().as_string::<i32>();
+    for (k, mat) in w.iter().enumerate() {
+        assert_eq!((index.value(k) as usize, names.value(k)), (k, mat.name.as_str()));
+        assert_eq!(f64s(&m, "density_kg_m3").value(k), mat.density_kg_m3);
+        assert_eq!(f64s(&m, "normal_stiffness_n_m").value(k), mat.law.normal_stiffness_n_m);
+        assert_eq!(f64s(&m, "tangential_stiffness_n_m").value(k), mat.law.tangential_stiffness_n_m);
+        assert_eq!(f64s(&m, "friction").value(k), mat.law.friction);
+        let Damping::Constant { normal_n_s_m, tangential_n_s_m } = mat.law.damping else {
+            panic!("the study's dashpots")
+        };
+        assert_eq!(models.value(k), "constant");
+        assert_eq!(f64s(&m, "damping_normal_n_s_m").value(k), normal_n_s_m);
+        assert_eq!(f64s(&m, "damping_tangential_n_s_m").value(k), tangential_n_s_m);
+        assert!(f64s(&m, "damping_ratio_normal").is_null(k) && f64s(&m, "damping_ratio_tangential").is_null(k));
+    }
+
+    let mut files: Vec<PathBuf> = [run.dir.join("analysis"), events]
+        .iter()
+        .flat_map(|d| std::fs::read_dir(d).unwrap().map(|e| e.unwrap().path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "parquet"))
+        .collect();
+    files.sort();
+    let stems: Vec<String> = files.iter().map(|p| p.file_stem().unwrap().to_string_lossy().into_owned()).collect();
+    let all = schema::TABLES.iter().copied().chain(schema::analysis_tables().into_iter().map(|(n, _)| n));
+    for t in all {
+        assert!(stems.iter().any(|s| s == t), "{t}.parquet not written");
+    }
+    for path in &files {
+        let table = read_parquet(path);
+        let name = path.display();
+        assert_eq!(table.schema().field(0).name(), "run_id", "{name}");
+        assert!(table.num_rows() > 0, "{name}");
+        let ids = table.column(0).as_string::<i32>();
+        assert!((0..ids.len()).all(|k| ids.value(k) == id), "{name}: run_id");
+
+        let f = std::fs::File::open(path).unwrap();
+        let builder = parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder::try_new(f).unwrap();
+        let footer: HashMap<String, String> = builder
+            .metadata()
+            .file_metadata()
+            .key_value_metadata()
+            .unwrap()
+            .iter()
+            .map(|kv| (kv.key.clone(), kv.value.clone().unwrap_or_default()))
+            .collect();
+        let embedded = arrow_ipc::convert::try_schema_from_ipc_buffer(&base64_decode(&footer["ARROW:schema"])).unwrap();
+        let attrs: BTreeMap<String, String> = serde_json::from_str(&embedded.metadata()["PANDAS_ATTRS"]).unwrap();
+        for (key, _) in TABLE_METADATA {
+            let v = footer.get(*key).unwrap_or_else(|| panic!("{name}: no {key} in the footer"));
+            assert_eq!(embedded.metadata().get(*key), Some(v), "{name}: {key} in the Arrow schema");
+            assert_eq!(attrs.get(*key), Some(v), "{name}: {key} in PANDAS_ATTRS");
+        }
+        assert_eq!(attrs.len(), TABLE_METADATA.len(), "{name}");
+        assert_eq!(footer["crushdem.run_id"], id, "{name}");
+        assert_eq!(footer["crushdem.thickness_m"].parse::<f64>().unwrap(), thickness, "{name}");
+        let listed: Vec<serde_json::Value> = serde_json::from_str(&footer["crushdem.materials"]).unwrap();
+        assert_eq!(listed.len(), w.len(), "{name}");
+        for (k, (l, mat)) in listed.iter().zip(w).enumerate() {
+            assert_eq!((l["material"].as_u64(), l["name"].as_str()), (Some(k as u64), Some(mat.name.as_str())));
+            assert_eq!(l["normal_stiffness_n_m"].as_f64(), Some(mat.law.normal_stiffness_n_m), "{name}");
+        }
+    }
+}
