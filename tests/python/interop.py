@@ -20,22 +20,36 @@ run = pathlib.Path(sys.argv[1])
 schemas = pathlib.Path(__file__).resolve().parents[2] / "schemas"
 tables = run / "analysis"
 
-# Parquet: documented columns, equal row counts in both libraries, run identity in the metadata.
+# Parquet: documented columns, equal row counts in both libraries, the run in every row and in
+# the metadata, where each library looks: the footer (polars), the Arrow schema (pyarrow) and
+# DataFrame.attrs (pandas). Every channel table is there; an analysis table with no row is not.
 run_row = pl.read_parquet(tables / "run.parquet")
 assert run_row.height == 1 and run_row["status"][0] == "completed", run_row
-for doc in sorted((schemas / "parquet").glob("*.json")):
+run_id = run_row["run_id"][0]
+assert len(run_id) == 16 and run_row["thickness_m"][0] > 0, run_row
+KEYS = ["crushdem.run_id", "crushdem.scene_sha256", "crushdem.scene_name", "crushdem.seed", "crushdem.crate_version",
+        "crushdem.schema_version", "crushdem.writer_version", "crushdem.thickness_m", "crushdem.materials"]
+docs = sorted((schemas / "parquet").glob("*.json"))
+docs += [d for d in sorted((schemas / "parquet" / "analysis").glob("*.json")) if (tables / f"{d.stem}.parquet").is_file()]
+assert len(docs) > 15, docs
+for doc in docs:
     name = doc.stem
     want = [f["name"] for f in json.loads(doc.read_text())["fields"]]
     path = tables / f"{name}.parquet"
     df, pdf = pl.read_parquet(path), pd.read_parquet(path)
-    assert df.columns == want, (name, df.columns, want)
+    assert df.columns == want and want[0] == "run_id", (name, df.columns, want)
     assert list(pdf.columns) == want, (name, list(pdf.columns))
     assert df.height == len(pdf), name
+    assert (df["run_id"] == run_id).all(), name
 
-
-    kv = pq.read_metadata(path).metadata
-    for key in (b"crushdem.run_id", b"crushdem.seed", b"crushdem.schema_version"):
-        assert kv.get(key), (name, key)
+    footer = {k.decode(): v.decode() for k, v in pq.read_metadata(path).metadata.items()}
+    arrow = {k.decode(): v.decode() for k, v in pq.read_table(path).schema.metadata.items()}
+    polars = pl.read_parquet_metadata(path)
+    for key in KEYS:
+        assert footer[key] == arrow[key] == polars[key] == pdf.attrs[key], (name, key)
+    assert footer["crushdem.run_id"] == run_id and float(footer["crushdem.thickness_m"]) == run_row["thickness_m"][0]
+    assert [m["name"] for m in json.loads(footer["crushdem.materials"])] == \
+        pl.read_parquet(tables / "materials.parquet")["name"].to_list(), name
     print(f"{name:20s} {df.height:8d} rows  ok")
 
 particles = pl.read_parquet(tables / "particles.parquet")
