@@ -227,10 +227,11 @@ impl EventSink for Progress {
         self.bar.set_position(0);
         self.bar.set_message(format!("  0.0 % ETA ?  {} step {}", s.name, w.step));
         self.say(format!(
-            "stage {i} `{}`: {} particles, Δt = {:.3e} s ({:.2} × the limit {:.3e} s set by {})",
+            "stage {i} `{}`: {} particles, Δt = {:.3e} s from {} ({:.2} × the stability limit {:.3e} s set by {})",
             s.name,
             w.particles.len(),
             w.dt_s,
+            w.dt_rule,
             w.dt_s / w.limit.dt_s,
             w.limit.dt_s,
             w.limit.mode

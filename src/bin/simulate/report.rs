@@ -73,8 +73,8 @@ pub fn summary(
         measure::coordination_number(w)
     ));
     say(format!(
-        "steps           {}   simulated {:.4e} s   Δt {:.3e} s (limit {:.3e} s, set by {})",
-        w.step, w.time_s, w.dt_s, w.limit.dt_s, w.limit.mode
+        "steps           {}   simulated {:.4e} s   Δt {:.3e} s from {} (stability limit {:.3e} s, set by {})",
+        w.step, w.time_s, w.dt_s, w.dt_rule, w.limit.dt_s, w.limit.mode
     ));
     let resumed = if first_step > 0 { format!("   (this process: from step {first_step})") } else { String::new() };
     say(format!(

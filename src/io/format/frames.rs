@@ -178,6 +178,7 @@ pub fn macro_sample(w: &World, shear_box: Option<&ShearBox>, stage_index: u32, s
         stage: stage.to_string(),
         dt_s: w.dt_s,
         dt_limit_s: w.limit.dt_s,
+        dt_rule: w.dt_rule.name().to_string(),
         particle_count: w.particles.len() as u64,
         contact_count: w.contacts.record.iter().filter(|r| r.active).count() as u64,
         wall_contact_count: w.contacts.wrecord.iter().filter(|r| r.active).count() as u64,

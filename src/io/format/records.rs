@@ -28,6 +28,9 @@ pub struct MacroSample {
     pub dt_s: f64,
     #[serde(deserialize_with = "f64_or_nan")]
     pub dt_limit_s: f64,
+    /// What set `dt_s` (`TimeStepRule::name`); empty in logs before schema version 5.
+    #[serde(default)]
+    pub dt_rule: String,
     pub particle_count: u64,
     pub contact_count: u64,
     pub wall_contact_count: u64,

@@ -9,7 +9,7 @@ use arrow_schema::{DataType, Field, Schema, SchemaRef};
 use serde_json::{json, Map, Value};
 
 /// Bumped on any change of a field list; `schemas/CHANGELOG.md` says what changed.
-pub const SCHEMA_VERSION: u32 = 4;
+pub const SCHEMA_VERSION: u32 = 5;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum FieldType {
@@ -132,6 +132,12 @@ pub const MACRO: &[FieldSpec] = &[
     f("stage", Utf8, "", "Name of the stage running."),
     f("dt_s", F64, "s", "Time step in force."),
     f("dt_limit_s", F64, "s", "Stable-step estimate the time step was derived from."),
+    f(
+        "dt_rule",
+        Utf8,
+        "",
+        "What set dt_s: stability (the safety factor times dt_limit_s), steps_per_contact (the shortest contact time present over time_step.steps_per_contact steps) or fixed.",
+    ),
     f("particle_count", U64, "", "Particles in the world."),
     f("contact_count", U64, "", "Active disc–disc contacts."),
     f("wall_contact_count", U64, "", "Active disc–wall contacts."),
