@@ -36,6 +36,15 @@ impl Compaction {
             Compaction::WallServo { .. } => "wall_servo",
         }
     }
+
+    /// The setting that makes the placement looser, by its name in the method's table, and
+    /// its value: a smaller radius factor, or a taller box.
+    pub fn looseness(&self) -> (&'static str, f64) {
+        match *self {
+            Compaction::RadiusGrowth { initial_radius_factor, .. } => ("initial_radius_factor", initial_radius_factor),
+            Compaction::WallServo { initial_height_factor, .. } => ("initial_height_factor", initial_height_factor),
+        }
+    }
 }
 
 /// A measured end criterion: unbalanced-force ratio below a threshold, within a time cap.
