@@ -337,7 +337,7 @@ mod tests {
         assert!((clock.fraction() - 0.1).abs() < 1e-12);
         assert!((clock.seconds_left(8.0).unwrap() - 72.0).abs() < 1e-9);
         assert_eq!(clock.eta_text(72.0), "~72 s");
-        assert_eq!(human_seconds(3.14159), "3.1 s");
+        assert_eq!(human_seconds(4.31), "4.3 s");
         assert_eq!(human_seconds(600.0), "10 min");
         assert_eq!(human_seconds(9000.0), "2.5 h");
     }
