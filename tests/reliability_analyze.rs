@@ -34,6 +34,10 @@ list = [
 [walls.floor]
 segments = [[-0.05, 0.0, 0.05, 0.0]]
 
+# Counted in steps: at the stability limit the discs touch within them.
+[time_step]
+steps_per_contact = 0
+
 [output]
 flush_interval_steps = 100
 particles = { interval_steps = 50 }
