@@ -1,14 +1,20 @@
 //! Bakes the source revision into the binaries for the log's metadata ("unknown" outside git),
-//! and tells the tests whether this processor runs the AVX-512 lanes.
+//! and tells the tests whether the processor they run on runs a form of the pair loop's lanes.
 use std::process::Command;
 
 fn main() {
-    // The lanes' bit-identity test needs AVX-512F: on a processor without it the test is
-    // reported as ignored (with its reason) rather than passing without comparing anything.
-    println!("cargo::rustc-check-cfg=cfg(host_has_avx512f)");
+    // The lanes' bit-identity test needs AVX2 or AVX-512F on x86-64 (NEON is part of aarch64,
+    // whose binaries may run under an emulator): on a processor with none the test is reported
+    // as ignored (with its reason) rather than passing without comparing anything. The tests
+    // are taken to run where they are built, or on the target's emulator.
+    println!("cargo::rustc-check-cfg=cfg(host_has_lanes)");
+    let target = std::env::var("CARGO_CFG_TARGET_ARCH").unwrap_or_default();
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx512f") {
-        println!("cargo:rustc-cfg=host_has_avx512f");
+    let host_lanes = std::arch::is_x86_feature_detected!("avx2") || std::arch::is_x86_feature_detected!("avx512f");
+    #[cfg(not(target_arch = "x86_64"))]
+    let host_lanes = false;
+    if target == "aarch64" || (target == "x86_64" && cfg!(target_arch = "x86_64") && host_lanes) {
+        println!("cargo:rustc-cfg=host_has_lanes");
     }
     // The revision changes with HEAD or the branch it names; "-dirty" with the code. Not
     // `.git/index`: `git status` (this script's own, or a user's) rewrites it, and a rerun

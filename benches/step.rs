@@ -2,7 +2,8 @@
 //! history), as particle-steps per second (criterion's element throughput):
 //!
 //! - `step/N` — one whole step (kick, drift, walls, forces, guard) at N = 2 000, 20 000, 200 000,
-//!   and `step/scalar_loop/20000` with the pair loop one pair at a time instead of eight;
+//!   and `step/scalar_loop/20000` with the pair loop one pair at a time instead of several
+//!   (`engine::simd`: eight with AVX-512F, four with AVX2, two with NEON);
 //! - `rebuild/20000` — a neighbour-list rebuild (grid, pairs, history carried over, CSR);
 //! - `breakage_check/20000` — one pass of the breakage criterion over every disc;
 //! - `skip/…` at 20 000, all at one Δt — what a scene that does not need some work saves:
@@ -44,8 +45,8 @@ fn step(c: &mut Criterion) {
             b.iter(|| crushdem::engine::stepper::step(&mut w).unwrap())
         });
     }
-    // The same packing one pair at a time: what the pair loop's eight lanes save (none where
-    // the processor lacks AVX-512: both then run the scalar loop).
+    // The same packing one pair at a time: what the pair loop's lanes save (none where the
+    // processor runs no form of them, or `CRUSHDEM_SIMD=scalar`: both then run the scalar loop).
     let n = 20_000;
     let mut w = packing(n);
     w.contacts.scalar_loop = true;

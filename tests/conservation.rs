@@ -97,8 +97,9 @@ fn state_is_bit_identical_for_one_and_two_threads() {
     // threads then cut the pairs into segments, and the discs near a cut are gathered; a
     // segment's chunks far from its cuts take the path without owner bits (both are checked to
     // have run). The pair loop one pair at a time (`scalar_loop`) gives the bits of its
-    // eight-lane form where the processor has AVX-512F; elsewhere both are the scalar loop and
-    // only the thread counts are compared here (the lanes' own test then reports itself ignored).
+    // several-lane form where the processor runs one (AVX2, AVX-512F, NEON: the one
+    // `CRUSHDEM_SIMD` picks); elsewhere both are the scalar loop and only the thread counts are
+    // compared here (the lanes' own test then reports itself ignored).
     let go = |threads: usize,
               dashpot: crushdem::engine::integrate::Dashpot,
               scalar_loop: bool,

@@ -9,7 +9,7 @@
 //! update sums every disc that way. The wall pairs are a task of their own beside the pairs'
 //! (they write no particle's sums) and are added into the discs after all pairs. Per-chunk
 //! sums are reduced in chunk order. No float is ever added in thread order, so the result is
-//! bit-identical for any thread count. The pair loops may compute eight pairs at a time
+//! bit-identical for any thread count. The pair loops may compute several pairs at a time
 //! (`lanes`), with the scalar loop's bits, and still add them one pair at a time.
 
 use std::collections::HashMap;
@@ -25,17 +25,7 @@ use crate::engine::owners::{Segments, SharedBuffer, SharedSums};
 use crate::engine::particles::Particles;
 use crate::engine::team::CHUNK;
 
-#[cfg(target_arch = "x86_64")]
 mod lanes;
-#[cfg(not(target_arch = "x86_64"))]
-mod lanes {
-    /// No lanes off x86-64: the scalar loop (no value of this type exists).
-    #[derive(Clone, Copy, Debug)]
-    pub(super) enum Lanes {}
-    pub(super) fn available(_particles: usize) -> Option<Lanes> {
-        None
-    }
-}
 
 /// What the force on a pair does to its two bodies (hot: read by the gather).
 #[derive(serde::Serialize, serde::Deserialize, Clone, Copy, Debug, Default, PartialEq)]
@@ -198,7 +188,7 @@ struct PairPass<'a> {
     laws: &'a LawTable,
     /// The law's coefficients when no pair can differ (`LawTable::uniform`).
     uniform: Option<KernelParams>,
-    /// The pair loops may run eight pairs at a time (`lanes`): the processor has the lanes,
+    /// The pair loops may run several pairs at a time (`lanes`): the processor has the lanes,
     /// the law is uniform, and the store does not ask for the scalar loop.
     lanes: Option<lanes::Lanes>,
     /// The springs' increment and the kick's span (zero when the evaluation does not follow a
@@ -293,7 +283,6 @@ impl<'a> PairPass<'a> {
         state: (&mut [PairRecord], &mut [f64]),
         take: impl FnMut(usize, usize, usize, PairForce, PairDamping),
     ) -> Vec<ForceSummary> {
-        #[cfg(target_arch = "x86_64")]
         if let (Some(proof), Some(params)) = (self.lanes, self.uniform) {
             return self.by_chunks_lanes::<ADVANCE, DAMP>(proof, params, pairs, state, take);
         }
@@ -654,7 +643,7 @@ pub struct ContactStore {
     /// The multi-thread explicit evaluation's segments (made from the pair list when needed).
     #[serde(skip)]
     segments: Segments,
-    /// Evaluate one pair at a time even where the pair loop could run eight at a time (the
+    /// Evaluate one pair at a time even where the pair loop could run several at a time (the
     /// same bits either way: for the tests that check it, and the bench that times it).
     #[serde(skip)]
     pub scalar_loop: bool,

@@ -17,6 +17,7 @@ pub mod measure;
 pub mod neighbor;
 pub mod owners;
 pub mod particles;
+pub mod simd;
 pub mod sink;
 pub mod stage;
 pub mod stages;

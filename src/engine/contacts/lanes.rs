@@ -1,6 +1,7 @@
 //! The pair loops (one thread's, each segment's on several, the semi-implicit update's chunks)
-//! eight pairs at a time (AVX-512, chosen at run time), for one law with constant dashpots
-//! (`LawTable::uniform`, the study's).
+//! several pairs at a time, for one law with constant dashpots (`LawTable::uniform`, the
+//! study's): eight with AVX-512F, four with AVX2, two with aarch64's NEON, chosen at run time
+//! (`engine::simd`: the widest this processor runs, or `CRUSHDEM_SIMD`'s).
 //!
 //! Each lane does `PairPass::eval`'s operations in its order, and every one of them is an IEEE
 //! operation that rounds the same in any width (Rust never fuses a multiply and an add), so the
@@ -8,62 +9,125 @@
 //! stays scalar is what must happen in pair order: adding each pair's force into its discs, the
 //! sums, and the records. A block with an index out of range or coincident centres is left to
 //! the scalar loop, which reports or handles it.
+//!
+//! The AVX2 and NEON blocks are one kernel (`block`) over the few operations of `Wide`, each
+//! form's written with its intrinsics; the AVX-512 block (`avx512`) is its own, with its
+//! gathers and bit masks. One driver (`drive`) runs any of them.
 
-use std::arch::x86_64::*;
+#[cfg(target_arch = "x86_64")]
+mod avx2;
+#[cfg(target_arch = "x86_64")]
+mod avx512;
+#[cfg(target_arch = "aarch64")]
+mod neon;
+
 use std::mem::{offset_of, size_of};
 
 use super::{ForceSummary, PairDamping, PairForce, PairPass, PairRecord};
 use crate::engine::contact::KernelParams;
 use crate::engine::math::Vec2;
+use crate::engine::simd::Path;
 use crate::engine::team::CHUNK;
 
-/// Pairs per block: one 512-bit register of `f64`.
-const LANES: usize = 8;
+const _: () = assert!(CHUNK.is_multiple_of(8) && size_of::<Vec2>() == 16);
 
-/// Byte offsets into the particle arrays are 32-bit lanes: `x` and `v` are 16 bytes a disc.
-const MAX_PARTICLES: usize = (i32::MAX as usize) / size_of::<Vec2>();
+/// The forms of the lanes compiled for this target (none off x86-64 and aarch64).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Form {
+    #[cfg(target_arch = "x86_64")]
+    Avx512,
+    #[cfg(target_arch = "x86_64")]
+    Avx2,
+    #[cfg(target_arch = "aarch64")]
+    Neon,
+}
 
-const _: () = assert!(CHUNK.is_multiple_of(LANES) && size_of::<Vec2>() == 16 && size_of::<PairRecord>() == 64);
-
-/// Proof that this processor runs the lanes (AVX-512F): only `available` makes one, so a pass
-/// holding it may call them.
+/// Proof that this processor runs a form of the lanes: only `Lanes::of` makes one (after
+/// detecting the form's instructions), so a pass holding it may call them.
 #[derive(Clone, Copy, Debug)]
-pub(super) struct Lanes(());
+pub(super) struct Lanes(Form);
 
-/// The lanes, if this processor runs them (checked once per evaluation: a cached load).
+impl Lanes {
+    /// The lanes of form `path` for `particles` discs, if this processor runs them.
+    pub(super) fn of(path: Path, particles: usize) -> Option<Lanes> {
+        if !path.runs_here() {
+            return None;
+        }
+        let _ = particles;
+        let form = match path {
+            #[cfg(target_arch = "x86_64")]
+            Path::Avx512 if particles <= avx512::MAX_PARTICLES => Form::Avx512,
+            #[cfg(target_arch = "x86_64")]
+            Path::Avx2 => Form::Avx2,
+            #[cfg(target_arch = "aarch64")]
+            Path::Neon => Form::Neon,
+            _ => return None,
+        };
+        Some(Lanes(form))
+    }
+}
+
+/// The lanes this process runs (`engine::simd::path`), if any (a cached load per evaluation).
 pub(super) fn available(particles: usize) -> Option<Lanes> {
-    (particles <= MAX_PARTICLES && is_x86_feature_detected!("avx512f")).then_some(Lanes(()))
+    Lanes::of(crate::engine::simd::path(), particles)
 }
 
 /// One block's per-lane results, stored for the scalar part (in pair order).
-#[derive(Default)]
 #[repr(C, align(64))]
-struct Out {
-    booked_n: [f64; LANES],
-    booked_t: [f64; LANES],
-    energy: [f64; LANES],
-    on_j_x: [f64; LANES],
-    on_j_y: [f64; LANES],
-    torque_i: [f64; LANES],
-    torque_j: [f64; LANES],
-    normal_n: [f64; LANES],
-    tangential_n: [f64; LANES],
-    overlap: [f64; LANES],
-    normal_x: [f64; LANES],
-    normal_y: [f64; LANES],
-    rate: [f64; LANES],
-    slip: [f64; LANES],
-    spring: [f64; LANES],
-    smaller_r: [f64; LANES],
+pub(super) struct Out<const N: usize> {
+    booked_n: [f64; N],
+    booked_t: [f64; N],
+    energy: [f64; N],
+    on_j_x: [f64; N],
+    on_j_y: [f64; N],
+    torque_i: [f64; N],
+    torque_j: [f64; N],
+    normal_n: [f64; N],
+    tangential_n: [f64; N],
+    overlap: [f64; N],
+    normal_x: [f64; N],
+    normal_y: [f64; N],
+    rate: [f64; N],
+    slip: [f64; N],
+    spring: [f64; N],
+    smaller_r: [f64; N],
     /// The acting dashpots and lever arms (`PairDamping`; only when asked for).
-    eta_n: [f64; LANES],
-    eta_s: [f64; LANES],
-    arm_i: [f64; LANES],
-    arm_j: [f64; LANES],
+    eta_n: [f64; N],
+    eta_s: [f64; N],
+    arm_i: [f64; N],
+    arm_j: [f64; N],
 }
 
-/// Lane masks of one block.
-struct Masks {
+impl<const N: usize> Out<N> {
+    fn new() -> Self {
+        let z = [0.0; N];
+        Out {
+            booked_n: z,
+            booked_t: z,
+            energy: z,
+            on_j_x: z,
+            on_j_y: z,
+            torque_i: z,
+            torque_j: z,
+            normal_n: z,
+            tangential_n: z,
+            overlap: z,
+            normal_x: z,
+            normal_y: z,
+            rate: z,
+            slip: z,
+            spring: z,
+            smaller_r: z,
+            eta_n: z,
+            eta_s: z,
+            arm_i: z,
+            arm_j: z,
+        }
+    }
+}
+
+/// Lane masks of one block (bit l: lane l).
+pub(super) struct Masks {
     /// The previous evaluation had the pair in contact (its force's work is booked).
     was_active: u8,
     /// ... and its tangential force was not zero.
@@ -75,30 +139,340 @@ struct Masks {
     b_smaller: u8,
 }
 
+/// A block of `N` pairs: one form of the lanes.
+pub(super) trait Block<const N: usize>: Copy {
+    /// Pairs `q..q + N`: their forces, new records and springs and the work of their previous
+    /// forces, into `out`; `None` (nothing computed) for the scalar loop to take them.
+    ///
+    /// # Safety
+    /// The processor runs the form; `q + N <= pi.len()`, and `pj`, `record` and `spring` at
+    /// least as long; the pass is checked.
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn block<const ADVANCE: bool, const DAMP: bool>(
+        self,
+        pass: &PairPass<'_>,
+        p: &KernelParams,
+        q: usize,
+        pairs: (&[u32], &[u32]),
+        record: &[PairRecord],
+        spring: &[f64],
+        out: &mut Out<N>,
+    ) -> Option<Masks>;
+}
+
+/// The operations the kernel needs on `N` lanes of `f64` (`F`) and their masks (`M`), each the
+/// one IEEE operation, or bit operation, that the scalar loop does on every lane.
+///
+/// # Safety
+/// A value of an implementing type exists only where the processor runs its instructions (the
+/// methods are safe to call given one).
+pub(super) unsafe trait Wide<const N: usize>: Copy {
+    type F: Copy;
+    type M: Copy;
+    fn splat(self, x: f64) -> Self::F;
+    fn add(self, a: Self::F, b: Self::F) -> Self::F;
+    fn sub(self, a: Self::F, b: Self::F) -> Self::F;
+    fn mul(self, a: Self::F, b: Self::F) -> Self::F;
+    fn div(self, a: Self::F, b: Self::F) -> Self::F;
+    fn sqrt(self, a: Self::F) -> Self::F;
+    /// `-a`: the sign bit flipped.
+    fn neg(self, a: Self::F) -> Self::F;
+    /// `a.abs()`: the sign bit cleared.
+    fn abs(self, a: Self::F) -> Self::F;
+    /// `a.copysign(sign)`.
+    fn copysign(self, a: Self::F, sign: Self::F) -> Self::F;
+    /// `a < b`, `a > b`, `a <= b` (false where either is NaN).
+    fn lt(self, a: Self::F, b: Self::F) -> Self::M;
+    fn gt(self, a: Self::F, b: Self::F) -> Self::M;
+    fn le(self, a: Self::F, b: Self::F) -> Self::M;
+    /// `!(a >= b)`, `a != b` (true where either is NaN).
+    fn not_ge(self, a: Self::F, b: Self::F) -> Self::M;
+    fn ne(self, a: Self::F, b: Self::F) -> Self::M;
+    /// `a.is_nan()`.
+    fn nan(self, a: Self::F) -> Self::M;
+    fn or(self, a: Self::M, b: Self::M) -> Self::M;
+    /// `if m { a } else { b }` per lane.
+    fn select(self, m: Self::M, a: Self::F, b: Self::F) -> Self::F;
+    /// Bit l set where lane l of `m` is.
+    fn bits(self, m: Self::M) -> u8;
+    /// `N` consecutive values from `p`.
+    ///
+    /// # Safety
+    /// `p..p + N` are readable `f64`s.
+    unsafe fn load(self, p: *const f64) -> Self::F;
+    fn store(self, to: &mut [f64; N], v: Self::F);
+    /// Lane l: `*p[l]`.
+    ///
+    /// # Safety
+    /// Each `p[l]` is a readable `f64`.
+    unsafe fn gather(self, p: [*const f64; N]) -> Self::F;
+    /// Lane l: `*p[l]` and `*p[l].add(1)`, as two vectors.
+    ///
+    /// # Safety
+    /// Each `p[l]..p[l] + 2` are readable `f64`s.
+    unsafe fn gather2(self, p: [*const f64; N]) -> (Self::F, Self::F);
+}
+
+/// Offsets of a `Vec2`'s and a `PairRecord`'s fields, in `f64`s.
+const VX: usize = offset_of!(Vec2, x) / 8;
+const VY: usize = offset_of!(Vec2, y) / 8;
+const R_NORMAL_N: usize = offset_of!(PairRecord, normal_n) / 8;
+const R_TANGENTIAL_N: usize = offset_of!(PairRecord, tangential_n) / 8;
+const R_OVERLAP: usize = offset_of!(PairRecord, overlap_m) / 8;
+const R_NX: usize = (offset_of!(PairRecord, normal) + offset_of!(Vec2, x)) / 8;
+const R_NY: usize = (offset_of!(PairRecord, normal) + offset_of!(Vec2, y)) / 8;
+const R_RATE: usize = offset_of!(PairRecord, overlap_rate_m_s) / 8;
+const R_SLIP: usize = offset_of!(PairRecord, slip_m_s) / 8;
+
+/// Lane l: fields `i` and `j` (in `f64`s) of the array at `base[l]`, as two vectors — in one pair
+/// of loads per lane where they are adjacent (the layout the compiler chose says).
+///
+/// # Safety
+/// Both fields of every `base[l]` are readable `f64`s.
+#[inline(always)]
+unsafe fn fields<W: Wide<N>, const N: usize>(w: W, base: [*const f64; N], i: usize, j: usize) -> (W::F, W::F) {
+    // SAFETY (all three): the fields are readable (caller).
+    unsafe {
+        if j == i + 1 {
+            w.gather2(base.map(|b| b.add(i)))
+        } else if i == j + 1 {
+            let (b, a) = w.gather2(base.map(|b| b.add(j)));
+            (a, b)
+        } else {
+            (w.gather(base.map(|b| b.add(i))), w.gather(base.map(|b| b.add(j))))
+        }
+    }
+}
+
+/// The AVX2 and NEON block: `PairPass::eval` on `N` pairs at once, operation for operation.
+impl<W: Wide<N>, const N: usize> Block<N> for W {
+    #[inline(always)]
+    unsafe fn block<const ADVANCE: bool, const DAMP: bool>(
+        self,
+        pass: &PairPass<'_>,
+        p: &KernelParams,
+        q: usize,
+        (pi, pj): (&[u32], &[u32]),
+        record: &[PairRecord],
+        spring: &[f64],
+        out: &mut Out<N>,
+    ) -> Option<Masks> {
+        let w = self;
+        let n = pass.x.len();
+        // SAFETY (the unchecked reads): lanes q..q + N of the pair arrays exist (caller).
+        let (ia, ib): ([usize; N], [usize; N]) = unsafe {
+            (
+                std::array::from_fn(|l| *pi.get_unchecked(q + l) as usize),
+                std::array::from_fn(|l| *pj.get_unchecked(q + l) as usize),
+            )
+        };
+        if !(0..N).all(|l| ia[l] < n && ib[l] < n) {
+            return None;
+        }
+        // SAFETY (every gather below): each index is below n, the length of every particle
+        // array (`checked`), and record q + l exists for every lane (caller).
+        let at = |s: &[f64], k: &[usize; N]| k.map(|k| unsafe { s.as_ptr().add(k) });
+        let at2 = |s: &[Vec2], k: &[usize; N]| k.map(|k| unsafe { s.as_ptr().add(k) } as *const f64);
+        let (x, v) = (pass.x, pass.v);
+        let ((xax, xay), (xbx, xby)) = unsafe { (fields(w, at2(x, &ia), VX, VY), fields(w, at2(x, &ib), VX, VY)) };
+        let (dx, dy) = (w.sub(xbx, xax), w.sub(xby, xay));
+        let (ra, rb) = unsafe { (w.gather(at(pass.r, &ia)), w.gather(at(pass.r, &ib))) };
+        let dist2 = w.add(w.mul(dx, dx), w.mul(dy, dy));
+        let rsum = w.add(ra, rb);
+        let touches = w.not_ge(dist2, w.mul(rsum, rsum));
+        let contact = w.bits(touches);
+        let zero = w.splat(0.0);
+        let degenerate = w.bits(w.or(w.le(dist2, zero), w.nan(dist2)));
+        if contact & degenerate != 0 {
+            return None;
+        }
+        let ((vax, vay), (vbx, vby)) = unsafe { (fields(w, at2(v, &ia), VX, VY), fields(w, at2(v, &ib), VX, VY)) };
+        let (wa, wb) = unsafe { (w.gather(at(pass.w, &ia)), w.gather(at(pass.w, &ib))) };
+        let (dvx, dvy) = (w.sub(vbx, vax), w.sub(vby, vay));
+        let half = w.splat(0.5);
+        let (kn, kick) = (w.splat(p.kn), w.splat(pass.kick_s));
+
+        // The previous force's work over the step (see `eval`); a contact that ended is
+        // cleared whether or not the evaluation follows a step.
+        let mut was_active = 0u8;
+        for l in 0..N {
+            // SAFETY: record q + l exists (caller).
+            was_active |= (unsafe { record.get_unchecked(q + l) }.active as u8) << l;
+        }
+        let mut had_tangential = 0u8;
+        if ADVANCE && was_active != 0 {
+            let rec: [*const f64; N] = std::array::from_fn(|l| unsafe { record.as_ptr().add(q + l) } as *const f64);
+            let ((pnx, pny), (pnn, ptn), (prate, pslip)) = unsafe {
+                (fields(w, rec, R_NX, R_NY), fields(w, rec, R_NORMAL_N, R_TANGENTIAL_N), fields(w, rec, R_RATE, R_SLIP))
+            };
+            let pov = unsafe { w.gather(rec.map(|r| r.add(R_OVERLAP))) };
+            let rate = w.neg(w.add(w.mul(dvx, pnx), w.mul(dvy, pny)));
+            let damping_n = w.sub(pnn, w.mul(kn, pov));
+            let booked_n = w.mul(w.mul(w.mul(damping_n, half), w.add(prate, rate)), kick);
+            let half_overlap = w.mul(half, pov);
+            let (arm_i, arm_j) = (w.sub(ra, half_overlap), w.sub(rb, half_overlap));
+            let along = w.add(w.mul(dvx, w.neg(pny)), w.mul(dvy, pnx));
+            let slip = w.sub(along, w.add(w.mul(wa, arm_i), w.mul(wb, arm_j)));
+            let booked_t = w.mul(w.mul(w.mul(ptn, half), w.add(pslip, slip)), kick);
+            had_tangential = w.bits(w.ne(ptn, zero)) & was_active;
+            w.store(&mut out.booked_n, booked_n);
+            w.store(&mut out.booked_t, booked_t);
+        }
+
+        // The geometry and the kernel (`disc_disc`, `linear_spring_dashpot`).
+        let dist = w.sqrt(dist2);
+        let inv = w.div(w.splat(1.0), dist);
+        let (nx, ny) = (w.mul(dx, inv), w.mul(dy, inv));
+        let overlap = w.sub(rsum, dist);
+        let half_overlap = w.mul(half, overlap);
+        let (arm1, arm2) = (w.sub(ra, half_overlap), w.sub(rb, half_overlap));
+        let (tx, ty) = (w.neg(ny), nx);
+        let rate = w.neg(w.add(w.mul(dvx, nx), w.mul(dvy, ny)));
+        let along = w.add(w.mul(dvx, tx), w.mul(dvy, ty));
+        let slip = w.sub(along, w.add(w.mul(wa, arm1), w.mul(wb, arm2)));
+        let elastic = w.mul(kn, overlap);
+        let mut normal_n = w.add(elastic, w.mul(w.splat(p.eta_n), rate));
+        let mut eta_n = w.splat(p.eta_n);
+        if !p.allow_tension {
+            let pulls = w.lt(normal_n, zero);
+            normal_n = w.select(pulls, zero, normal_n);
+            eta_n = w.select(pulls, zero, eta_n);
+        }
+        let (tangential_n, spring_n, energy, sliding, eta_s) = if p.mu == 0.0 {
+            (zero, zero, zero, 0u8, zero)
+        } else {
+            // SAFETY: springs q..q + N exist (caller).
+            let s0 = unsafe { w.load(spring.as_ptr().add(q)) };
+            let dt = w.splat(pass.spring_dt);
+            let trial = w.sub(s0, w.mul(w.mul(w.splat(p.ks), slip), dt));
+            let limit = w.mul(w.splat(p.mu), elastic);
+            let sliding = w.gt(w.abs(trial), limit);
+            let capped = w.copysign(limit, trial);
+            let stick_t = w.sub(trial, w.mul(w.splat(p.eta_s), slip));
+            let slide_e = w.div(w.sub(w.mul(capped, capped), w.mul(s0, s0)), w.splat(2.0 * p.ks));
+            let stick_e = w.mul(w.mul(w.mul(w.splat(-0.5), slip), dt), w.add(trial, s0));
+            (
+                w.select(sliding, capped, stick_t),
+                w.select(sliding, capped, trial),
+                w.select(sliding, slide_e, stick_e),
+                w.bits(sliding) & contact,
+                w.select(sliding, zero, w.splat(p.eta_s)),
+            )
+        };
+        // A pair apart exerts no force (`PairForce::default()`).
+        let touching = |v| w.select(touches, v, zero);
+        let on_j_x = w.add(w.mul(nx, normal_n), w.mul(tx, tangential_n));
+        let on_j_y = w.add(w.mul(ny, normal_n), w.mul(ty, tangential_n));
+        let torque_i = w.mul(w.neg(arm1), tangential_n);
+        let torque_j = w.mul(w.neg(arm2), tangential_n);
+        let b_smaller = w.lt(rb, ra);
+        w.store(&mut out.on_j_x, touching(on_j_x));
+        w.store(&mut out.on_j_y, touching(on_j_y));
+        w.store(&mut out.torque_i, touching(torque_i));
+        w.store(&mut out.torque_j, touching(torque_j));
+        w.store(&mut out.energy, energy);
+        w.store(&mut out.normal_n, normal_n);
+        w.store(&mut out.tangential_n, tangential_n);
+        w.store(&mut out.overlap, overlap);
+        w.store(&mut out.normal_x, nx);
+        w.store(&mut out.normal_y, ny);
+        w.store(&mut out.rate, rate);
+        w.store(&mut out.slip, slip);
+        w.store(&mut out.spring, spring_n);
+        w.store(&mut out.smaller_r, w.select(b_smaller, rb, ra));
+        if DAMP {
+            // A pair apart has none (`PairDamping::default()`).
+            w.store(&mut out.eta_n, touching(eta_n));
+            w.store(&mut out.eta_s, touching(eta_s));
+            w.store(&mut out.arm_i, touching(arm1));
+            w.store(&mut out.arm_j, touching(arm2));
+        }
+        Some(Masks { was_active, had_tangential, contact, sliding, b_smaller: w.bits(b_smaller) })
+    }
+}
+
 impl PairPass<'_> {
-    /// `by_chunks` over blocks of eight pairs, with the law's coefficients `p`: sound for any
-    /// pass, as `_lanes` proves the processor and the lengths are checked here.
+    /// `by_chunks` over blocks of the lanes' width, with the law's coefficients `p`: sound for
+    /// any pass, as `lanes` proves the processor and the lengths are checked here.
     #[inline(always)]
     pub(super) fn by_chunks_lanes<const ADVANCE: bool, const DAMP: bool>(
         self,
-        _lanes: Lanes,
+        lanes: Lanes,
         p: KernelParams,
         pairs: (&[u32], &[u32]),
         state: (&mut [PairRecord], &mut [f64]),
         take: impl FnMut(usize, usize, usize, PairForce, PairDamping),
     ) -> Vec<ForceSummary> {
-        // The gathers index every per-particle array by the pair's particles, checked against x.
+        // The blocks index every per-particle array by the pair's particles, checked against x.
         let pass = self.checked();
-        assert!(pass.x.len() <= MAX_PARTICLES);
-        // SAFETY: a `Lanes` exists only where the processor has AVX-512F; the pass is checked.
-        unsafe { pass.by_chunks_avx512::<ADVANCE, DAMP>(p, pairs, state, take) }
+        match lanes.0 {
+            #[cfg(target_arch = "x86_64")]
+            Form::Avx512 => {
+                assert!(pass.x.len() <= avx512::MAX_PARTICLES);
+                // SAFETY: a `Lanes` of this form exists only where the processor has AVX-512F.
+                unsafe { pass.by_chunks_avx512::<ADVANCE, DAMP>(p, pairs, state, take) }
+            }
+            // SAFETY: a `Lanes` of this form exists only where the processor has AVX2.
+            #[cfg(target_arch = "x86_64")]
+            Form::Avx2 => unsafe { pass.by_chunks_avx2::<ADVANCE, DAMP>(p, pairs, state, take) },
+            #[cfg(target_arch = "aarch64")]
+            Form::Neon => pass.by_chunks_neon::<ADVANCE, DAMP>(p, pairs, state, take),
+        }
     }
 
     /// # Safety
-    /// The processor must have AVX-512F, and the pass be `checked` with at most `MAX_PARTICLES`.
+    /// The processor must have AVX-512F, and the pass be `checked` with at most
+    /// `avx512::MAX_PARTICLES`.
+    #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f")]
     unsafe fn by_chunks_avx512<const ADVANCE: bool, const DAMP: bool>(
         self,
+        p: KernelParams,
+        pairs: (&[u32], &[u32]),
+        state: (&mut [PairRecord], &mut [f64]),
+        take: impl FnMut(usize, usize, usize, PairForce, PairDamping),
+    ) -> Vec<ForceSummary> {
+        // SAFETY: the processor has AVX-512F (caller), which the block's token says.
+        unsafe { self.drive::<8, ADVANCE, DAMP>(avx512::Avx512(()), p, pairs, state, take) }
+    }
+
+    /// # Safety
+    /// The processor must have AVX2, and the pass be `checked`.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn by_chunks_avx2<const ADVANCE: bool, const DAMP: bool>(
+        self,
+        p: KernelParams,
+        pairs: (&[u32], &[u32]),
+        state: (&mut [PairRecord], &mut [f64]),
+        take: impl FnMut(usize, usize, usize, PairForce, PairDamping),
+    ) -> Vec<ForceSummary> {
+        // SAFETY: the processor has AVX2 (caller), which the token says.
+        unsafe { self.drive::<4, ADVANCE, DAMP>(avx2::Avx2::new_unchecked(), p, pairs, state, take) }
+    }
+
+    /// NEON is part of aarch64: every such processor runs it. The pass must be `checked`.
+    #[cfg(target_arch = "aarch64")]
+    fn by_chunks_neon<const ADVANCE: bool, const DAMP: bool>(
+        self,
+        p: KernelParams,
+        pairs: (&[u32], &[u32]),
+        state: (&mut [PairRecord], &mut [f64]),
+        take: impl FnMut(usize, usize, usize, PairForce, PairDamping),
+    ) -> Vec<ForceSummary> {
+        // SAFETY: the pass is checked (caller); NEON is part of the target.
+        unsafe { self.drive::<2, ADVANCE, DAMP>(neon::Neon::new(), p, pairs, state, take) }
+    }
+
+    /// `by_chunks` over blocks of `N` pairs computed by `block`, each pair then taken in pair
+    /// order by the scalar part (the chunk's tail, and any block `block` refuses, by `eval`).
+    ///
+    /// # Safety
+    /// The processor runs `block`'s form, and the pass is `checked`.
+    #[inline(always)]
+    unsafe fn drive<const N: usize, const ADVANCE: bool, const DAMP: bool>(
+        self,
+        block: impl Block<N>,
         p: KernelParams,
         (pi, pj): (&[u32], &[u32]),
         (record, spring): (&mut [PairRecord], &mut [f64]),
@@ -106,22 +480,23 @@ impl PairPass<'_> {
     ) -> Vec<ForceSummary> {
         let npairs = pi.len();
         let (pj, record, spring) = (&pj[..npairs], &mut record[..npairs], &mut spring[..npairs]);
-        let mut out = Out::default();
+        let mut out = Out::<N>::new();
         let mut sums = Vec::with_capacity(npairs.div_ceil(CHUNK));
         for first in (0..npairs).step_by(CHUNK) {
             let end = (first + CHUNK).min(npairs);
             let mut sum = ForceSummary::default();
             let mut q = first;
             while q < end {
-                let lanes = if q + LANES <= end {
-                    // SAFETY: lanes q..q + 8 exist; the pass is checked (caller).
-                    unsafe { self.block::<ADVANCE, DAMP>(&p, q, (pi, pj), record, spring, &mut out) }
+                let lanes = if q + N <= end {
+                    // SAFETY: lanes q..q + N exist; the processor runs the form and the pass
+                    // is checked (caller).
+                    unsafe { block.block::<ADVANCE, DAMP>(&self, &p, q, (pi, pj), record, spring, &mut out) }
                 } else {
                     None
                 };
                 let Some(m) = lanes else {
                     // The scalar loop: the chunk's tail, or a block it must handle.
-                    let stop = if q + LANES <= end { q + LANES } else { end };
+                    let stop = if q + N <= end { q + N } else { end };
                     for k in q..stop {
                         let (a, b) = (pi[k] as usize, pj[k] as usize);
                         let (pf, pd) = self.eval::<ADVANCE>(a, b, &mut record[k], &mut spring[k], &mut sum);
@@ -130,7 +505,7 @@ impl PairPass<'_> {
                     q = stop;
                     continue;
                 };
-                for l in 0..LANES {
+                for l in 0..N {
                     let k = q + l;
                     let bit = 1u8 << l;
                     let (a, b) = (pi[k] as usize, pj[k] as usize);
@@ -171,186 +546,11 @@ impl PairPass<'_> {
                     };
                     take(k, a, b, PairForce { on_j, torque_i: out.torque_i[l], torque_j: out.torque_j[l] }, pd);
                 }
-                q += LANES;
+                q += N;
             }
             sums.push(sum);
         }
         sums
-    }
-
-    /// Pairs `q..q + 8`: their forces, new records and springs and the work of their previous
-    /// forces, into `out`; `None` (nothing computed) for the scalar loop to take them.
-    ///
-    /// # Safety
-    /// AVX-512F; `q + 8 <= pi.len()`, and `pj`, `record` and `spring` at least as long; the
-    /// pass is checked.
-    #[target_feature(enable = "avx512f")]
-    unsafe fn block<const ADVANCE: bool, const DAMP: bool>(
-        &self,
-        p: &KernelParams,
-        q: usize,
-        (pi, pj): (&[u32], &[u32]),
-        record: &[PairRecord],
-        spring: &[f64],
-        out: &mut Out,
-    ) -> Option<Masks> {
-        let n = self.x.len();
-        // SAFETY (all the unaligned loads and gathers below): lanes q..q + 8 of the pair arrays
-        // exist (caller); every particle index is checked against n here, n ≤ MAX_PARTICLES
-        // keeps the byte offsets in i32, and every particle array has length n (`checked`).
-        let ia = unsafe { _mm256_loadu_si256(pi.as_ptr().add(q) as *const __m256i) };
-        let ib = unsafe { _mm256_loadu_si256(pj.as_ptr().add(q) as *const __m256i) };
-        let last = _mm256_set1_epi32(n.checked_sub(1)? as i32);
-        let hi = _mm256_max_epu32(ia, ib);
-        if _mm256_movemask_epi8(_mm256_cmpeq_epi32(_mm256_min_epu32(hi, last), hi)) != -1 {
-            return None;
-        }
-        let (a16, b16) = (_mm256_slli_epi32::<4>(ia), _mm256_slli_epi32::<4>(ib));
-        let (a8, b8) = (_mm256_slli_epi32::<3>(ia), _mm256_slli_epi32::<3>(ib));
-        let vec2 = |s: &[Vec2], at: __m256i| {
-            let base = s.as_ptr() as *const u8;
-            unsafe {
-                (
-                    _mm512_i32gather_pd::<1>(at, base.add(offset_of!(Vec2, x)) as *const f64),
-                    _mm512_i32gather_pd::<1>(at, base.add(offset_of!(Vec2, y)) as *const f64),
-                )
-            }
-        };
-        let scalar = |s: &[f64], at: __m256i| unsafe { _mm512_i32gather_pd::<1>(at, s.as_ptr()) };
-        let (xax, xay) = vec2(self.x, a16);
-        let (xbx, xby) = vec2(self.x, b16);
-        let (dx, dy) = (_mm512_sub_pd(xbx, xax), _mm512_sub_pd(xby, xay));
-        let (ra, rb) = (scalar(self.r, a8), scalar(self.r, b8));
-        let dist2 = _mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy));
-        let rsum = _mm512_add_pd(ra, rb);
-        let contact = _mm512_cmp_pd_mask::<_CMP_NGE_UQ>(dist2, _mm512_mul_pd(rsum, rsum));
-        let degenerate = _mm512_cmp_pd_mask::<_CMP_LE_OQ>(dist2, _mm512_setzero_pd())
-            | _mm512_cmp_pd_mask::<_CMP_UNORD_Q>(dist2, dist2);
-        if contact & degenerate != 0 {
-            return None;
-        }
-        let (vax, vay) = vec2(self.v, a16);
-        let (vbx, vby) = vec2(self.v, b16);
-        let (wa, wb) = (scalar(self.w, a8), scalar(self.w, b8));
-        let (dvx, dvy) = (_mm512_sub_pd(vbx, vax), _mm512_sub_pd(vby, vay));
-        let sign = _mm512_set1_epi64(i64::MIN);
-        let neg = |x: __m512d| _mm512_castsi512_pd(_mm512_xor_si512(_mm512_castpd_si512(x), sign));
-        let half = _mm512_set1_pd(0.5);
-        let (kn, kick) = (_mm512_set1_pd(p.kn), _mm512_set1_pd(self.kick_s));
-
-        // The previous force's work over the step (see `eval`); a contact that ended is
-        // cleared whether or not the evaluation follows a step.
-        let mut was_active = 0u8;
-        for l in 0..LANES {
-            was_active |= (record[q + l].active as u8) << l;
-        }
-        let mut had_tangential = 0u8;
-        if ADVANCE && was_active != 0 {
-            let base = unsafe { record.as_ptr().add(q) } as *const u8;
-            let rows = _mm256_mullo_epi32(_mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7), _mm256_set1_epi32(64));
-            let field = |off: usize| unsafe { _mm512_i32gather_pd::<1>(rows, base.add(off) as *const f64) };
-            let normal = offset_of!(PairRecord, normal);
-            let (pnx, pny) = (field(normal + offset_of!(Vec2, x)), field(normal + offset_of!(Vec2, y)));
-            let pov = field(offset_of!(PairRecord, overlap_m));
-            let pnn = field(offset_of!(PairRecord, normal_n));
-            let ptn = field(offset_of!(PairRecord, tangential_n));
-            let prate = field(offset_of!(PairRecord, overlap_rate_m_s));
-            let pslip = field(offset_of!(PairRecord, slip_m_s));
-            let rate = neg(_mm512_add_pd(_mm512_mul_pd(dvx, pnx), _mm512_mul_pd(dvy, pny)));
-            let damping_n = _mm512_sub_pd(pnn, _mm512_mul_pd(kn, pov));
-            let booked_n =
-                _mm512_mul_pd(_mm512_mul_pd(_mm512_mul_pd(damping_n, half), _mm512_add_pd(prate, rate)), kick);
-            let half_overlap = _mm512_mul_pd(half, pov);
-            let (arm_i, arm_j) = (_mm512_sub_pd(ra, half_overlap), _mm512_sub_pd(rb, half_overlap));
-            let along = _mm512_add_pd(_mm512_mul_pd(dvx, neg(pny)), _mm512_mul_pd(dvy, pnx));
-            let slip = _mm512_sub_pd(along, _mm512_add_pd(_mm512_mul_pd(wa, arm_i), _mm512_mul_pd(wb, arm_j)));
-            let booked_t = _mm512_mul_pd(_mm512_mul_pd(_mm512_mul_pd(ptn, half), _mm512_add_pd(pslip, slip)), kick);
-            had_tangential = _mm512_cmp_pd_mask::<_CMP_NEQ_UQ>(ptn, _mm512_setzero_pd()) & was_active;
-            unsafe {
-                _mm512_store_pd(out.booked_n.as_mut_ptr(), booked_n);
-                _mm512_store_pd(out.booked_t.as_mut_ptr(), booked_t);
-            }
-        }
-
-        // The geometry and the kernel (`disc_disc`, `linear_spring_dashpot`).
-        let dist = _mm512_sqrt_pd(dist2);
-        let inv = _mm512_div_pd(_mm512_set1_pd(1.0), dist);
-        let (nx, ny) = (_mm512_mul_pd(dx, inv), _mm512_mul_pd(dy, inv));
-        let overlap = _mm512_sub_pd(rsum, dist);
-        let half_overlap = _mm512_mul_pd(half, overlap);
-        let (arm1, arm2) = (_mm512_sub_pd(ra, half_overlap), _mm512_sub_pd(rb, half_overlap));
-        let (tx, ty) = (neg(ny), nx);
-        let rate = neg(_mm512_add_pd(_mm512_mul_pd(dvx, nx), _mm512_mul_pd(dvy, ny)));
-        let along = _mm512_add_pd(_mm512_mul_pd(dvx, tx), _mm512_mul_pd(dvy, ty));
-        let slip = _mm512_sub_pd(along, _mm512_add_pd(_mm512_mul_pd(wa, arm1), _mm512_mul_pd(wb, arm2)));
-        let elastic = _mm512_mul_pd(kn, overlap);
-        let mut normal_n = _mm512_add_pd(elastic, _mm512_mul_pd(_mm512_set1_pd(p.eta_n), rate));
-        let mut eta_n = _mm512_set1_pd(p.eta_n);
-        if !p.allow_tension {
-            let pulls = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(normal_n, _mm512_setzero_pd());
-            normal_n = _mm512_mask_blend_pd(pulls, normal_n, _mm512_setzero_pd());
-            eta_n = _mm512_mask_blend_pd(pulls, eta_n, _mm512_setzero_pd());
-        }
-        let zero = _mm512_setzero_pd();
-        let (tangential_n, spring_n, energy, sliding, eta_s) = if p.mu == 0.0 {
-            (zero, zero, zero, 0u8, zero)
-        } else {
-            let s0 = unsafe { _mm512_loadu_pd(spring.as_ptr().add(q)) };
-            let dt = _mm512_set1_pd(self.spring_dt);
-            let trial = _mm512_sub_pd(s0, _mm512_mul_pd(_mm512_mul_pd(_mm512_set1_pd(p.ks), slip), dt));
-            let limit = _mm512_mul_pd(_mm512_set1_pd(p.mu), elastic);
-            let magnitude = _mm512_castsi512_pd(_mm512_andnot_si512(sign, _mm512_castpd_si512(trial)));
-            let sliding = _mm512_cmp_pd_mask::<_CMP_GT_OQ>(magnitude, limit);
-            let capped = _mm512_castsi512_pd(_mm512_or_si512(
-                _mm512_andnot_si512(sign, _mm512_castpd_si512(limit)),
-                _mm512_and_si512(sign, _mm512_castpd_si512(trial)),
-            ));
-            let stick_t = _mm512_sub_pd(trial, _mm512_mul_pd(_mm512_set1_pd(p.eta_s), slip));
-            let slide_e = _mm512_div_pd(
-                _mm512_sub_pd(_mm512_mul_pd(capped, capped), _mm512_mul_pd(s0, s0)),
-                _mm512_set1_pd(2.0 * p.ks),
-            );
-            let stick_e =
-                _mm512_mul_pd(_mm512_mul_pd(_mm512_mul_pd(_mm512_set1_pd(-0.5), slip), dt), _mm512_add_pd(trial, s0));
-            (
-                _mm512_mask_blend_pd(sliding, stick_t, capped),
-                _mm512_mask_blend_pd(sliding, trial, capped),
-                _mm512_mask_blend_pd(sliding, stick_e, slide_e),
-                sliding & contact,
-                _mm512_mask_blend_pd(sliding, _mm512_set1_pd(p.eta_s), zero),
-            )
-        };
-        // A pair apart exerts no force (`PairForce::default()`).
-        let on_j_x = _mm512_add_pd(_mm512_mul_pd(nx, normal_n), _mm512_mul_pd(tx, tangential_n));
-        let on_j_y = _mm512_add_pd(_mm512_mul_pd(ny, normal_n), _mm512_mul_pd(ty, tangential_n));
-        let torque_i = _mm512_mul_pd(neg(arm1), tangential_n);
-        let torque_j = _mm512_mul_pd(neg(arm2), tangential_n);
-        let b_smaller = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(rb, ra);
-        unsafe {
-            let put = |to: &mut [f64; LANES], v: __m512d| _mm512_store_pd(to.as_mut_ptr(), v);
-            put(&mut out.on_j_x, _mm512_maskz_mov_pd(contact, on_j_x));
-            put(&mut out.on_j_y, _mm512_maskz_mov_pd(contact, on_j_y));
-            put(&mut out.torque_i, _mm512_maskz_mov_pd(contact, torque_i));
-            put(&mut out.torque_j, _mm512_maskz_mov_pd(contact, torque_j));
-            put(&mut out.energy, energy);
-            put(&mut out.normal_n, normal_n);
-            put(&mut out.tangential_n, tangential_n);
-            put(&mut out.overlap, overlap);
-            put(&mut out.normal_x, nx);
-            put(&mut out.normal_y, ny);
-            put(&mut out.rate, rate);
-            put(&mut out.slip, slip);
-            put(&mut out.spring, spring_n);
-            put(&mut out.smaller_r, _mm512_mask_blend_pd(b_smaller, ra, rb));
-            if DAMP {
-                // A pair apart has none (`PairDamping::default()`).
-                put(&mut out.eta_n, _mm512_maskz_mov_pd(contact, eta_n));
-                put(&mut out.eta_s, _mm512_maskz_mov_pd(contact, eta_s));
-                put(&mut out.arm_i, _mm512_maskz_mov_pd(contact, arm1));
-                put(&mut out.arm_j, _mm512_maskz_mov_pd(contact, arm2));
-            }
-        }
-        Some(Masks { was_active, had_tangential, contact, sliding, b_smaller })
     }
 }
 
@@ -387,8 +587,8 @@ mod tests {
         let w = (0..n).map(|_| rng.range(-20.0, 20.0)).collect();
         let r: Vec<f64> = (0..n).map(|_| rng.range(1.0e-3, 2.5e-3)).collect();
         let inv_m = r.iter().map(|r| 1.0 / (1900.0 * std::f64::consts::PI * r * r)).collect();
-        // A chunk, then 4 blocks and a tail of 5: every path of the loop.
-        let npairs = CHUNK + 4 * LANES + 5;
+        // A chunk, then 37 pairs: blocks and a tail of every width (every path of the loop).
+        let npairs = CHUNK + 37;
         let (mut pi, mut pj) = (Vec::new(), Vec::new());
         while pi.len() < npairs {
             let a = (rng.next_u64() % n as u64) as u32;
@@ -452,10 +652,19 @@ mod tests {
         format!("{sums:?}\n{taken:?}\n{record:?}\n{spring:?}")
     }
 
+    /// Every form of the lanes this processor runs (the widest too, as `auto` picks it).
+    fn forms_here() -> Vec<(Path, Lanes)> {
+        Path::ALL.into_iter().filter_map(|p| Lanes::of(p, 1).map(|l| (p, l))).collect()
+    }
+
     #[test]
-    #[cfg_attr(not(host_has_avx512f), ignore = "needs AVX-512F, which this processor lacks (the lanes never run here)")]
+    #[cfg_attr(
+        not(host_has_lanes),
+        ignore = "needs AVX2, AVX-512F or NEON, which this processor lacks (the lanes never run here)"
+    )]
     fn lanes_give_the_scalar_loops_bits() {
-        let proof = available(1).expect("this processor has no AVX-512F: the lanes cannot be compared here");
+        let forms = forms_here();
+        assert!(!forms.is_empty(), "this processor runs no form of the lanes: they cannot be compared here");
         for (friction, tension) in [(0.5, false), (0.0, false), (0.5, true)] {
             let law = ContactLaw {
                 normal_stiffness_n_m: 3.5e7,
@@ -468,10 +677,28 @@ mod tests {
             for seed in 0..3 {
                 let s = scene(seed);
                 for advance in [true, false] {
-                    let (scalar, lanes) = (run(&s, &laws, advance, None), run(&s, &laws, advance, Some(proof)));
-                    assert!(scalar == lanes, "friction {friction}, tension {tension}, seed {seed}, advance {advance}");
+                    let scalar = run(&s, &laws, advance, None);
+                    for &(path, proof) in &forms {
+                        let lanes = run(&s, &laws, advance, Some(proof));
+                        assert!(
+                            scalar == lanes,
+                            "{path}: friction {friction}, tension {tension}, seed {seed}, advance {advance}"
+                        );
+                    }
                 }
             }
         }
+    }
+
+    #[test]
+    fn the_forms_compiled_for_this_target_are_the_ones_it_may_run() {
+        let here: Vec<Path> = forms_here().into_iter().map(|(p, _)| p).collect();
+        #[cfg(target_arch = "x86_64")]
+        assert!(here.iter().all(|p| [Path::Avx2, Path::Avx512].contains(p)), "{here:?}");
+        #[cfg(target_arch = "aarch64")]
+        assert_eq!(here, [Path::Neon]);
+        assert!(Lanes::of(Path::Scalar, 1).is_none());
+        // The widest form runs by default wherever one does.
+        assert_eq!(available(1).is_some(), crate::engine::simd::path() != Path::Scalar);
     }
 }
