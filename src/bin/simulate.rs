@@ -492,6 +492,9 @@ fn real_main() -> Result<i32> {
     // The stepping thread is one of the workers: with one thread every step runs inline, and
     // with more the main thread works instead of waiting for the pool.
     rayon::ThreadPoolBuilder::new().num_threads(threads).use_current_thread().build_global().context("--threads")?;
+    if let Some(why) = &crushdem::engine::simd::selection().note {
+        note(format!("warning: {why} (results do not depend on it)"));
+    }
     let setup = match &args.resume {
         Some(dir) if !dir.is_dir() => bail!("--resume {}: no such run directory", dir.display()),
         Some(dir) => resume(dir, lock_run_dir(dir)?)?,
@@ -683,6 +686,7 @@ fn write_timing(dir: &Path, scene: &Scene, (wall_s, first_step): (f64, u64)) {
     let t = serde_json::json!({
         "wall_s": wall_s,
         "threads": rayon::current_num_threads(),
+        "simd": crushdem::engine::simd::path().name(),
         "first_step": first_step,
         "steps": w.step.saturating_sub(first_step),
         "particles": w.particles.len(),

@@ -141,7 +141,8 @@ impl RunInfo {
 
     /// The `crushdem.environment` record: what may differ between two runs with equal logs.
     pub fn environment(&self) -> BTreeMap<String, String> {
-        BTreeMap::from([("threads".to_string(), self.threads.to_string())])
+        let simd = crate::engine::simd::path().to_string(); // the pair loop's form (engine::simd)
+        BTreeMap::from([("threads".to_string(), self.threads.to_string()), ("simd".to_string(), simd)])
     }
 
     /// Key-value metadata every Parquet table carries.
