@@ -1,0 +1,91 @@
+//! The peers' throughput case (`common::peers`: settled discs of 2.5–10 mm, the study's law with
+//! a constant dashpot η_n = 696.35 N·s/m, η_s = 0, Δt = 3e-6 s) stepped by every form of the pair
+//! loop this processor runs (`engine::simd`), under explicit and semi-implicit dashpots:
+//! particle-steps per second of the steps' loop, and each form's ratio to the scalar loop's, the
+//! forms alternated round by round on copies of one settled bed, medians over the rounds.
+//!
+//! `RAYON_NUM_THREADS=1 cargo bench --bench peers -- [--sizes 2000,20000] [--steps 4000]
+//! [--rounds 3] [--dashpot explicit|semi_implicit|both] [--forms scalar,avx2]`
+//! (the defaults; `--forms` takes the names `CRUSHDEM_SIMD` takes, the default every form this
+//! processor runs). The bench binary run by itself with `--steps 200 --rounds 1` is the short
+//! run a profiler (`valgrind --tool=callgrind`) takes.
+
+mod common;
+
+use std::time::Instant;
+
+use crushdem::engine::integrate::Dashpot;
+use crushdem::engine::simd::{self, Path};
+
+fn arg(args: &[String], name: &str) -> Option<String> {
+    args.iter().position(|a| a == name).and_then(|k| args.get(k + 1)).cloned()
+}
+
+fn main() {
+    common::pool();
+    let args: Vec<String> = std::env::args().collect();
+    let sizes: Vec<usize> = arg(&args, "--sizes")
+        .unwrap_or_else(|| "2000,20000".into())
+        .split(',')
+        .map(|s| s.trim().parse().expect("--sizes: numbers"))
+        .collect();
+    let steps: u64 = arg(&args, "--steps").map_or(4000, |s| s.parse().expect("--steps: a number"));
+    let rounds: usize = arg(&args, "--rounds").map_or(3, |s| s.parse().expect("--rounds: a number")).max(1);
+    let dashpots = match arg(&args, "--dashpot").as_deref() {
+        None | Some("both") => vec![Dashpot::Explicit, Dashpot::SemiImplicit],
+        Some("explicit") => vec![Dashpot::Explicit],
+        Some("semi_implicit") => vec![Dashpot::SemiImplicit],
+        Some(other) => panic!("--dashpot {other}: explicit, semi_implicit or both"),
+    };
+    let forms: Vec<Path> = match arg(&args, "--forms") {
+        Some(list) => list
+            .split(',')
+            .map(|name| {
+                Path::ALL.into_iter().find(|p| p.name() == name.trim()).expect("--forms: scalar, avx2, avx512, neon")
+            })
+            .filter(|p| p.runs_here())
+            .collect(),
+        None => Path::ALL.into_iter().filter(|p| p.runs_here()).collect(),
+    };
+    println!("{}", common::machine());
+    println!("{steps} steps, {rounds} rounds, {} threads", rayon::current_num_threads());
+    for &n in &sizes {
+        let settled = common::peers(n, 3000);
+        let active = settled.contacts.record.iter().filter(|r| r.active).count();
+        println!(
+            "\n{n} discs: {} candidate pairs, {active} contacts ({:.2} per disc), Δt {:.1e} s",
+            settled.contacts.pair_count(),
+            active as f64 / n as f64,
+            settled.dt_s
+        );
+        for &dashpot in &dashpots {
+            let mut rates: Vec<Vec<f64>> = vec![Vec::new(); forms.len()];
+            for _ in 0..rounds {
+                for (k, &form) in forms.iter().enumerate() {
+                    simd::set_path(form).expect("a form this processor runs");
+                    let mut w = settled.clone();
+                    w.time_step.dashpot = dashpot;
+                    // One warm-up step, then the timed steps.
+                    crushdem::engine::stepper::step(&mut w).expect("step");
+                    let t = Instant::now();
+                    for _ in 0..steps {
+                        crushdem::engine::stepper::step(&mut w).expect("step");
+                    }
+                    rates[k].push(n as f64 * steps as f64 / t.elapsed().as_secs_f64());
+                }
+            }
+            let medians: Vec<f64> = rates.iter().map(|r| common::median(r.clone())).collect();
+            for (k, form) in forms.iter().enumerate() {
+                let each: Vec<String> = rates[k].iter().map(|r| format!("{r:.3e}")).collect();
+                println!(
+                    "  {:<13} {form:>7}: {:.3e} particle-steps/s (rounds {}), {:.2}× {}",
+                    dashpot.name(),
+                    medians[k],
+                    each.join(" "),
+                    medians[k] / medians[0],
+                    forms[0]
+                );
+            }
+        }
+    }
+}
