@@ -145,6 +145,9 @@ fn start_workers(threads: Option<usize>) -> Result<()> {
     // The stepping thread is one of the workers: with one thread every step runs inline, and
     // with more the main thread works instead of waiting for the pool.
     rayon::ThreadPoolBuilder::new().num_threads(threads).use_current_thread().build_global().context("--threads")?;
+    if let Some(why) = &crushdem::engine::simd::selection().note {
+        note(format!("warning: {why} (results do not depend on it)"));
+    }
     Ok(())
 }
 

@@ -44,6 +44,7 @@ pub fn write_timing(dir: &Path, scene: &Scene, (wall_s, first_step): (f64, u64))
     let t = serde_json::json!({
         "wall_s": wall_s,
         "threads": rayon::current_num_threads(),
+        "simd": crushdem::engine::simd::path().name(),
         "first_step": first_step,
         "steps": w.step.saturating_sub(first_step),
         "particles": w.particles.len(),
