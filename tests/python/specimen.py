@@ -15,7 +15,10 @@ import pyarrow.parquet as pq
 
 path = pathlib.Path(sys.argv[1])
 schemas = pathlib.Path(__file__).resolve().parents[2] / "schemas"
-want = [f["name"] for f in json.loads((schemas / "parquet" / "particles.json").read_text())["fields"]]
+# The particles table's columns; a specimen is not a run's table, so no run_id column (its
+# provenance is the file's metadata).
+want = [f["name"] for f in json.loads((schemas / "parquet" / "particles.json").read_text())["fields"]
+        if f["name"] != "run_id"]
 df, pdf = pl.read_parquet(path), pd.read_parquet(path)
 assert df.columns == want, (df.columns, want)
 assert len(pdf) == df.height > 0
