@@ -18,52 +18,6 @@ use crushdem::engine::sink::NullSink;
 use crushdem::engine::stepper::step;
 use crushdem::engine::world::World;
 
-/// Closed-form restitution and contact time of a linear spring–dashpot impact.
-/// `clip`: no tension (contact ends when the force vanishes, Schwager & Pöschel 2007).
-fn analytic(omega: f64, zeta: f64, clip: bool) -> (f64, f64) {
-    let beta = zeta * omega;
-    // Overlap and rate per unit approach speed, for every damping regime.
-    let xv = |t: f64| -> (f64, f64) {
-        let e = (-beta * t).exp();
-        if zeta < 1.0 {
-            let wd = omega * (1.0 - zeta * zeta).sqrt();
-            (e * (wd * t).sin() / wd, e * ((wd * t).cos() - beta / wd * (wd * t).sin()))
-        } else if zeta == 1.0 {
-            (t * e, e * (1.0 - beta * t))
-        } else {
-            let wt = omega * (zeta * zeta - 1.0).sqrt();
-            (e * (wt * t).sinh() / wt, e * ((wt * t).cosh() - beta / wt * (wt * t).sinh()))
-        }
-    };
-    // End of contact: overlap (tension) or force (clip) returns to zero.
-    let end = |t: f64| {
-        let (x, v) = xv(t);
-        if clip {
-            omega * omega * x + 2.0 * beta * v
-        } else {
-            x
-        }
-    };
-    // March to the first sign change, then bisect.
-    let dt = 1e-4 / omega;
-    let mut t = dt;
-    while end(t) > 0.0 {
-        t += dt;
-        assert!(t < 1e3 / omega, "no end of contact");
-    }
-    let (mut lo, mut hi) = (t - dt, t);
-    for _ in 0..200 {
-        let mid = 0.5 * (lo + hi);
-        if end(mid) > 0.0 {
-            lo = mid
-        } else {
-            hi = mid
-        }
-    }
-    let tc = 0.5 * (lo + hi);
-    (-xv(tc).1, tc)
-}
-
 struct Impact {
     restitution: f64,
     duration_s: f64,
@@ -109,7 +63,7 @@ fn check(zeta: f64, clip: bool, disc_disc: bool) {
     for dashpot in [Dashpot::Explicit, Dashpot::SemiImplicit] {
         for wdt in [0.008, 0.004, 0.002, 0.001, 0.0005] {
             let (got, omega) = run_impact(zeta, clip, disc_disc, wdt, dashpot);
-            let (e, tc) = analytic(omega, zeta, clip);
+            let (e, tc) = impact_closed_form(omega, zeta, clip);
             let dt = wdt / omega;
             let s = wdt * (zeta + (1.0 + zeta * zeta).sqrt());
             let what = format!("ζ = {zeta}, clip = {clip}, disc-disc = {disc_disc}, {dashpot:?}, ω·Δt = {wdt}");

@@ -11,50 +11,6 @@ use crushdem::engine::sink::NullSink;
 use crushdem::engine::stepper::step;
 use crushdem::engine::world::{TimeStepPolicy, TimeStepRule, World, DEFAULT_STEPS_PER_CONTACT};
 
-/// Overlap per unit approach speed and its rate of the linear spring–dashpot at time `t`.
-fn oscillator(omega: f64, zeta: f64, t: f64) -> (f64, f64) {
-    let beta = zeta * omega;
-    let e = (-beta * t).exp();
-    if zeta < 1.0 {
-        let wd = omega * (1.0 - zeta * zeta).sqrt();
-        (e * (wd * t).sin() / wd, e * ((wd * t).cos() - beta / wd * (wd * t).sin()))
-    } else if zeta == 1.0 {
-        (t * e, e * (1.0 - beta * t))
-    } else {
-        let wt = omega * (zeta * zeta - 1.0).sqrt();
-        (e * (wt * t).sinh() / wt, e * ((wt * t).cosh() - beta / wt * (wt * t).sinh()))
-    }
-}
-
-/// When the overlap (tension) or the force (no tension) first returns to zero, by marching and
-/// bisection on the solution itself, and the restitution then.
-fn end_of_contact(omega: f64, zeta: f64, tension: bool) -> (f64, f64) {
-    let end = |t: f64| {
-        let (x, v) = oscillator(omega, zeta, t);
-        if tension {
-            x
-        } else {
-            omega * omega * x + 2.0 * zeta * omega * v
-        }
-    };
-    let dt = 1e-4 / omega;
-    let mut t = dt;
-    while end(t) > 0.0 {
-        t += dt;
-    }
-    let (mut lo, mut hi) = (t - dt, t);
-    for _ in 0..200 {
-        let mid = 0.5 * (lo + hi);
-        if end(mid) > 0.0 {
-            lo = mid
-        } else {
-            hi = mid
-        }
-    }
-    let tc = 0.5 * (lo + hi);
-    (tc, -oscillator(omega, zeta, tc).1)
-}
-
 #[test]
 fn the_contact_time_is_the_oscillators_in_every_regime() {
     let (k, m): (f64, f64) = (3.5e7, 0.07);
@@ -67,7 +23,7 @@ fn the_contact_time_is_the_oscillators_in_every_regime() {
                 assert_eq!(got, f64::INFINITY, "ζ = {zeta}: the overlap only decays");
                 continue;
             }
-            let (want, _) = end_of_contact(omega, zeta, tension);
+            let (_, want) = impact_closed_form(omega, zeta, !tension);
             assert!((got / want - 1.0).abs() < 1e-9, "ζ = {zeta}, tension = {tension}: t_c = {got:e} vs {want:e}");
         }
     }
@@ -108,7 +64,7 @@ fn the_default_resolves_the_study_collision_to_one_percent_in_either_scheme() {
     let m_eff = 0.5 * mass(0.005);
     let omega = (3.5e7 / m_eff).sqrt();
     let zeta = 696.35 / (2.0 * (3.5e7 * m_eff).sqrt());
-    let (tc, e) = end_of_contact(omega, zeta, false);
+    let (e, tc) = impact_closed_form(omega, zeta, true);
     assert!((e - 0.550).abs() < 1e-3, "the collision's restitution is {e}");
     for dashpot in [Dashpot::Explicit, Dashpot::SemiImplicit] {
         for k in 0..8 {

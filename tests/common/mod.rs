@@ -227,3 +227,51 @@ pub fn particle_frames_in_whole_chunks(bytes: &[u8], cut: usize) -> usize {
     }
     frames
 }
+
+/// Restitution and contact time of a linear spring–dashpot impact, from its solution (overlap
+/// and rate in every damping regime) by marching to the end of contact and bisecting.
+/// `clip`: no tension (contact ends when the force vanishes, Schwager & Pöschel 2007).
+#[allow(dead_code)]
+pub fn impact_closed_form(omega: f64, zeta: f64, clip: bool) -> (f64, f64) {
+    let beta = zeta * omega;
+    // Overlap and rate per unit approach speed, for every damping regime.
+    let xv = |t: f64| -> (f64, f64) {
+        let e = (-beta * t).exp();
+        if zeta < 1.0 {
+            let wd = omega * (1.0 - zeta * zeta).sqrt();
+            (e * (wd * t).sin() / wd, e * ((wd * t).cos() - beta / wd * (wd * t).sin()))
+        } else if zeta == 1.0 {
+            (t * e, e * (1.0 - beta * t))
+        } else {
+            let wt = omega * (zeta * zeta - 1.0).sqrt();
+            (e * (wt * t).sinh() / wt, e * ((wt * t).cosh() - beta / wt * (wt * t).sinh()))
+        }
+    };
+    // End of contact: overlap (tension) or force (clip) returns to zero.
+    let end = |t: f64| {
+        let (x, v) = xv(t);
+        if clip {
+            omega * omega * x + 2.0 * beta * v
+        } else {
+            x
+        }
+    };
+    // March to the first sign change, then bisect.
+    let dt = 1e-4 / omega;
+    let mut t = dt;
+    while end(t) > 0.0 {
+        t += dt;
+        assert!(t < 1e3 / omega, "no end of contact");
+    }
+    let (mut lo, mut hi) = (t - dt, t);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if end(mid) > 0.0 {
+            lo = mid
+        } else {
+            hi = mid
+        }
+    }
+    let tc = 0.5 * (lo + hi);
+    (-xv(tc).1, tc)
+}
