@@ -159,8 +159,9 @@ pub struct ForceSummary {
 }
 
 impl ForceSummary {
-    /// Takes a pair's overlap `overlap_m` over the smaller radius `smaller_r_m` as the largest
-    /// ratio if it is, `id` naming that disc; both pair loops call it in pair order.
+    /// Takes a pair's overlap `overlap_m` over the smaller radius `smaller_r_m` (a wall pair's:
+    /// its disc's) as the largest ratio if it is, `id` naming that disc; the pair loops call it
+    /// in pair order, the wall pairs in theirs.
     #[inline(always)]
     fn note_overlap(&mut self, overlap_m: f64, smaller_r_m: f64, id: impl FnOnce() -> u64) {
         // Divide only for a likely new maximum (the margin covers the product's rounding).
@@ -170,6 +171,24 @@ impl ForceSummary {
                 self.max_overlap_ratio = ratio;
                 self.max_overlap_particle = id();
             }
+        }
+    }
+
+    /// Books the work the previous evaluation's force did over the kick just taken (span
+    /// `kick_s`), from its record `prev` under normal stiffness `kn_n_m`: the dashpot's with the
+    /// mean of the overlap rates before and after the kick, the tangential force's (if any)
+    /// likewise with the slip rates. `dv` is body 2's velocity relative to body 1, `spin()` the
+    /// bodies' spin at the contact in the last evaluation's geometry (`ω_i R_i + ω_j R_j`; a
+    /// wall does not spin). The one place both pair loops and the wall pairs book it (the lanes
+    /// do its operations in its order).
+    #[inline(always)]
+    fn book(&mut self, prev: &PairRecord, kn_n_m: f64, dv: Vec2, spin: impl FnOnce() -> f64, kick_s: f64) {
+        let rate = -dv.dot(prev.normal);
+        let damping_n = prev.damping_n(kn_n_m);
+        self.dissipated_normal_j += damping_n * 0.5 * (prev.overlap_rate_m_s + rate) * kick_s;
+        if prev.tangential_n != 0.0 {
+            let slip = dv.dot(prev.normal.perp()) - spin();
+            self.dissipated_tangential_j -= prev.tangential_n * 0.5 * (prev.slip_m_s + slip) * kick_s;
         }
     }
 
@@ -472,12 +491,7 @@ impl<'a> PairPass<'a> {
             };
             let prev = &record[k];
             if advance && prev.active {
-                let dv = group.velocity_m_s - v[a];
-                let rate = -dv.dot(prev.normal);
-                sum.dissipated_normal_j +=
-                    prev.damping_n(params.kn) * 0.5 * (prev.overlap_rate_m_s + rate) * self.kick_s;
-                let slip = dv.dot(prev.normal.perp()) - spin[a] * prev.arm_m(r[a]);
-                sum.dissipated_tangential_j -= prev.tangential_n * 0.5 * (prev.slip_m_s + slip) * self.kick_s;
+                sum.book(prev, params.kn, group.velocity_m_s - v[a], || spin[a] * prev.arm_m(r[a]), self.kick_s);
             }
             let Some(g) = disc_segment(x[a], r[a], seg.a, seg.b) else {
                 force[k] = PairForce::default();
@@ -512,11 +526,7 @@ impl<'a> PairPass<'a> {
             group.contact_damping_n_s_m += params.eta_n;
             group.contact_count += 1;
             sum.dissipated_tangential_j -= out.spring_energy_change_j;
-            let ratio = g.overlap_m / r[a];
-            if ratio > sum.max_overlap_ratio {
-                sum.max_overlap_ratio = ratio;
-                sum.max_overlap_particle = ids[a];
-            }
+            sum.note_overlap(g.overlap_m, r[a], || ids[a]);
         }
         sum
     }
@@ -549,16 +559,8 @@ impl<'a> PairPass<'a> {
         };
         let prev = &*record;
         if ADVANCE && prev.active {
-            let dv = v(b) - v(a);
-            let rate = -dv.dot(prev.normal);
-            let damping_n = prev.damping_n(params.kn);
-            sum.dissipated_normal_j += damping_n * 0.5 * (prev.overlap_rate_m_s + rate) * self.kick_s;
-            if prev.tangential_n != 0.0 {
-                // The last evaluation's geometry.
-                let (arm_i, arm_j) = (prev.arm_m(r(a)), prev.arm_m(r(b)));
-                let slip = dv.dot(prev.normal.perp()) - (w(a) * arm_i + w(b) * arm_j);
-                sum.dissipated_tangential_j -= prev.tangential_n * 0.5 * (prev.slip_m_s + slip) * self.kick_s;
-            }
+            let spin = || w(a) * prev.arm_m(r(a)) + w(b) * prev.arm_m(r(b));
+            sum.book(prev, params.kn, v(b) - v(a), spin, self.kick_s);
         }
         let Some(g) = disc_disc(x(a), r(a), x(b), r(b)) else {
             // A pair that stays apart is already cleared: no writes.
@@ -917,11 +919,17 @@ impl ContactStore {
     /// Contact forces at the current positions (with the lagged velocities), summed into
     /// `p.force` / `p.torque` and into the wall groups' `force_n`.
     ///
-    /// After a step (`advance`), the work the previous evaluation's dashpot and tangential forces did over
-    /// the step just taken is booked, with the mean of the rates before and after the kick over
-    /// the kick's span `kick_s` (the discrete energy identity of leapfrog: the first kick is half
-    /// a step), and the tangential springs take their increment over the drift `dt_s`. Without it (re-evaluation at an unchanged state, e.g. after a removal) the
+    /// After a step (`advance`), the work the previous evaluation's dashpot and tangential
+    /// forces did over the step just taken is booked, with the mean of the rates before and
+    /// after the kick over the kick's span `kick_s` (the discrete energy identity of leapfrog:
+    /// the first kick is half a step), and the tangential springs take their increment over the
+    /// drift `dt_s`. Without it (re-evaluation at an unchanged state, e.g. after a removal) the
     /// springs and the ledger stay as they are.
+    ///
+    /// The pairs run on one thread (`pairs_one_thread`), in segments on several
+    /// (`pairs_by_segments`), or for the semi-implicit update in chunks that every particle
+    /// then gathers (`pairs_by_chunks`, `gather_semi_implicit`): each way adds a particle's
+    /// terms in the same order.
     pub fn compute_forces(
         &mut self,
         p: &mut Particles,
@@ -934,7 +942,6 @@ impl ContactStore {
         let n = p.len();
         let (x, v, w, r) = (&p.x[..n], &p.v[..n], &p.omega[..n], &p.radius_m[..n]);
         let (inv_m, mat, ids) = (&p.inv_mass[..n], &p.material[..n], &p.id[..n]);
-        let (pi, pj) = (&self.i, &self.j);
         let implicit = dashpot == Dashpot::SemiImplicit;
         let (advance, Advance { dt_s: spring_dt, kick_s, forces_cleared }) = match advance {
             Some(a) => (true, a),
@@ -959,143 +966,162 @@ impl ContactStore {
             kick_s,
         }
         .checked();
-        // One thread under explicit dashpots: each pair's force goes straight into its two
-        // particles' sums, in pair order (then the wall pairs below) — the gather's additions
-        // in the gather's order (a particle's CSR entries are exactly its pairs in pair order,
-        // then its wall pairs), without a per-pair force buffer to write and read back.
-        // Apart pairs add their zero force as the gather does, so even the sign of a zero sum
-        // agrees: bit-identical to the gather for any thread count.
-        let fused = !implicit && crate::engine::team::runs_inline(n.div_ceil(CHUNK));
-        let wall_state = WallState {
-            wi: &self.wi,
-            wseg: &self.wseg,
-            record: &mut self.wrecord,
-            spring: &mut self.wspring_n,
-            force: &mut self.wforce,
-            damp: &mut self.wdamp,
-        };
+        // Zeroed here only if the kick did not (it clears them while it has their lines at hand);
+        // the semi-implicit gather sets every sum.
+        let (forces, clear) = ((&mut p.force[..n], &mut p.torque[..n]), !forces_cleared);
         // The pairs' sums in pair order, then the wall pairs' sum.
-        let sums: Vec<ForceSummary> = if fused {
-            let (f, tq) = (&mut p.force[..n], &mut p.torque[..n]);
-            if !forces_cleared {
-                f.fill(Vec2::ZERO);
-                tq.fill(0.0);
-            }
-            let state = (&mut self.record[..], &mut self.spring_n[..]);
-            let mut sums = match advance {
-                true => pass.sum_into::<true>((pi, pj), state, (f, tq)),
-                false => pass.sum_into::<false>((pi, pj), state, (f, tq)),
-            };
-            sums.push(pass.walls((advance, implicit), wall_state, walls));
-            // The wall pairs after all pairs, as in each particle's CSR entries.
-            for (pf, &a) in self.wforce.iter().zip(&self.wi) {
-                f[a as usize] -= pf.on_j;
-                tq[a as usize] += pf.torque_i;
-            }
-            sums
-        } else if !implicit {
-            // Several threads, explicit dashpots: each segment's task adds straight into the
-            // particles it owns, and only the pairs of the few particles near a cut go through
-            // the buffer and a gather. The wall pairs are the last task. The gathers and the wall
-            // pairs' additions run in groups, each as soon as the tasks it reads are done (`owners`).
-            let seg = &mut self.segments;
-            seg.ensure(rayon::current_num_threads(), n, (pi, pj), &self.wi);
-            let (f, tq) = (&mut p.force[..n], &mut p.torque[..n]);
-            // Zeroed here only if the kick did not (it clears them while it has their lines at
-            // hand); by the team, since the main thread alone kept the others waiting (+1.5 %).
-            if !forces_cleared {
-                let zero: Vec<_> = f.chunks_mut(CHUNK).zip(tq.chunks_mut(CHUNK)).collect();
-                crate::engine::team::map(zero, |_, (f, tq)| {
-                    f.fill(Vec2::ZERO);
-                    tq.fill(0.0);
-                });
-            }
-            let mut tasks = Vec::with_capacity(seg.bounds.len() + 1);
-            let (force, wforce) = (SharedBuffer::new(&mut self.force[..]), SharedBuffer::new(wall_state.force));
-            let (mut record, mut spring) = (&mut self.record[..], &mut self.spring_n[..]);
-            for s in seg.bounds.windows(2) {
-                let len = s[1] - s[0];
-                let (r0, r1) = std::mem::take(&mut record).split_at_mut(len);
-                let (s0, s1) = std::mem::take(&mut spring).split_at_mut(len);
-                (record, spring) = (r1, s1);
-                // SAFETY: the segments do not overlap, nor the wall pairs' buffer this one.
-                let f0 = unsafe { force.slice(s[0], len) };
-                tasks.push(Task::Pairs(((&pi[s[0]..s[1]], &pj[s[0]..s[1]]), (r0, s0), f0)));
-            }
-            // SAFETY: the wall pairs' whole buffer, its only slice.
-            let wall_state = WallState { force: unsafe { wforce.slice(0, self.wi.len()) }, ..wall_state };
-            tasks.push(Task::Walls(wall_state, walls));
-            let seg = &self.segments;
-            let (owner, interior, whole, bounds) = (&seg.owner[..], &seg.interior[..], &seg.whole[..], &seg.bounds[..]);
-            let (start, entries, wi) = (&self.start[..], &self.entries[..], &self.wi[..]);
-            let npairs2 = 2 * pi.len() as u32;
-            let sums = SharedSums::new(f, tq);
-            // The tasks done so far, as `Group::need` bits.
-            let done = AtomicU64::new(0);
-            let per_task = crate::engine::team::map(tasks, |s, task| {
-                let out = match task {
-                    Task::Pairs((pairs, state, force)) => {
-                        let owners = (owner, &interior[bounds[s] / 64..], &whole[bounds[s] / CHUNK..]);
-                        match advance {
-                            true => pass.segment::<true>(s as u32, pairs, state, force, owners, &sums),
-                            false => pass.segment::<false>(s as u32, pairs, state, force, owners, &sums),
-                        }
-                    }
-                    Task::Walls(state, walls) => vec![pass.walls((advance, implicit), state, walls)],
-                };
-                // Publish this task's writes; run the groups it completes (each exactly once:
-                // one `fetch_or` completes a group's set).
-                let bit = seg.task_bit(s);
-                let before = done.fetch_or(bit, Ordering::AcqRel);
-                let now = before | bit;
-                for g in seg.groups.iter().filter(|g| g.need & !now == 0 && g.need & !before != 0) {
-                    // SAFETY (all three): the tasks that wrote what the group reads are done
-                    // (their `fetch_or`s were seen); its particles are owned by a segment that is
-                    // done or by none, and no other group has them; indices are the store's own.
-                    for &k in &seg.wall_pairs[g.walls.0 as usize..g.walls.1 as usize] {
-                        let pf = unsafe { wforce.get(k as usize) };
-                        unsafe { sums.add(wi[k as usize] as usize, -pf.on_j, pf.torque_i) };
-                    }
-                    for &a in &seg.mixed[g.mixed.0 as usize..g.mixed.1 as usize] {
-                        let own = &entries[start[a as usize] as usize..start[a as usize + 1] as usize];
-                        let (f, t) =
-                            unsafe { gather_forces(own, npairs2, (|q| force.get(q), |k| wforce.get(k)), |_| {}) };
-                        unsafe { sums.set(a as usize, f, t) };
-                    }
-                }
-                out
-            });
-            debug_assert_eq!(done.into_inner(), seg.all_bits(), "every task ran and every group with it");
-            per_task.into_iter().flatten().collect()
+        let sums = if implicit {
+            self.pairs_by_chunks(pass, advance, walls)
+        } else if crate::engine::team::runs_inline(n.div_ceil(CHUNK)) {
+            self.pairs_one_thread(pass, advance, forces, clear, walls)
         } else {
-            let chunks = self
-                .force
-                .chunks_mut(CHUNK)
-                .zip(self.record.chunks_mut(CHUNK))
-                .zip(self.spring_n.chunks_mut(CHUNK))
-                .zip(self.pdamp.chunks_mut(CHUNK));
-            let tasks: Vec<_> = chunks.map(Task::Pairs).chain([Task::Walls(wall_state, walls)]).collect();
-            crate::engine::team::map(tasks, |c, task| match task {
-                Task::Pairs((((force, record), spring), pdamp)) => {
-                    let len = force.len();
-                    let pairs = (&pi[c * CHUNK..][..len], &pj[c * CHUNK..][..len]);
-                    match advance {
-                        true => pass.chunk::<true>(pairs, (record, spring, pdamp), force),
-                        false => pass.chunk::<false>(pairs, (record, spring, pdamp), force),
-                    }
-                }
-                Task::Walls(state, walls) => pass.walls((advance, implicit), state, walls),
-            })
+            self.pairs_by_segments(pass, advance, forces, clear, walls)
         };
-
         let sum = sums.into_iter().fold(ForceSummary::default(), ForceSummary::merge);
-        if !implicit {
+        if implicit {
+            self.gather_semi_implicit(p);
+        } else {
             // Every sum is complete: added in the pair loops, the wall pass and the groups.
             self.self_damping.clear();
-            return sum;
         }
-        // Semi-implicit: every particle gathered, each summing its own contacts in pair order —
-        // forces and its own dashpot matrix in the same pass over its contacts.
+        sum
+    }
+
+    /// One thread under explicit dashpots: each pair's force goes straight into its two
+    /// particles' sums `f`, `tq` (zeroed first if `clear`), in pair order, then the wall pairs'
+    /// — the gather's additions in the gather's order (a particle's CSR entries are exactly its
+    /// pairs in pair order, then its wall pairs), without a per-pair force buffer to write and
+    /// read back. Apart pairs add their zero force as the gather does, so even the sign of a
+    /// zero sum agrees: bit-identical to the gather for any thread count. The pairs' sums, then
+    /// the wall pairs'.
+    fn pairs_one_thread(
+        &mut self,
+        pass: PairPass,
+        advance: bool,
+        (f, tq): (&mut [Vec2], &mut [f64]),
+        clear: bool,
+        walls: &mut Walls,
+    ) -> Vec<ForceSummary> {
+        let Self { i, j, record, spring_n, wi, wseg, wrecord, wspring_n, wforce, wdamp, .. } = self;
+        if clear {
+            f.fill(Vec2::ZERO);
+            tq.fill(0.0);
+        }
+        let (pairs, state) = ((&i[..], &j[..]), (&mut record[..], &mut spring_n[..]));
+        let mut sums = match advance {
+            true => pass.sum_into::<true>(pairs, state, (f, tq)),
+            false => pass.sum_into::<false>(pairs, state, (f, tq)),
+        };
+        let state = WallState { wi, wseg, record: wrecord, spring: wspring_n, force: wforce, damp: wdamp };
+        sums.push(pass.walls((advance, false), state, walls));
+        // The wall pairs after all pairs, as in each particle's CSR entries.
+        for (pf, &a) in wforce.iter().zip(wi.iter()) {
+            f[a as usize] -= pf.on_j;
+            tq[a as usize] += pf.torque_i;
+        }
+        sums
+    }
+
+    /// Several threads, explicit dashpots: each segment's task adds straight into the particles
+    /// it owns, and only the pairs of the few particles near a cut go through the buffer and a
+    /// gather. The wall pairs are the last task. The gathers and the wall pairs' additions run
+    /// in groups, each as soon as the tasks it reads are done (`owners`, `LateSums`). The sums
+    /// per task, in task order.
+    fn pairs_by_segments(
+        &mut self,
+        pass: PairPass,
+        advance: bool,
+        (f, tq): (&mut [Vec2], &mut [f64]),
+        clear: bool,
+        walls: &mut Walls,
+    ) -> Vec<ForceSummary> {
+        let Self { i, j, force, record, spring_n, wi, wseg, wrecord, wspring_n, wforce, wdamp, .. } = self;
+        let (pi, pj, wi) = (&i[..], &j[..], &wi[..]);
+        let seg = &mut self.segments;
+        seg.ensure(rayon::current_num_threads(), f.len(), (pi, pj), wi);
+        // Zeroed by the team: the main thread alone kept the others waiting (+1.5 %).
+        if clear {
+            let zero: Vec<_> = f.chunks_mut(CHUNK).zip(tq.chunks_mut(CHUNK)).collect();
+            crate::engine::team::map(zero, |_, (f, tq)| {
+                f.fill(Vec2::ZERO);
+                tq.fill(0.0);
+            });
+        }
+        let mut tasks = Vec::with_capacity(seg.bounds.len() + 1);
+        let (force, wforce) = (SharedBuffer::new(&mut force[..]), SharedBuffer::new(&mut wforce[..]));
+        let (mut record, mut spring) = (&mut record[..], &mut spring_n[..]);
+        for s in seg.bounds.windows(2) {
+            let len = s[1] - s[0];
+            let (r0, r1) = std::mem::take(&mut record).split_at_mut(len);
+            let (s0, s1) = std::mem::take(&mut spring).split_at_mut(len);
+            (record, spring) = (r1, s1);
+            // SAFETY: the segments do not overlap, nor the wall pairs' buffer this one.
+            let f0 = unsafe { force.slice(s[0], len) };
+            tasks.push(Task::Pairs(((&pi[s[0]..s[1]], &pj[s[0]..s[1]]), (r0, s0), f0)));
+        }
+        // SAFETY: the wall pairs' whole buffer, its only slice.
+        let wall_force = unsafe { wforce.slice(0, wi.len()) };
+        let state = WallState { wi, wseg, record: wrecord, spring: wspring_n, force: wall_force, damp: wdamp };
+        tasks.push(Task::Walls(state, walls));
+        let seg = &*seg;
+        let (owner, interior, whole, bounds) = (&seg.owner[..], &seg.interior[..], &seg.whole[..], &seg.bounds[..]);
+        let sums = SharedSums::new(f, tq);
+        let late = LateSums {
+            seg,
+            done: AtomicU64::new(0),
+            csr: (&self.start, &self.entries),
+            wi,
+            npairs2: 2 * pi.len() as u32,
+            buffers: (&force, &wforce),
+            sums: &sums,
+        };
+        let per_task = crate::engine::team::map(tasks, |s, task| {
+            let out = match task {
+                Task::Pairs((pairs, state, force)) => {
+                    let owners = (owner, &interior[bounds[s] / 64..], &whole[bounds[s] / CHUNK..]);
+                    match advance {
+                        true => pass.segment::<true>(s as u32, pairs, state, force, owners, &sums),
+                        false => pass.segment::<false>(s as u32, pairs, state, force, owners, &sums),
+                    }
+                }
+                Task::Walls(state, walls) => vec![pass.walls((advance, false), state, walls)],
+            };
+            late.task_done(s);
+            out
+        });
+        debug_assert_eq!(late.done.into_inner(), seg.all_bits(), "every task ran and every group with it");
+        per_task.into_iter().flatten().collect()
+    }
+
+    /// The semi-implicit update's pairs, `CHUNK` at a time on the team, each pair's force and
+    /// dashpots into the per-pair buffers the gather reads; the wall pairs a task beside them.
+    /// The sums per chunk, then the wall pairs'.
+    fn pairs_by_chunks(&mut self, pass: PairPass, advance: bool, walls: &mut Walls) -> Vec<ForceSummary> {
+        let Self { i, j, force, record, spring_n, pdamp, wi, wseg, wrecord, wspring_n, wforce, wdamp, .. } = self;
+        let (pi, pj) = (&i[..], &j[..]);
+        let chunks = force
+            .chunks_mut(CHUNK)
+            .zip(record.chunks_mut(CHUNK))
+            .zip(spring_n.chunks_mut(CHUNK))
+            .zip(pdamp.chunks_mut(CHUNK));
+        let state = WallState { wi, wseg, record: wrecord, spring: wspring_n, force: wforce, damp: wdamp };
+        let tasks: Vec<_> = chunks.map(Task::Pairs).chain([Task::Walls(state, walls)]).collect();
+        crate::engine::team::map(tasks, |c, task| match task {
+            Task::Pairs((((force, record), spring), pdamp)) => {
+                let len = force.len();
+                let pairs = (&pi[c * CHUNK..][..len], &pj[c * CHUNK..][..len]);
+                match advance {
+                    true => pass.chunk::<true>(pairs, (record, spring, pdamp), force),
+                    false => pass.chunk::<false>(pairs, (record, spring, pdamp), force),
+                }
+            }
+            Task::Walls(state, walls) => pass.walls((advance, true), state, walls),
+        })
+    }
+
+    /// Semi-implicit: every particle gathered, each summing its own contacts in pair order —
+    /// forces and its own dashpot matrix in the same pass over its contacts.
+    fn gather_semi_implicit(&mut self, p: &mut Particles) {
         let npairs2 = 2 * self.i.len() as u32;
         let (start, entries, force, wforce) = (&self.start, &self.entries, &self.force, &self.wforce);
         let (record, pdamp, wrecord, wdamp) = (&self.record, &self.pdamp, &self.wrecord, &self.wdamp);
@@ -1147,6 +1173,47 @@ impl ContactStore {
                 (f_out[q], t_out[q]) = gather(c * CHUNK + q, &mut d_out[q]);
             }
         });
-        sum
+    }
+}
+
+/// What the tasks of a multi-thread explicit evaluation leave to the groups (`owners::Group`):
+/// the wall pairs' additions into their discs, and the sums of the discs near a cut from the
+/// per-pair buffer; each group is run by the task that completes the set of tasks it reads.
+struct LateSums<'a> {
+    seg: &'a Segments,
+    /// The tasks done so far, as `Group::need` bits.
+    done: AtomicU64,
+    /// The CSR index (`start`, `entries`).
+    csr: (&'a [u32], &'a [u32]),
+    wi: &'a [u32],
+    npairs2: u32,
+    /// The pairs' and the wall pairs' force buffers.
+    buffers: (&'a SharedBuffer<'a, PairForce>, &'a SharedBuffer<'a, PairForce>),
+    sums: &'a SharedSums<'a>,
+}
+
+impl LateSums<'_> {
+    /// Task `s` is done: publishes its writes and runs the groups it completes (each exactly
+    /// once: one `fetch_or` completes a group's set).
+    fn task_done(&self, s: usize) {
+        let (seg, (start, entries), wi, npairs2, (force, wforce), sums) =
+            (self.seg, self.csr, self.wi, self.npairs2, self.buffers, self.sums);
+        let bit = seg.task_bit(s);
+        let before = self.done.fetch_or(bit, Ordering::AcqRel);
+        let now = before | bit;
+        for g in seg.groups.iter().filter(|g| g.need & !now == 0 && g.need & !before != 0) {
+            // SAFETY (all three): the tasks that wrote what the group reads are done (their
+            // `fetch_or`s were seen); its particles are owned by a segment that is done or by
+            // none, and no other group has them; indices are the store's own.
+            for &k in &seg.wall_pairs[g.walls.0 as usize..g.walls.1 as usize] {
+                let pf = unsafe { wforce.get(k as usize) };
+                unsafe { sums.add(wi[k as usize] as usize, -pf.on_j, pf.torque_i) };
+            }
+            for &a in &seg.mixed[g.mixed.0 as usize..g.mixed.1 as usize] {
+                let own = &entries[start[a as usize] as usize..start[a as usize + 1] as usize];
+                let (f, t) = unsafe { gather_forces(own, npairs2, (|q| force.get(q), |k| wforce.get(k)), |_| {}) };
+                unsafe { sums.set(a as usize, f, t) };
+            }
+        }
     }
 }
