@@ -56,7 +56,7 @@ fn log_cost(c: &mut Criterion) {
         });
         let path = dir.join(format!("cost-{n}.mcap"));
         let mut log = logger(&path, 100);
-        log.run_started(&w).unwrap();
+        log.run_started(&w, None).unwrap();
         g.bench_with_input(BenchmarkId::new("every_100", n), &n, |b, _| {
             b.iter(|| {
                 for _ in 0..100 {
@@ -107,7 +107,7 @@ fn replay(c: &mut Criterion) {
     std::fs::create_dir_all(&dir).unwrap();
     let mut w = packing(20_000);
     let mut log = logger(&dir.join("run.mcap"), 1);
-    log.run_started(&w).unwrap();
+    log.run_started(&w, None).unwrap();
     for _ in 0..30 {
         crushdem::engine::stepper::step(&mut w).unwrap();
         log.step_done(&w).unwrap();

@@ -414,7 +414,7 @@ fn breakage_events_round_trip_into_their_tables() {
             ny: 0.8,
         }],
     };
-    log.run_started(&w).unwrap();
+    log.run_started(&w, None).unwrap();
     for k in 0..2 {
         log.breakage(&w, &event(k)).unwrap();
     }

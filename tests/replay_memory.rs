@@ -48,7 +48,7 @@ fn replay_memory_is_bounded_by_a_frame_not_the_log() {
     };
     let backends: Vec<Box<dyn Backend>> = vec![Box::new(McapLog::create(&dir.join("run.mcap"), &settings).unwrap())];
     let mut log = Logger::new(backends, settings, info);
-    log.run_started(&w).unwrap();
+    log.run_started(&w, None).unwrap();
     for _ in 0..60 {
         w.step += 1;
         w.time_s += 1e-6;

@@ -10,7 +10,9 @@ pub type SinkError = Box<dyn std::error::Error + Send + Sync>;
 pub type SinkResult = Result<(), SinkError>;
 
 pub trait EventSink {
-    fn run_started(&mut self, _world: &World) -> SinkResult {
+    /// Before the first step; `first_stage` is the stage the run starts with (the run-start
+    /// samples belong to it).
+    fn run_started(&mut self, _world: &World, _first_stage: Option<&Stage>) -> SinkResult {
         Ok(())
     }
     fn stage_started(&mut self, _world: &World, _index: usize, _stage: &Stage) -> SinkResult {
@@ -54,8 +56,8 @@ impl EventSink for NullSink {}
 pub struct Tee<'a>(pub Vec<&'a mut dyn EventSink>);
 
 impl EventSink for Tee<'_> {
-    fn run_started(&mut self, w: &World) -> SinkResult {
-        self.0.iter_mut().try_for_each(|s| s.run_started(w))
+    fn run_started(&mut self, w: &World, first: Option<&Stage>) -> SinkResult {
+        self.0.iter_mut().try_for_each(|s| s.run_started(w, first))
     }
     fn stage_started(&mut self, w: &World, i: usize, st: &Stage) -> SinkResult {
         self.0.iter_mut().try_for_each(|s| s.stage_started(w, i, st))

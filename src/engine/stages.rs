@@ -240,7 +240,8 @@ pub fn run_from(
             w.refresh_time_step()?;
             ensure_forces(w)?;
             start_ledger(w);
-            sink.run_started(w).map_err(|e| EngineError::Sink { step: w.step, message: e.to_string() })?;
+            sink.run_started(w, stages.first())
+                .map_err(|e| EngineError::Sink { step: w.step, message: e.to_string() })?;
         }
         let first = resume.map_or(0, |c| c.stage);
         if resume.is_some() && first >= stages.len() {

@@ -210,7 +210,10 @@ impl Logger {
 }
 
 impl EventSink for Logger {
-    fn run_started(&mut self, w: &World) -> SinkResult {
+    fn run_started(&mut self, w: &World, first_stage: Option<&Stage>) -> SinkResult {
+        if let Some(st) = first_stage {
+            self.stage = (0, st.name.clone());
+        }
         let run = self.info.metadata(w, &self.settings);
         let env = self.info.environment();
         self.each(|b| b.metadata(META_RUN, &run))?;
