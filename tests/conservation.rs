@@ -99,7 +99,9 @@ fn state_is_bit_identical_for_one_and_two_threads() {
     // have run). The pair loop one pair at a time (`scalar_loop`) gives the bits of its
     // several-lane form where the processor runs one (AVX2, AVX-512F, NEON: the one
     // `CRUSHDEM_SIMD` picks); elsewhere both are the scalar loop and only the thread counts are
-    // compared here (the lanes' own test then reports itself ignored).
+    // compared here (the lanes' own test then reports itself ignored). The semi-implicit kick
+    // runs `CRUSHDEM_SIMD`'s form in both; its own unit test compares its lanes with one
+    // particle at a time.
     let go = |threads: usize,
               dashpot: crushdem::engine::integrate::Dashpot,
               scalar_loop: bool,

@@ -130,7 +130,8 @@ const MERGE_BLOCK: usize = 4096;
 
 /// The step a force evaluation follows: the drift `dt_s` (the tangential springs' increment)
 /// and the span `kick_s` of the kick before it (the dissipation's booking); `forces_cleared`:
-/// the kick left every particle's force and torque at zero, so the evaluation need not.
+/// the kick left every particle's force and torque at zero (and semi-implicit, every dashpot
+/// matrix it had), so the evaluation need not.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Advance {
     pub dt_s: f64,
@@ -202,6 +203,8 @@ struct PairPass<'a> {
     w: &'a [f64],
     r: &'a [f64],
     inv_m: &'a [f64],
+    /// Inverse moments of inertia: only the semi-implicit dashpots' scaling reads them.
+    inv_i: &'a [f64],
     mat: &'a [u16],
     ids: &'a [u64],
     laws: &'a LawTable,
@@ -230,6 +233,63 @@ struct WallState<'a> {
 enum Task<'a, P> {
     Pairs(P),
     Walls(WallState<'a>, &'a mut Walls),
+}
+
+/// What a pair loop does with each pair, in pair order: `take(q, a, b, force, dashpots, normal)`,
+/// `normal` the contact's unit normal (`None`: the pair is apart).
+/// A closure, or a type whose `take` is `#[inline(always)]`: a closure too large for the
+/// inliner is called once per pair, and compiled without the lanes' instruction set.
+trait Take {
+    fn take(&mut self, q: usize, a: usize, b: usize, force: PairForce, damping: PairDamping, normal: Option<Vec2>);
+}
+
+impl<F: FnMut(usize, usize, usize, PairForce, PairDamping, Option<Vec2>)> Take for F {
+    #[inline(always)]
+    fn take(&mut self, q: usize, a: usize, b: usize, force: PairForce, damping: PairDamping, normal: Option<Vec2>) {
+        self(q, a, b, force, damping, normal)
+    }
+}
+
+/// A pair's force and torques added into its two particles' sums.
+///
+/// # Safety
+/// `a` and `b` are below both slices' length.
+#[inline(always)]
+unsafe fn add_force(f: &mut [Vec2], tq: &mut [f64], a: usize, b: usize, pf: &PairForce) {
+    // SAFETY: a, b in range (caller).
+    unsafe {
+        *f.get_unchecked_mut(a) -= pf.on_j;
+        *tq.get_unchecked_mut(a) += pf.torque_i;
+        *f.get_unchecked_mut(b) += pf.on_j;
+        *tq.get_unchecked_mut(b) += pf.torque_j;
+    }
+}
+
+/// `PairPass::sum_damped_into`'s `Take`: each pair's force and torques into its particles'
+/// sums, and an active contact's dashpots into their own dashpot matrices.
+struct DampedSums<'s> {
+    f: &'s mut [Vec2],
+    tq: &'s mut [f64],
+    d: &'s mut [SelfDamping],
+    inv_m: &'s [f64],
+    inv_i: &'s [f64],
+}
+
+impl Take for DampedSums<'_> {
+    #[inline(always)]
+    fn take(&mut self, _: usize, a: usize, b: usize, pf: PairForce, pd: PairDamping, normal: Option<Vec2>) {
+        let Self { f, tq, d, inv_m, inv_i } = self;
+        // SAFETY: a, b < n, the length of every slice here (`by_chunks`, `sum_damped_into`).
+        unsafe {
+            add_force(f, tq, a, b, &pf);
+            if let Some(normal) = normal {
+                let ga = mobility(at(inv_m, a), at(inv_i, a), pd.arm_i_m);
+                let gb = mobility(at(inv_m, b), at(inv_i, b), pd.arm_j_m);
+                add_dashpots(d.get_unchecked_mut(a), normal, &pd, pd.arm_i_m, ga, gb);
+                add_dashpots(d.get_unchecked_mut(b), normal, &pd, -pd.arm_j_m, gb, ga);
+            }
+        }
+    }
 }
 
 /// The force and torque on a particle from its CSR entries `own`, in their order: its pairs
@@ -265,6 +325,29 @@ fn gather_forces(
     (f, tq)
 }
 
+/// A side's mobilities along a contact's normal and slip rates, `(1/m, 1/m + R²/I)`: what the
+/// semi-implicit dashpots are scaled by (`add_dashpots`).
+#[inline(always)]
+fn mobility(inv_m: f64, inv_i: f64, arm_m: f64) -> (f64, f64) {
+    (inv_m, inv_m + arm_m * arm_m * inv_i)
+}
+
+/// Adds an active contact's dashpots `pd` (unit normal `normal`) to one side's own dashpot
+/// matrix `s`; `arm_m` signs the side's lever arm, `own` and `other` are the two sides'
+/// `mobility` (a wall's is zero). Each side's share is scaled by `(g_i + g_j) / g_side`: then
+/// the contact's own relative rate takes the backward-Euler step `u' = u / (1 + h η (g_i + g_j))`
+/// — L-stable, so a stiff dashpot stops a pair instead of reversing it (unscaled, the pair
+/// would get the trapezoidal `(1 − hc)/(1 + hc)`, which rebounds at large hc). The slip rate's
+/// gradient in this particle's (v, ω) is ∓(t, R_i) on side i and ±(t, −R_j) on side j; only its
+/// outer product matters. The one place these terms are written, so the gather and the
+/// one-thread pair loop add the same bits.
+#[inline(always)]
+fn add_dashpots(s: &mut SelfDamping, normal: Vec2, pd: &PairDamping, arm_m: f64, own: (f64, f64), other: (f64, f64)) {
+    let (gn, gt) = own;
+    let (on, ot) = other;
+    s.add(normal, pd.eta_n * (gn + on) / gn, normal.perp(), arm_m, pd.eta_s * (gt + ot) / gt);
+}
+
 /// `s[k]` without a bounds check (the pair loop's were ~5 % of its instructions: one check per
 /// pair now covers them all).
 ///
@@ -282,13 +365,21 @@ impl<'a> PairPass<'a> {
     /// one index check relies on).
     fn checked(self) -> Self {
         let n = self.x.len();
-        let lengths = [self.v.len(), self.w.len(), self.r.len(), self.inv_m.len(), self.mat.len(), self.ids.len()];
+        let lengths = [
+            self.v.len(),
+            self.w.len(),
+            self.r.len(),
+            self.inv_m.len(),
+            self.inv_i.len(),
+            self.mat.len(),
+            self.ids.len(),
+        ];
         assert!(lengths.iter().all(|&l| l == n), "particle arrays of different lengths: {n} and {lengths:?}");
         self
     }
 
     /// The pairs `(pi[q], pj[q])` with their records and springs, in pair order, each pair's
-    /// force and dashpots handed to `take(q, a, b, force, dashpots)`, with `q` below `pi.len()`
+    /// force and dashpots handed to `take(q, a, b, force, dashpots, normal)` (`Take`), with `q` below `pi.len()`
     /// and `a`, `b` below the particle count (both loops check every pair's indices first); the
     /// sums per `CHUNK` pairs, as the parallel loop makes them. The dashpots are the pair's own
     /// only with `DAMP` (the semi-implicit update's), otherwise the default. Inlined into its
@@ -300,7 +391,18 @@ impl<'a> PairPass<'a> {
         self,
         pairs: (&[u32], &[u32]),
         state: (&mut [PairRecord], &mut [f64]),
-        take: impl FnMut(usize, usize, usize, PairForce, PairDamping),
+        take: impl FnMut(usize, usize, usize, PairForce, PairDamping, Option<Vec2>),
+    ) -> Vec<ForceSummary> {
+        self.by_chunks_with::<ADVANCE, DAMP>(pairs, state, take)
+    }
+
+    /// `by_chunks` handing each pair to a `Take`.
+    #[inline(always)]
+    fn by_chunks_with<const ADVANCE: bool, const DAMP: bool>(
+        self,
+        pairs: (&[u32], &[u32]),
+        state: (&mut [PairRecord], &mut [f64]),
+        take: impl Take,
     ) -> Vec<ForceSummary> {
         if let (Some(proof), Some(params)) = (self.lanes, self.uniform) {
             return self.by_chunks_lanes::<ADVANCE, DAMP>(proof, params, pairs, state, take);
@@ -314,7 +416,7 @@ impl<'a> PairPass<'a> {
         self,
         (pi, pj): (&[u32], &[u32]),
         (record, spring): (&mut [PairRecord], &mut [f64]),
-        mut take: impl FnMut(usize, usize, usize, PairForce, PairDamping),
+        mut take: impl Take,
     ) -> Vec<ForceSummary> {
         let npairs = pi.len();
         let (pj, record, spring) = (&pj[..npairs], &mut record[..npairs], &mut spring[..npairs]);
@@ -324,7 +426,8 @@ impl<'a> PairPass<'a> {
             for q in first..(first + CHUNK).min(npairs) {
                 let (a, b) = (pi[q] as usize, pj[q] as usize);
                 let (pf, pd) = self.eval::<ADVANCE>(a, b, &mut record[q], &mut spring[q], &mut sum);
-                take(q, a, b, pf, pd);
+                let rec = &record[q];
+                take.take(q, a, b, pf, pd, rec.active.then_some(rec.normal));
             }
             sums.push(sum);
         }
@@ -341,7 +444,7 @@ impl<'a> PairPass<'a> {
     ) -> Vec<ForceSummary> {
         let n = self.x.len();
         let (f, tq) = (&mut f[..n], &mut tq[..n]);
-        self.by_chunks::<ADVANCE, false>(pairs, state, |_, a, b, pf, _| {
+        self.by_chunks::<ADVANCE, false>(pairs, state, |_, a, b, pf, _, _| {
             // SAFETY: a, b < n (`by_chunks`; the lanes check them where the compiler cannot see).
             unsafe {
                 *f.get_unchecked_mut(a) -= pf.on_j;
@@ -350,6 +453,21 @@ impl<'a> PairPass<'a> {
                 *tq.get_unchecked_mut(b) += pf.torque_j;
             }
         })
+    }
+
+    /// One thread, semi-implicit dashpots: `sum_into`, and each contact's dashpots added into
+    /// its two particles' own dashpot matrices `d`, in pair order.
+    #[inline(never)]
+    fn sum_damped_into<const ADVANCE: bool>(
+        self,
+        pairs: (&[u32], &[u32]),
+        state: (&mut [PairRecord], &mut [f64]),
+        (f, tq, d): (&mut [Vec2], &mut [f64], &mut [SelfDamping]),
+    ) -> Vec<ForceSummary> {
+        let n = self.x.len();
+        let (f, tq, d) = (&mut f[..n], &mut tq[..n], &mut d[..n]);
+        let (inv_m, inv_i) = (self.inv_m, self.inv_i);
+        self.by_chunks_with::<ADVANCE, true>(pairs, state, DampedSums { f, tq, d, inv_m, inv_i })
     }
 
     /// Segment `s`'s pairs: each pair's force added straight into those of its particles that
@@ -378,7 +496,7 @@ impl<'a> PairPass<'a> {
             let chunk = if whole[c] {
                 // SAFETY: s owns both particles of every pair of the chunk (`whole`), and
                 // a, b < n, the sums' length (`by_chunks`).
-                self.by_chunks::<ADVANCE, false>(pairs, state, |_, a, b, pf, _| unsafe {
+                self.by_chunks::<ADVANCE, false>(pairs, state, |_, a, b, pf, _, _| unsafe {
                     out.add(a, -pf.on_j, pf.torque_i);
                     out.add(b, pf.on_j, pf.torque_j);
                 })
@@ -406,7 +524,7 @@ impl<'a> PairPass<'a> {
         let owner = &owner[..self.x.len()];
         let force = &mut force[..pairs.0.len()];
         let interior = &interior[..pairs.0.len().div_ceil(64)];
-        self.by_chunks::<ADVANCE, false>(pairs, state, |q, a, b, pf, _| {
+        self.by_chunks::<ADVANCE, false>(pairs, state, |q, a, b, pf, _, _| {
             // SAFETY: q < the segment's length, so q / 64 < interior's (`by_chunks`).
             if unsafe { at(interior, q / 64) } >> (q % 64) & 1 != 0 {
                 // SAFETY: s owns both (`interior`), and a, b < n, the sums' length.
@@ -448,7 +566,7 @@ impl<'a> PairPass<'a> {
         let len = force.len();
         let (pi, pj, record, spring, pdamp) =
             (&pi[..len], &pj[..len], &mut record[..len], &mut spring[..len], &mut pdamp[..len]);
-        let sums = self.by_chunks::<ADVANCE, true>((pi, pj), (record, spring), |q, _, _, pf, pd| {
+        let sums = self.by_chunks::<ADVANCE, true>((pi, pj), (record, spring), |q, _, _, pf, pd, _| {
             // SAFETY: q < len, the length of both (`by_chunks`).
             unsafe { (*force.get_unchecked_mut(q), *pdamp.get_unchecked_mut(q)) = (pf, pd) };
         });
@@ -930,7 +1048,7 @@ impl ContactStore {
         // Every per-particle slice cut to one length: one bounds check per index covers them all.
         let n = p.len();
         let (x, v, w, r) = (&p.x[..n], &p.v[..n], &p.omega[..n], &p.radius_m[..n]);
-        let (inv_m, mat, ids) = (&p.inv_mass[..n], &p.material[..n], &p.id[..n]);
+        let (inv_m, inv_i, mat, ids) = (&p.inv_mass[..n], &p.inv_inertia[..n], &p.material[..n], &p.id[..n]);
         let implicit = dashpot == Dashpot::SemiImplicit;
         let (advance, Advance { dt_s: spring_dt, kick_s, forces_cleared }) = match advance {
             Some(a) => (true, a),
@@ -942,6 +1060,7 @@ impl ContactStore {
             w,
             r,
             inv_m,
+            inv_i,
             mat,
             ids,
             laws,
@@ -959,19 +1078,22 @@ impl ContactStore {
         // the semi-implicit gather sets every sum.
         let (forces, clear) = ((&mut p.force[..n], &mut p.torque[..n]), !forces_cleared);
         // The pairs' sums in pair order, then the wall pairs' sum.
-        let sums = if implicit {
-            self.pairs_by_chunks(pass, advance, walls)
-        } else if crate::engine::team::runs_inline(n.div_ceil(CHUNK)) {
-            self.pairs_one_thread(pass, advance, forces, clear, walls)
-        } else {
-            self.pairs_by_segments(pass, advance, forces, clear, walls)
+        // The tasks the team would run: the explicit loop's segments follow the particles, the
+        // semi-implicit pairs' chunks the pairs.
+        let tasks = if implicit { self.i.len() } else { n }.div_ceil(CHUNK);
+        let one_thread = crate::engine::team::runs_inline(tasks);
+        let sums = match (implicit, one_thread) {
+            (true, true) => self.pairs_one_thread_damped(pass, advance, forces, clear, walls),
+            (true, false) => self.pairs_by_chunks(pass, advance, walls),
+            (false, true) => self.pairs_one_thread(pass, advance, forces, clear, walls),
+            (false, false) => self.pairs_by_segments(pass, advance, forces, clear, walls),
         };
         let sum = sums.into_iter().fold(ForceSummary::default(), ForceSummary::merge);
-        if implicit {
-            self.gather_semi_implicit(p);
-        } else {
+        match (implicit, one_thread) {
+            (true, false) => self.gather_semi_implicit(p),
+            (true, true) => {}
             // Every sum is complete: added in the pair loops, the wall pass and the groups.
-            self.self_damping.clear();
+            (false, _) => self.self_damping.clear(),
         }
         sum
     }
@@ -1007,6 +1129,50 @@ impl ContactStore {
         for (pf, &a) in wforce.iter().zip(wi.iter()) {
             f[a as usize] -= pf.on_j;
             tq[a as usize] += pf.torque_i;
+        }
+        sums
+    }
+
+    /// One thread, semi-implicit dashpots: `pairs_one_thread` with each particle's own dashpot
+    /// matrix (`self_damping`) summed beside its force, in the same order — the gather's terms in
+    /// the gather's order (`gather_semi_implicit`), so the same bits, without the per-pair force
+    /// and dashpot buffers written and read back through the CSR index (that gather was half
+    /// of the semi-implicit step).
+    fn pairs_one_thread_damped(
+        &mut self,
+        pass: PairPass,
+        advance: bool,
+        (f, tq): (&mut [Vec2], &mut [f64]),
+        clear: bool,
+        walls: &mut Walls,
+    ) -> Vec<ForceSummary> {
+        let Self { i, j, record, spring_n, wi, wseg, wrecord, wspring_n, wforce, wdamp, self_damping, .. } = self;
+        if clear {
+            f.fill(Vec2::ZERO);
+            tq.fill(0.0);
+        }
+        // A matrix per particle already there was zeroed by the kick (`Advance`).
+        if clear || self_damping.len() != f.len() {
+            self_damping.clear();
+            self_damping.resize(f.len(), SelfDamping::default());
+        }
+        let (pairs, state) = ((&i[..], &j[..]), (&mut record[..], &mut spring_n[..]));
+        let sums_into = (&mut f[..], &mut tq[..], &mut self_damping[..]);
+        let mut sums = match advance {
+            true => pass.sum_damped_into::<true>(pairs, state, sums_into),
+            false => pass.sum_damped_into::<false>(pairs, state, sums_into),
+        };
+        let state = WallState { wi, wseg, record: wrecord, spring: wspring_n, force: wforce, damp: wdamp };
+        sums.push(pass.walls((advance, true), state, walls));
+        // The wall pairs after all pairs, as in each particle's CSR entries.
+        for (k, &a) in wi.iter().enumerate() {
+            let (a, pf, rec, pd) = (a as usize, &wforce[k], &wrecord[k], &wdamp[k]);
+            f[a] -= pf.on_j;
+            tq[a] += pf.torque_i;
+            if rec.active {
+                let own = mobility(pass.inv_m[a], pass.inv_i[a], pd.arm_i_m);
+                add_dashpots(&mut self_damping[a], rec.normal, pd, pd.arm_i_m, own, (0.0, 0.0));
+            }
         }
         sums
     }
@@ -1108,20 +1274,14 @@ impl ContactStore {
         })
     }
 
-    /// Semi-implicit: every particle gathered, each summing its own contacts in pair order —
-    /// forces and its own dashpot matrix in the same pass over its contacts.
+    /// Semi-implicit, several threads: every particle gathered, each summing its own contacts
+    /// in pair order — forces and its own dashpot matrix (`add_dashpots`) in the same pass over
+    /// its contacts.
     fn gather_semi_implicit(&mut self, p: &mut Particles) {
         let npairs2 = 2 * self.i.len() as u32;
         let (start, entries, force, wforce) = (&self.start, &self.entries, &self.force, &self.wforce);
         let (record, pdamp, wrecord, wdamp) = (&self.record, &self.pdamp, &self.wrecord, &self.wdamp);
         let (pi, pj, inv_m, inv_i) = (&self.i, &self.j, &p.inv_mass, &p.inv_inertia);
-        // Each side's dashpot share is scaled by `(g_i + g_j) / g_side`, g = uᵀM⁻¹u the side's
-        // mobility along the contact's rate (1/m for the normal, 1/m + R²/I for the slip; a
-        // wall's is 0): then the contact's own relative rate takes the backward-Euler step
-        // `u' = u / (1 + h η (g_i + g_j))` — L-stable, so a stiff dashpot stops a pair instead of
-        // reversing it (unscaled, the pair would get the trapezoidal `(1 − hc)/(1 + hc)`, which
-        // rebounds at large hc). The slip rate's gradient in this particle's (v, ω) is ∓(t, R_i)
-        // on side i and ±(t, −R_j) on side j; only its outer product matters.
         let gather = |a: usize, d: &mut SelfDamping| {
             let own = &entries[start[a] as usize..start[a + 1] as usize];
             let mut s = SelfDamping::default();
@@ -1139,12 +1299,8 @@ impl ContactStore {
                     (&wrecord[k], &wdamp[k], wdamp[k].arm_i_m, None)
                 };
                 if rec.active {
-                    let (gn, gt) = (inv_m[a], inv_m[a] + arm * arm * inv_i[a]);
-                    let (on, ot) = match other {
-                        Some((b, arm_b)) => (inv_m[b], inv_m[b] + arm_b * arm_b * inv_i[b]),
-                        None => (0.0, 0.0),
-                    };
-                    s.add(rec.normal, pd.eta_n * (gn + on) / gn, rec.normal.perp(), arm, pd.eta_s * (gt + ot) / gt);
+                    let g_other = other.map_or((0.0, 0.0), |(b, arm_b)| mobility(inv_m[b], inv_i[b], arm_b));
+                    add_dashpots(&mut s, rec.normal, pd, arm, mobility(inv_m[a], inv_i[a], arm), g_other);
                 }
             });
             *d = s;

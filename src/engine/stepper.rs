@@ -88,12 +88,11 @@ pub fn step(world: &mut World) -> Result<(), EngineError> {
         kick_s: 0.5 * (world.dt_prev_s + dt),
         dt_s: dt,
         rotation: world.rotation,
-        damping: implicit.then_some(&world.contacts.self_damping[..]),
         verlet_ref: world.verlet.reference(n),
-        // The semi-implicit evaluation writes every force rather than adding into zeros.
-        clear_forces: world.time_step.dashpot == Dashpot::Explicit,
+        clear_forces: true,
     };
-    let s = crate::engine::integrate::leapfrog(&mut world.particles, &kick);
+    let damping = implicit.then_some(&mut world.contacts.self_damping[..]);
+    let s = crate::engine::integrate::leapfrog(&mut world.particles, &kick, damping);
     let (measured_drift, kick_s, forces_cleared) = (kick.verlet_ref.is_some(), kick.kick_s, kick.clear_forces);
     // The forces were used up (and maybe cleared): they no longer describe the positions.
     world.forces_current = false;

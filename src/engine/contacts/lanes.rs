@@ -10,23 +10,23 @@
 //! sums, and the records. A block with an index out of range or coincident centres is left to
 //! the scalar loop, which reports or handles it.
 //!
-//! The AVX2 and NEON blocks are one kernel (`block`) over the few operations of `Wide`, each
-//! form's written with its intrinsics; the AVX-512 block (`avx512`) is its own, with its
+//! The AVX2 and NEON blocks are one kernel (`block`) over the few operations of `simd::Wide`,
+//! each form's written with its intrinsics; the AVX-512 block (`avx512`) is its own, with its
 //! gathers and bit masks. One driver (`drive`) runs any of them.
 
 #[cfg(target_arch = "x86_64")]
-mod avx2;
-#[cfg(target_arch = "x86_64")]
 mod avx512;
-#[cfg(target_arch = "aarch64")]
-mod neon;
 
 use std::mem::{offset_of, size_of};
 
-use super::{ForceSummary, PairDamping, PairForce, PairPass, PairRecord};
+use super::{ForceSummary, PairDamping, PairForce, PairPass, PairRecord, Take};
 use crate::engine::contact::KernelParams;
 use crate::engine::math::Vec2;
-use crate::engine::simd::Path;
+#[cfg(target_arch = "x86_64")]
+use crate::engine::simd::avx2;
+#[cfg(target_arch = "aarch64")]
+use crate::engine::simd::neon;
+use crate::engine::simd::{Path, Wide};
 use crate::engine::team::CHUNK;
 
 const _: () = assert!(CHUNK.is_multiple_of(8) && size_of::<Vec2>() == 16);
@@ -158,59 +158,6 @@ pub(super) trait Block<const N: usize>: Copy {
         spring: &[f64],
         out: &mut Out<N>,
     ) -> Option<Masks>;
-}
-
-/// The operations the kernel needs on `N` lanes of `f64` (`F`) and their masks (`M`), each the
-/// one IEEE operation, or bit operation, that the scalar loop does on every lane.
-///
-/// # Safety
-/// A value of an implementing type exists only where the processor runs its instructions (the
-/// methods are safe to call given one).
-pub(super) unsafe trait Wide<const N: usize>: Copy {
-    type F: Copy;
-    type M: Copy;
-    fn splat(self, x: f64) -> Self::F;
-    fn add(self, a: Self::F, b: Self::F) -> Self::F;
-    fn sub(self, a: Self::F, b: Self::F) -> Self::F;
-    fn mul(self, a: Self::F, b: Self::F) -> Self::F;
-    fn div(self, a: Self::F, b: Self::F) -> Self::F;
-    fn sqrt(self, a: Self::F) -> Self::F;
-    /// `-a`: the sign bit flipped.
-    fn neg(self, a: Self::F) -> Self::F;
-    /// `a.abs()`: the sign bit cleared.
-    fn abs(self, a: Self::F) -> Self::F;
-    /// `a.copysign(sign)`.
-    fn copysign(self, a: Self::F, sign: Self::F) -> Self::F;
-    /// `a < b`, `a > b`, `a <= b` (false where either is NaN).
-    fn lt(self, a: Self::F, b: Self::F) -> Self::M;
-    fn gt(self, a: Self::F, b: Self::F) -> Self::M;
-    fn le(self, a: Self::F, b: Self::F) -> Self::M;
-    /// `!(a >= b)`, `a != b` (true where either is NaN).
-    fn not_ge(self, a: Self::F, b: Self::F) -> Self::M;
-    fn ne(self, a: Self::F, b: Self::F) -> Self::M;
-    /// `a.is_nan()`.
-    fn nan(self, a: Self::F) -> Self::M;
-    fn or(self, a: Self::M, b: Self::M) -> Self::M;
-    /// `if m { a } else { b }` per lane.
-    fn select(self, m: Self::M, a: Self::F, b: Self::F) -> Self::F;
-    /// Bit l set where lane l of `m` is.
-    fn bits(self, m: Self::M) -> u8;
-    /// `N` consecutive values from `p`.
-    ///
-    /// # Safety
-    /// `p..p + N` are readable `f64`s.
-    unsafe fn load(self, p: *const f64) -> Self::F;
-    fn store(self, to: &mut [f64; N], v: Self::F);
-    /// Lane l: `*p[l]`.
-    ///
-    /// # Safety
-    /// Each `p[l]` is a readable `f64`.
-    unsafe fn gather(self, p: [*const f64; N]) -> Self::F;
-    /// Lane l: `*p[l]` and `*p[l].add(1)`, as two vectors.
-    ///
-    /// # Safety
-    /// Each `p[l]..p[l] + 2` are readable `f64`s.
-    unsafe fn gather2(self, p: [*const f64; N]) -> (Self::F, Self::F);
 }
 
 /// Offsets of a `Vec2`'s and a `PairRecord`'s fields, in `f64`s.
@@ -401,7 +348,7 @@ impl PairPass<'_> {
         p: KernelParams,
         pairs: (&[u32], &[u32]),
         state: (&mut [PairRecord], &mut [f64]),
-        take: impl FnMut(usize, usize, usize, PairForce, PairDamping),
+        take: impl Take,
     ) -> Vec<ForceSummary> {
         // The blocks index every per-particle array by the pair's particles, checked against x.
         let pass = self.checked();
@@ -430,7 +377,7 @@ impl PairPass<'_> {
         p: KernelParams,
         pairs: (&[u32], &[u32]),
         state: (&mut [PairRecord], &mut [f64]),
-        take: impl FnMut(usize, usize, usize, PairForce, PairDamping),
+        take: impl Take,
     ) -> Vec<ForceSummary> {
         // SAFETY: the processor has AVX-512F (caller), which the block's token says.
         unsafe { self.drive::<8, ADVANCE, DAMP>(avx512::Avx512(()), p, pairs, state, take) }
@@ -445,7 +392,7 @@ impl PairPass<'_> {
         p: KernelParams,
         pairs: (&[u32], &[u32]),
         state: (&mut [PairRecord], &mut [f64]),
-        take: impl FnMut(usize, usize, usize, PairForce, PairDamping),
+        take: impl Take,
     ) -> Vec<ForceSummary> {
         // SAFETY: the processor has AVX2 (caller), which the token says.
         unsafe { self.drive::<4, ADVANCE, DAMP>(avx2::Avx2::new_unchecked(), p, pairs, state, take) }
@@ -458,7 +405,7 @@ impl PairPass<'_> {
         p: KernelParams,
         pairs: (&[u32], &[u32]),
         state: (&mut [PairRecord], &mut [f64]),
-        take: impl FnMut(usize, usize, usize, PairForce, PairDamping),
+        take: impl Take,
     ) -> Vec<ForceSummary> {
         // SAFETY: the pass is checked (caller); NEON is part of the target.
         unsafe { self.drive::<2, ADVANCE, DAMP>(neon::Neon::new(), p, pairs, state, take) }
@@ -476,7 +423,7 @@ impl PairPass<'_> {
         p: KernelParams,
         (pi, pj): (&[u32], &[u32]),
         (record, spring): (&mut [PairRecord], &mut [f64]),
-        mut take: impl FnMut(usize, usize, usize, PairForce, PairDamping),
+        mut take: impl Take,
     ) -> Vec<ForceSummary> {
         let npairs = pi.len();
         let (pj, record, spring) = (&pj[..npairs], &mut record[..npairs], &mut spring[..npairs]);
@@ -500,7 +447,8 @@ impl PairPass<'_> {
                     for k in q..stop {
                         let (a, b) = (pi[k] as usize, pj[k] as usize);
                         let (pf, pd) = self.eval::<ADVANCE>(a, b, &mut record[k], &mut spring[k], &mut sum);
-                        take(k, a, b, pf, pd);
+                        let rec = &record[k];
+                        take.take(k, a, b, pf, pd, rec.active.then_some(rec.normal));
                     }
                     q = stop;
                     continue;
@@ -515,13 +463,14 @@ impl PairPass<'_> {
                             sum.dissipated_tangential_j -= out.booked_t[l];
                         }
                     }
+                    let normal = Vec2::new(out.normal_x[l], out.normal_y[l]);
                     if m.contact & bit != 0 {
                         spring[k] = out.spring[l];
                         record[k] = PairRecord {
                             normal_n: out.normal_n[l],
                             tangential_n: out.tangential_n[l],
                             overlap_m: out.overlap[l],
-                            normal: Vec2::new(out.normal_x[l], out.normal_y[l]),
+                            normal,
                             overlap_rate_m_s: out.rate[l],
                             slip_m_s: out.slip[l],
                             active: true,
@@ -544,7 +493,8 @@ impl PairPass<'_> {
                         },
                         false => PairDamping::default(),
                     };
-                    take(k, a, b, PairForce { on_j, torque_i: out.torque_i[l], torque_j: out.torque_j[l] }, pd);
+                    let pf = PairForce { on_j, torque_i: out.torque_i[l], torque_j: out.torque_j[l] };
+                    take.take(k, a, b, pf, pd, (m.contact & bit != 0).then_some(normal));
                 }
                 q += N;
             }
@@ -632,6 +582,7 @@ mod tests {
             w: &s.w,
             r: &s.r,
             inv_m: &s.inv_m,
+            inv_i: &s.inv_m,
             mat: &s.mat,
             ids: &s.ids,
             laws,
@@ -643,7 +594,7 @@ mod tests {
         .checked();
         let (mut record, mut spring) = (s.record.clone(), s.spring.clone());
         let mut taken = Vec::new();
-        let take = |q, a, b, f, d| taken.push((q, a, b, f, d));
+        let take = |q, a, b, f, d, normal: Option<Vec2>| taken.push((q, a, b, f, d, normal));
         let state = (&mut record[..], &mut spring[..]);
         let sums = match advance {
             true => pass.by_chunks::<true, true>((&s.pi, &s.pj), state, take),

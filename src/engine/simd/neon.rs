@@ -8,10 +8,10 @@ use super::Wide;
 
 /// The NEON token (NEON is part of aarch64).
 #[derive(Clone, Copy, Debug)]
-pub(super) struct Neon(());
+pub(crate) struct Neon(());
 
 impl Neon {
-    pub(super) fn new() -> Neon {
+    pub(crate) fn new() -> Neon {
         Neon(())
     }
 }

@@ -18,7 +18,11 @@
 use crate::engine::contact::LawTable;
 use crate::engine::math::Vec2;
 use crate::engine::particles::Particles;
+use crate::engine::simd::Path;
 use crate::engine::team::CHUNK;
+
+mod lanes;
+use lanes::KickInputs;
 
 /// Stable step of one damped mode, `Δt ≤ (2/ω)(√(1+ζ²) − ζ)`, written in the form that
 /// stays finite for `k = 0` or `η = 0`: `2 / (c/2 + √(ω² + c²/4))` with `ω² = k/m`, `c = η/m`.
@@ -97,6 +101,7 @@ impl Dashpot {
 /// normal part (translation only: xx, xy, yy) and the tangential part (xx, xy, yy, xω, yω, ωω),
 /// kept apart so the energy ledger can book each. Symmetric and positive semi-definite.
 #[derive(serde::Serialize, serde::Deserialize, Clone, Copy, Debug, Default, PartialEq)]
+#[repr(C)]
 pub struct SelfDamping {
     pub normal: [f64; 3],
     pub tangential: [f64; 6],
@@ -105,19 +110,28 @@ pub struct SelfDamping {
 impl SelfDamping {
     /// Adds a contact with normal dashpot `eta_n` along `n`, and tangential dashpot `eta_s`
     /// along `u = (t_x, t_y, arm)` (the slip rate's gradient in this particle's velocities).
+    /// Entry k gains `(coefficient · a) · b`, written as one loop over the nine so that the
+    /// compiler may add several at a time (the same operations per entry either way).
     #[inline(always)]
     pub fn add(&mut self, n: Vec2, eta_n: f64, t: Vec2, arm_m: f64, eta_s: f64) {
-        let c = &mut self.normal;
-        c[0] += eta_n * n.x * n.x;
-        c[1] += eta_n * n.x * n.y;
-        c[2] += eta_n * n.y * n.y;
-        let c = &mut self.tangential;
-        c[0] += eta_s * t.x * t.x;
-        c[1] += eta_s * t.x * t.y;
-        c[2] += eta_s * t.y * t.y;
-        c[3] += eta_s * t.x * arm_m;
-        c[4] += eta_s * t.y * arm_m;
-        c[5] += eta_s * arm_m * arm_m;
+        let e = [eta_n, eta_n, eta_n, eta_s, eta_s, eta_s, eta_s, eta_s, eta_s];
+        let a = [n.x, n.x, n.y, t.x, t.x, t.y, t.x, t.y, arm_m];
+        let b = [n.x, n.y, n.y, t.x, t.y, t.y, arm_m, arm_m, arm_m];
+        let c = self.entries_mut();
+        for k in 0..9 {
+            c[k] += e[k] * a[k] * b[k];
+        }
+    }
+    /// The nine entries, normal then tangential.
+    #[inline(always)]
+    fn entries_mut(&mut self) -> &mut [f64; 9] {
+        const _: () = assert!(
+            std::mem::size_of::<SelfDamping>() == 72
+                && std::mem::offset_of!(SelfDamping, normal) == 0
+                && std::mem::offset_of!(SelfDamping, tangential) == 24
+        );
+        // SAFETY: `repr(C)`: nine `f64`s, normal then tangential (asserted above).
+        unsafe { &mut *(self as *mut SelfDamping as *mut [f64; 9]) }
     }
     fn is_zero(&self) -> bool {
         self.normal == [0.0; 3] && self.tangential == [0.0; 6]
@@ -323,28 +337,35 @@ pub struct Kick<'a> {
     pub kick_s: f64,
     pub dt_s: f64,
     pub rotation: bool,
-    /// Each particle's own dashpot matrix: the semi-implicit update (`None`: explicit).
-    pub damping: Option<&'a [SelfDamping]>,
     /// Positions at the last neighbour rebuild: the drift reports the largest displacement.
     pub verlet_ref: Option<&'a [Vec2]>,
-    /// Zero each particle's force and torque once they are used, for the force evaluation
-    /// that follows: the kick has their cache lines at hand (a pass of its own was ≈ 2 % of a
-    /// step on two threads, with a synchronisation, and more on one).
+    /// Zero each particle's force and torque (and semi-implicit, its own dashpot matrix) once
+    /// they are used, for the force evaluation that follows: the kick has their cache lines at
+    /// hand (a pass of its own was ≈ 2 % of a step on two threads, with a synchronisation, and
+    /// more on one).
     pub clear_forces: bool,
 }
 
 /// One leapfrog step for every particle: kick with the current forces over `kick_s`, then
-/// drift over `dt_s`.
-pub fn leapfrog(p: &mut Particles, k: &Kick) -> StepSummary {
+/// drift over `dt_s`; `damping`, each particle's own dashpot matrix, makes the kick the
+/// semi-implicit update's (`None`: explicit).
+pub fn leapfrog(p: &mut Particles, k: &Kick, damping: Option<&mut [SelfDamping]>) -> StepSummary {
     let bodies = (&p.inv_mass[..], &p.inv_inertia[..], &p.mass_kg[..]);
+    let n_chunks = p.x.len().div_ceil(CHUNK);
+    let damping: Vec<Option<&mut [SelfDamping]>> = match damping {
+        Some(d) => d.chunks_mut(CHUNK).map(Some).collect(),
+        None => (0..n_chunks).map(|_| None).collect(),
+    };
     let chunks: Vec<_> =
         p.x.chunks_mut(CHUNK)
             .zip(p.v.chunks_mut(CHUNK))
             .zip(p.omega.chunks_mut(CHUNK))
             .zip(p.force.chunks_mut(CHUNK).zip(p.torque.chunks_mut(CHUNK)))
+            .zip(damping)
             .collect();
-    let sums =
-        crate::engine::team::map(chunks, |c, (((x, v), w), loads)| kick_chunk(c * CHUNK, (x, v, w), loads, bodies, k));
+    let sums = crate::engine::team::map(chunks, |c, ((((x, v), w), loads), damping)| {
+        kick_chunk(c * CHUNK, (x, v, w), loads, bodies, damping, k)
+    });
     sums.into_iter().fold(StepSummary::default(), |a, b| StepSummary {
         kinetic_j: a.kinetic_j + b.kinetic_j,
         gravity_work_j: a.gravity_work_j + b.gravity_work_j,
@@ -360,79 +381,246 @@ pub fn leapfrog(p: &mut Particles, k: &Kick) -> StepSummary {
 type Bodies<'a> = (&'a [f64], &'a [f64], &'a [f64]);
 
 /// Kicks and drifts the particles `first..` of one chunk: positions, velocities and spins, with
-/// their forces and torques.
+/// their forces and torques; semi-implicit, several particles at a time on the vector unit where
+/// the processor has one (`implicit_chunk`, `engine::simd`).
 #[inline(always)]
 fn kick_chunk(
     first: usize,
     (x, v, w): (&mut [Vec2], &mut [Vec2], &mut [f64]),
     (force, torque): (&mut [Vec2], &mut [f64]),
     (inv_m, inv_i, mass): Bodies,
+    damping: Option<&mut [SelfDamping]>,
     k: &Kick,
 ) -> StepSummary {
-    let (gravity, h, dt) = (k.gravity, k.kick_s, k.dt_s);
     let mut s = StepSummary::default();
     // Every slice cut to the chunk's length: one bounds check per index covers them all.
     let len = x.len();
     let (v, w) = (&mut v[..len], &mut w[..len]);
     let (force, torque) = (&mut force[..len], &mut torque[..len]);
     let (inv_m, inv_i, mass) = (&inv_m[first..][..len], &inv_i[first..][..len], &mass[first..][..len]);
-    let damping = k.damping.map(|d| &d[first..][..len]);
     let verlet_ref = k.verlet_ref.map(|r| &r[first..][..len]);
     let mut probe = 0.0;
-    for q in 0..len {
-        let m = mass[q];
-        let (vk, wk) = match damping.map(|d| &d[q]).filter(|d| !d.is_zero()) {
-            Some(d) => {
-                let body = (m, 1.0 / inv_i[q]);
-                let load = (force[q] + gravity * m, torque[q]);
-                let (dv, dw, en, et) = implicit_kick(d, body, load, (v[q], w[q]), h, k.rotation);
+    let Some(damping) = damping else {
+        for q in 0..len {
+            let (vk, wk) = explicit_kick((v[q], w[q]), (force[q], torque[q]), (inv_m[q], inv_i[q]), k);
+            let (xq, vq, wq, fq, tq) = (&mut x[q], &mut v[q], &mut w[q], &mut force[q], &mut torque[q]);
+            finish(
+                (xq, vq, wq),
+                (fq, tq),
+                (mass[q], inv_i[q]),
+                (vk, wk),
+                verlet_ref.map(|r| r[q]),
+                k,
+                &mut s,
+                &mut probe,
+            );
+        }
+        return finish_chunk(first, (x, v, w), s, probe);
+    };
+    let chunk = ImplicitChunk { x, v, w, force, torque, inv_m, inv_i, mass, damping, verlet_ref };
+    match crate::engine::simd::path() {
+        // SAFETY: the processor has AVX2 (every AVX-512 processor has).
+        #[cfg(target_arch = "x86_64")]
+        Path::Avx2 | Path::Avx512 if std::arch::is_x86_feature_detected!("avx2") => unsafe {
+            implicit_chunk_avx2(first, chunk, k, s, probe)
+        },
+        #[cfg(target_arch = "aarch64")]
+        Path::Neon => {
+            let w = crate::engine::simd::neon::Neon::new();
+            // SAFETY: particles q..q + 2 exist (`implicit_chunk`).
+            implicit_chunk::<2>(first, chunk, k, (s, probe), |at, q| unsafe {
+                lanes::implicit_kicks(w, at, q, (k.gravity, k.kick_s, k.rotation))
+            })
+        }
+        _ => implicit_chunk::<1>(first, chunk, k, (s, probe), |at, q| [implicit_one(at, q, k)]),
+    }
+}
+
+/// Each particle's kicked velocity and spin, and the implicit correction's work (`None`: the
+/// explicit kick of a particle without contacts).
+type Kicked<const N: usize> = [(Vec2, f64, Option<(f64, f64)>); N];
+
+/// The kicks of particles `q..end` (at most `N`): all `N` by `group` where all have contacts,
+/// else one at a time (`kick_one`).
+#[inline(always)]
+fn kick_group<const N: usize>(
+    at: &KickInputs,
+    (q, end): (usize, usize),
+    k: &Kick,
+    group: &impl Fn(&KickInputs, usize) -> [(Vec2, f64, f64, f64); N],
+) -> Kicked<N> {
+    let mut kicked = [(Vec2::ZERO, 0.0, None); N];
+    if end - q == N && at.damping[q..end].iter().all(|d| !d.is_zero()) {
+        for (l, (vk, wk, en, et)) in group(at, q).into_iter().enumerate() {
+            kicked[l] = (vk, wk, Some((en, et)));
+        }
+        return kicked;
+    }
+    for p in q..end {
+        kicked[p - q] = kick_one(at, p, k);
+    }
+    kicked
+}
+
+/// The kick of particle `p`: semi-implicit where it has contacts, else explicit.
+#[inline(always)]
+fn kick_one(at: &KickInputs, p: usize, k: &Kick) -> (Vec2, f64, Option<(f64, f64)>) {
+    if at.damping[p].is_zero() {
+        let (vk, wk) = explicit_kick((at.v[p], at.w[p]), (at.force[p], at.torque[p]), (at.inv_m[p], at.inv_i[p]), k);
+        return (vk, wk, None);
+    }
+    let (vk, wk, en, et) = implicit_one(at, p, k);
+    (vk, wk, Some((en, et)))
+}
+
+/// `implicit_kick` of particle `p`: its kicked velocity and spin, and the correction's works.
+#[inline(always)]
+fn implicit_one(at: &KickInputs, p: usize, k: &Kick) -> (Vec2, f64, f64, f64) {
+    let body = (at.mass[p], 1.0 / at.inv_i[p]);
+    let load = (at.force[p] + k.gravity * at.mass[p], at.torque[p]);
+    let (dv, dw, en, et) = implicit_kick(&at.damping[p], body, load, (at.v[p], at.w[p]), k.kick_s, k.rotation);
+    (at.v[p] + dv, at.w[p] + dw, en, et)
+}
+
+/// One chunk's particles for the semi-implicit kick (`kick_chunk`'s slices).
+struct ImplicitChunk<'a> {
+    x: &'a mut [Vec2],
+    v: &'a mut [Vec2],
+    w: &'a mut [f64],
+    force: &'a mut [Vec2],
+    torque: &'a mut [f64],
+    inv_m: &'a [f64],
+    inv_i: &'a [f64],
+    mass: &'a [f64],
+    damping: &'a mut [SelfDamping],
+    verlet_ref: Option<&'a [Vec2]>,
+}
+
+/// `implicit_chunk` four particles at a time with AVX2.
+///
+/// # Safety
+/// The processor has AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn implicit_chunk_avx2(first: usize, c: ImplicitChunk, k: &Kick, s: StepSummary, probe: f64) -> StepSummary {
+    // SAFETY: the processor has AVX2 (caller).
+    let w = unsafe { crate::engine::simd::avx2::Avx2::new_unchecked() };
+    let (gravity, h, rotation) = (k.gravity, k.kick_s, k.rotation);
+    // SAFETY: particles q..q + 4 exist (`implicit_chunk`).
+    implicit_chunk::<4>(first, c, k, (s, probe), |at, q| unsafe {
+        lanes::implicit_kicks(w, at, q, (gravity, h, rotation))
+    })
+}
+
+/// The semi-implicit kick of one chunk: `N` particles at a time by `group` (their kicked
+/// velocities, spins and corrections' works, `implicit_one`'s for each) where all `N` have
+/// contacts, one at a time otherwise (`kick_one`); then every particle finished, and its
+/// correction's work added, in order.
+#[inline(always)]
+fn implicit_chunk<const N: usize>(
+    first: usize,
+    c: ImplicitChunk,
+    k: &Kick,
+    (mut s, mut probe): (StepSummary, f64),
+    group: impl Fn(&KickInputs, usize) -> [(Vec2, f64, f64, f64); N],
+) -> StepSummary {
+    let ImplicitChunk { x, v, w, force, torque, inv_m, inv_i, mass, damping, verlet_ref } = c;
+    let len = x.len();
+    let (v, w, force, torque) = (&mut v[..len], &mut w[..len], &mut force[..len], &mut torque[..len]);
+    let (inv_m, inv_i, mass, damping) = (&inv_m[..len], &inv_i[..len], &mass[..len], &mut damping[..len]);
+    let mut q = 0;
+    while q < len {
+        let end = (q + N).min(len);
+        let kicked = kick_group(&KickInputs { damping, mass, inv_m, inv_i, force, torque, v, w }, (q, end), k, &group);
+        for p in q..end {
+            let (vk, wk, work) = kicked[p - q];
+            if let Some((en, et)) = work {
                 s.implicit_normal_j += en;
                 s.implicit_tangential_j += et;
-                (v[q] + dv, w[q] + dw)
             }
-            None => {
-                let wk = if k.rotation { w[q] + torque[q] * inv_i[q] * h } else { w[q] };
-                (v[q] + (force[q] * inv_m[q] + gravity) * h, wk)
+            if k.clear_forces {
+                damping[p] = SelfDamping::default();
             }
-        };
-        if k.clear_forces {
-            force[q] = Vec2::ZERO;
-            torque[q] = 0.0;
+            let (xp, vp, wp, fp, tp) = (&mut x[p], &mut v[p], &mut w[p], &mut force[p], &mut torque[p]);
+            finish(
+                (xp, vp, wp),
+                (fp, tp),
+                (mass[p], inv_i[p]),
+                (vk, wk),
+                verlet_ref.map(|r| r[p]),
+                k,
+                &mut s,
+                &mut probe,
+            );
         }
-        let step = vk * dt;
-        // The new position stays in a register for the sums and the test below.
-        let xn = x[q] + step;
-        v[q] = vk;
-        x[q] = xn;
-        let mut ke = 0.5 * m * vk.norm2();
-        if k.rotation {
-            w[q] = wk;
-            ke += 0.5 * wk * wk / inv_i[q];
-        }
-        s.kinetic_j += ke;
-        s.gravity_work_j += m * gravity.dot(step);
-        let step2 = step.norm2();
-        if step2 > s.max_step2_m2 {
-            s.max_step2_m2 = step2;
-        }
-        if let Some(r) = verlet_ref {
-            // A compare, not `f64::max` (whose NaN handling took five instructions): a NaN
-            // drift is caught below either way.
-            let d2 = (xn - r[q]).norm2();
-            if d2 > s.max_drift2_m2 {
-                s.max_drift2_m2 = d2;
-            }
-        }
-        // One sum over the chunk tests every value: an infinity or a NaN makes it non-finite
-        // (so could an overflow of finite values, which the search below then clears). No
-        // test per particle: per-value `is_finite` tests were a quarter of the kick's
-        // instructions, and a test per particle cost ≈ 3 % of a step.
-        let nv = xn + vk;
-        probe += (nv.x + nv.y) + wk;
+        q = end;
     }
+    finish_chunk(first, (x, v, w), s, probe)
+}
+
+/// The explicit kick of one particle: its velocity and spin after it.
+#[inline(always)]
+fn explicit_kick((v, w): (Vec2, f64), (f, torque): (Vec2, f64), (inv_m, inv_i): (f64, f64), k: &Kick) -> (Vec2, f64) {
+    let wk = if k.rotation { w + torque * inv_i * k.kick_s } else { w };
+    (v + (f * inv_m + k.gravity) * k.kick_s, wk)
+}
+
+/// One particle after its kick to velocity `vk` and spin `wk`: clears its force (if asked),
+/// drifts it, and adds it to the step's sums.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn finish(
+    (x, v, w): (&mut Vec2, &mut Vec2, &mut f64),
+    (force, torque): (&mut Vec2, &mut f64),
+    (m, inv_i): (f64, f64),
+    (vk, wk): (Vec2, f64),
+    verlet_ref: Option<Vec2>,
+    k: &Kick,
+    s: &mut StepSummary,
+    probe: &mut f64,
+) {
+    if k.clear_forces {
+        *force = Vec2::ZERO;
+        *torque = 0.0;
+    }
+    let step = vk * k.dt_s;
+    // The new position stays in a register for the sums and the test below.
+    let xn = *x + step;
+    *v = vk;
+    *x = xn;
+    let mut ke = 0.5 * m * vk.norm2();
+    if k.rotation {
+        *w = wk;
+        ke += 0.5 * wk * wk / inv_i;
+    }
+    s.kinetic_j += ke;
+    s.gravity_work_j += m * k.gravity.dot(step);
+    let step2 = step.norm2();
+    if step2 > s.max_step2_m2 {
+        s.max_step2_m2 = step2;
+    }
+    if let Some(r) = verlet_ref {
+        // A compare, not `f64::max` (whose NaN handling took five instructions): a NaN
+        // drift is caught below either way.
+        let d2 = (xn - r).norm2();
+        if d2 > s.max_drift2_m2 {
+            s.max_drift2_m2 = d2;
+        }
+    }
+    // One sum over the chunk tests every value: an infinity or a NaN makes it non-finite
+    // (so could an overflow of finite values, which the search below then clears). No
+    // test per particle: per-value `is_finite` tests were a quarter of the kick's
+    // instructions, and a test per particle cost ≈ 3 % of a step.
+    let nv = xn + vk;
+    *probe += (nv.x + nv.y) + wk;
+}
+
+/// The chunk's sums, with the first non-finite particle if its probe says there is one.
+#[inline(always)]
+fn finish_chunk(first: usize, (x, v, w): (&[Vec2], &[Vec2], &[f64]), mut s: StepSummary, probe: f64) -> StepSummary {
     if !probe.is_finite() {
         s.non_finite =
-            (0..len).find(|&q| !(x[q].is_finite() && v[q].is_finite() && w[q].is_finite())).map(|q| first + q);
+            (0..x.len()).find(|&q| !(x[q].is_finite() && v[q].is_finite() && w[q].is_finite())).map(|q| first + q);
     }
     s
 }
@@ -495,16 +683,15 @@ mod tests {
             kick_s: 1e-6,
             dt_s: 1e-6,
             rotation: true,
-            damping: None,
             verlet_ref: None,
             clear_forces: false,
         };
-        assert_eq!(leapfrog(&mut p, &kick).non_finite, None);
+        assert_eq!(leapfrog(&mut p, &kick, None).non_finite, None);
         // In the second chunk: a NaN torque and, later, an infinite force.
         let (a, b) = (CHUNK + 7, CHUNK + 9);
         p.torque[a] = f64::NAN;
         p.force[b] = Vec2::new(f64::INFINITY, 0.0);
-        assert_eq!(leapfrog(&mut p, &kick).non_finite, Some(a));
+        assert_eq!(leapfrog(&mut p, &kick, None).non_finite, Some(a));
         // Huge but finite values whose sum overflows are not reported.
         let mut q = Particles::default();
         for k in 0..4 {
@@ -514,7 +701,7 @@ mod tests {
             );
         }
         let still = Kick { dt_s: 0.0, kick_s: 0.0, ..kick };
-        assert_eq!(leapfrog(&mut q, &still).non_finite, None);
+        assert_eq!(leapfrog(&mut q, &still, None).non_finite, None);
     }
 
     #[test]
@@ -532,12 +719,11 @@ mod tests {
             kick_s: 1e-4,
             dt_s: 1e-4,
             rotation: true,
-            damping: None,
             verlet_ref: None,
             clear_forces: true,
         };
-        let cleared = leapfrog(&mut p, &kick);
-        let kept = leapfrog(&mut q, &Kick { clear_forces: false, ..kick });
+        let cleared = leapfrog(&mut p, &kick, None);
+        let kept = leapfrog(&mut q, &Kick { clear_forces: false, ..kick }, None);
         // The same motion and sums, to the bit; only the loads differ.
         assert_eq!((p.x.clone(), p.v.clone(), p.omega.clone()), (q.x.clone(), q.v.clone(), q.omega.clone()));
         assert_eq!(cleared.kinetic_j.to_bits(), kept.kinetic_j.to_bits());

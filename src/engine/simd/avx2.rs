@@ -8,12 +8,12 @@ use super::Wide;
 
 /// The AVX2 token: made only where the processor has AVX2.
 #[derive(Clone, Copy, Debug)]
-pub(super) struct Avx2(());
+pub(crate) struct Avx2(());
 
 impl Avx2 {
     /// # Safety
     /// The processor has AVX2.
-    pub(super) unsafe fn new_unchecked() -> Avx2 {
+    pub(crate) unsafe fn new_unchecked() -> Avx2 {
         Avx2(())
     }
 }
