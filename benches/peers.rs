@@ -5,10 +5,11 @@
 //! forms alternated round by round on copies of one settled bed, medians over the rounds.
 //!
 //! `RAYON_NUM_THREADS=1 cargo bench --bench peers -- [--sizes 2000,20000] [--steps 4000]
-//! [--rounds 3] [--dashpot explicit|semi_implicit|both] [--forms scalar,avx2]`
+//! [--rounds 3] [--dashpot explicit|semi_implicit|both] [--forms scalar,avx2] [--settle 3000]`
 //! (the defaults; `--forms` takes the names `CRUSHDEM_SIMD` takes, the default every form this
-//! processor runs). The bench binary run by itself with `--steps 200 --rounds 1` is the short
-//! run a profiler (`valgrind --tool=callgrind`) takes.
+//! processor runs; `--settle`: the steps under gravity before timing). The bench binary run by
+//! itself with `--settle 300 --steps 100 --rounds 1` is the short run a profiler takes
+//! (`valgrind --tool=callgrind --toggle-collect=peers::timed`).
 
 mod common;
 
@@ -16,6 +17,17 @@ use std::time::Instant;
 
 use crushdem::engine::integrate::Dashpot;
 use crushdem::engine::simd::{self, Path};
+
+/// Seconds `steps` steps take (a function of its own: a profiler collects in it alone, e.g.
+/// `valgrind --tool=callgrind --toggle-collect=peers::timed`).
+#[inline(never)]
+fn timed(w: &mut crushdem::engine::world::World, steps: u64) -> f64 {
+    let t = Instant::now();
+    for _ in 0..steps {
+        crushdem::engine::stepper::step(w).expect("step");
+    }
+    t.elapsed().as_secs_f64()
+}
 
 fn arg(args: &[String], name: &str) -> Option<String> {
     args.iter().position(|a| a == name).and_then(|k| args.get(k + 1)).cloned()
@@ -31,6 +43,7 @@ fn main() {
         .collect();
     let steps: u64 = arg(&args, "--steps").map_or(4000, |s| s.parse().expect("--steps: a number"));
     let rounds: usize = arg(&args, "--rounds").map_or(3, |s| s.parse().expect("--rounds: a number")).max(1);
+    let settle: u64 = arg(&args, "--settle").map_or(3000, |s| s.parse().expect("--settle: a number"));
     let dashpots = match arg(&args, "--dashpot").as_deref() {
         None | Some("both") => vec![Dashpot::Explicit, Dashpot::SemiImplicit],
         Some("explicit") => vec![Dashpot::Explicit],
@@ -50,7 +63,7 @@ fn main() {
     println!("{}", common::machine());
     println!("{steps} steps, {rounds} rounds, {} threads", rayon::current_num_threads());
     for &n in &sizes {
-        let settled = common::peers(n, 3000);
+        let settled = common::peers(n, settle);
         let active = settled.contacts.record.iter().filter(|r| r.active).count();
         println!(
             "\n{n} discs: {} candidate pairs, {active} contacts ({:.2} per disc), Δt {:.1e} s",
@@ -67,11 +80,7 @@ fn main() {
                     w.time_step.dashpot = dashpot;
                     // One warm-up step, then the timed steps.
                     crushdem::engine::stepper::step(&mut w).expect("step");
-                    let t = Instant::now();
-                    for _ in 0..steps {
-                        crushdem::engine::stepper::step(&mut w).expect("step");
-                    }
-                    rates[k].push(n as f64 * steps as f64 / t.elapsed().as_secs_f64());
+                    rates[k].push(n as f64 * steps as f64 / timed(&mut w, steps));
                 }
             }
             let medians: Vec<f64> = rates.iter().map(|r| common::median(r.clone())).collect();
