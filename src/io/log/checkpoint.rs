@@ -76,28 +76,60 @@ pub struct CheckpointRef<'a> {
 pub fn write(dir: &Path, ck: &CheckpointRef, keep: usize) -> Result<PathBuf, CheckpointError> {
     std::fs::create_dir_all(dir).map_err(io(dir))?;
     let path = dir.join(format!("step_{:012}.ckpt", ck.world.step));
-    let tmp = dir.join(format!(".step_{:012}.ckpt.tmp", ck.world.step));
-    let invalid = |reason: String| CheckpointError::Invalid { path: path.clone(), reason };
-    let raw = bincode::serialize(ck).map_err(|e| invalid(e.to_string()))?;
-    let mut bytes = MAGIC.to_vec();
-    bytes.extend(zstd::bulk::compress(&raw, 1).map_err(io(&path))?);
-    let crc = crc32fast::hash(&bytes);
-    bytes.extend(crc.to_le_bytes());
-    {
-        let mut f = std::fs::File::create(&tmp).map_err(io(&tmp))?;
-        f.write_all(&bytes).map_err(io(&tmp))?;
-        f.sync_all().map_err(io(&tmp))?;
-    }
-    std::fs::rename(&tmp, &path).map_err(io(&path))?;
-    if let Ok(d) = std::fs::File::open(dir) {
-        let _ = d.sync_all();
-    }
+    let bytes = seal(MAGIC, ck).map_err(|reason| CheckpointError::Invalid { path: path.clone(), reason })?;
+    write_atomic(&path, &bytes)?;
     let mut all = list(dir)?;
     while all.len() > keep.max(1) {
         let old = all.remove(0);
         std::fs::remove_file(&old).map_err(io(&old))?;
     }
     Ok(path)
+}
+
+/// The framing of checkpoints and state files: `magic`, then bincode of `value` compressed
+/// with zstd, then a CRC-32 of what precedes it.
+pub(crate) fn seal<T: Serialize + ?Sized>(magic: &[u8; 16], value: &T) -> Result<Vec<u8>, String> {
+    let raw = bincode::serialize(value).map_err(|e| e.to_string())?;
+    let mut bytes = magic.to_vec();
+    bytes.extend(zstd::bulk::compress(&raw, 1).map_err(|e| e.to_string())?);
+    let crc = crc32fast::hash(&bytes);
+    bytes.extend(crc.to_le_bytes());
+    Ok(bytes)
+}
+
+/// `seal`'s value back, after checking the magic (`what` names the kind of file) and the CRC.
+pub(crate) fn unseal<T: serde::de::DeserializeOwned>(bytes: &[u8], magic: &[u8; 16], what: &str) -> Result<T, String> {
+    if bytes.len() < magic.len() + 4 || &bytes[..magic.len()] != magic {
+        return Err(format!("not a {what}"));
+    }
+    let (body, crc) = bytes.split_at(bytes.len() - 4);
+    if crc32fast::hash(body).to_le_bytes() != crc {
+        return Err("damaged (checksum mismatch)".into());
+    }
+    // Streamed, so memory follows the file's real size (a bulk decompression reserves its
+    // whole cap up front); the cap stops a damaged stream from growing without end.
+    let mut raw = Vec::new();
+    let decoder = zstd::stream::read::Decoder::new(&body[magic.len()..]).map_err(|e| e.to_string())?;
+    std::io::Read::read_to_end(&mut std::io::Read::take(decoder, MAX_UNCOMPRESSED_BYTES), &mut raw)
+        .map_err(|e| e.to_string())?;
+    bincode::deserialize(&raw).map_err(|e| e.to_string())
+}
+
+/// Writes `bytes` to `path` through a temporary name, synced and renamed, so that the file is
+/// whole or absent.
+pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), CheckpointError> {
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let tmp = path.with_file_name(format!(".{name}.tmp"));
+    {
+        let mut f = std::fs::File::create(&tmp).map_err(io(&tmp))?;
+        f.write_all(bytes).map_err(io(&tmp))?;
+        f.sync_all().map_err(io(&tmp))?;
+    }
+    std::fs::rename(&tmp, path).map_err(io(path))?;
+    if let Some(d) = path.parent().and_then(|d| std::fs::File::open(d).ok()) {
+        let _ = d.sync_all();
+    }
+    Ok(())
 }
 
 /// The checkpoint files of `dir`, oldest first.
@@ -120,23 +152,10 @@ pub fn list(dir: &Path) -> Result<Vec<PathBuf>, CheckpointError> {
 /// Reads one checkpoint, checking its magic, CRC and format.
 pub fn read(path: &Path) -> Result<Checkpoint, CheckpointError> {
     let bytes = std::fs::read(path).map_err(io(path))?;
-    let invalid = |reason: &str| CheckpointError::Invalid { path: path.to_path_buf(), reason: reason.to_string() };
-    if bytes.len() < MAGIC.len() + 4 || &bytes[..MAGIC.len()] != MAGIC {
-        return Err(invalid("not a crushdem checkpoint"));
-    }
-    let (body, crc) = bytes.split_at(bytes.len() - 4);
-    if crc32fast::hash(body).to_le_bytes() != crc {
-        return Err(invalid("damaged (checksum mismatch)"));
-    }
-    // Streamed, so memory follows the checkpoint's real size (a bulk decompression reserves its
-    // whole cap up front); the cap stops a damaged stream from growing without end.
-    let mut raw = Vec::new();
-    let decoder = zstd::stream::read::Decoder::new(&body[MAGIC.len()..]).map_err(|e| invalid(&e.to_string()))?;
-    std::io::Read::read_to_end(&mut std::io::Read::take(decoder, MAX_UNCOMPRESSED_BYTES), &mut raw)
-        .map_err(|e| invalid(&e.to_string()))?;
-    let ck: Checkpoint = bincode::deserialize(&raw).map_err(|e| invalid(&e.to_string()))?;
+    let invalid = |reason: String| CheckpointError::Invalid { path: path.to_path_buf(), reason };
+    let ck: Checkpoint = unseal(&bytes, MAGIC, "crushdem checkpoint").map_err(invalid)?;
     if ck.format != CHECKPOINT_FORMAT {
-        return Err(invalid(&format!("format {} (this build reads {CHECKPOINT_FORMAT})", ck.format)));
+        return Err(invalid(format!("format {} (this build reads {CHECKPOINT_FORMAT})", ck.format)));
     }
     Ok(ck)
 }
