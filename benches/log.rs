@@ -29,6 +29,7 @@ fn info() -> RunInfo {
         seed: 0,
         threads: 0,
         specimen_source: None,
+        state_source: None,
     }
 }
 

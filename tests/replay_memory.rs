@@ -45,6 +45,7 @@ fn replay_memory_is_bounded_by_a_frame_not_the_log() {
         seed: 0,
         threads: 1,
         specimen_source: None,
+        state_source: None,
     };
     let backends: Vec<Box<dyn Backend>> = vec![Box::new(McapLog::create(&dir.join("run.mcap"), &settings).unwrap())];
     let mut log = Logger::new(backends, settings, info);

@@ -21,12 +21,13 @@ fn good_scenes_load_and_run() {
     let good = files("tests/scenes/good");
     assert!(good.len() >= 3);
     for path in good.iter().chain(files("examples").iter()) {
-        // A scene that starts from a specimen an earlier run saves (`runs/…/specimen.parquet`) is
-        // loaded against a prepared specimen in tests/shear.rs; here only when that file exists.
+        // A scene that starts from a specimen or state an earlier run saves (`runs/…`) is loaded
+        // against one in tests/shear.rs and tests/state.rs; here only when that file exists.
         let text = std::fs::read_to_string(path).unwrap();
         let table: toml::Table = toml::from_str(&text).unwrap();
-        let specimen = table.get("particles").and_then(|p| p.get("specimen")).and_then(|s| s.as_str());
-        if specimen.is_some_and(|s| !path.parent().unwrap().join(s).exists()) {
+        let particles = table.get("particles");
+        let saved = ["specimen", "state"].map(|k| particles.and_then(|p| p.get(k)).and_then(|s| s.as_str()));
+        if saved.iter().flatten().any(|s| !path.parent().unwrap().join(s).exists()) {
             continue;
         }
         let mut scene = Scene::from_file(path, &[]).unwrap_or_else(|e| panic!("{}: {e}", path.display()));

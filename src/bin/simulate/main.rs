@@ -151,9 +151,13 @@ fn start_workers(threads: Option<usize>) -> Result<()> {
     Ok(())
 }
 
-/// Checkpoints every `output.checkpoint_interval_steps`, if the scene asks for them.
+/// Checkpoints every `output.checkpoint_interval_steps`, and the state at every stage's end
+/// (`output.states`, into `RUN_DIR/states/`), if the scene asks for them.
 fn plan_checkpoints(setup: &mut Setup) {
     let scene = &setup.scene;
+    if scene.output.save_states {
+        setup.logger.states_into(setup.run_dir.join("states"));
+    }
     if let Some(n) = scene.output.checkpoint_interval_steps {
         setup.logger.checkpoint_into(crushdem::io::log::logger::CheckpointPlan {
             dir: crushdem::io::log::checkpoint::dir_of(&setup.run_dir),

@@ -215,6 +215,7 @@ pub fn resume(run_dir: &Path, lock: RunLock) -> Result<Setup> {
         seed: ck.seed,
         threads: rayon::current_num_threads() as u32,
         specimen_source: None,
+        state_source: None,
     };
     let (run_id, scene_sha) = (info.run_id(), info.scene_sha256());
     let next = run_dir.join(RESUMING);

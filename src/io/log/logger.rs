@@ -53,6 +53,8 @@ pub struct Logger {
     /// The simple-shear apparatus whose measurements the macro series carries (none: those
     /// columns are null).
     shear_box: Option<ShearBox>,
+    /// Where the state at each stage's end goes (`output.states`), if anywhere.
+    states_dir: Option<std::path::PathBuf>,
 }
 
 /// What the logger must remember across a resume (everything that decides what it writes next).
@@ -92,7 +94,13 @@ impl Logger {
             stats: LogStats::default(),
             checkpoints: None,
             shear_box: None,
+            states_dir: None,
         }
+    }
+
+    /// Saves the state at every stage's end into `dir` (`state_file::stage_file_name`).
+    pub fn states_into(&mut self, dir: std::path::PathBuf) {
+        self.states_dir = Some(dir);
     }
 
     /// The macro series carries the measurements of this simple-shear apparatus.
@@ -274,7 +282,19 @@ impl EventSink for Logger {
     fn stage_ended(&mut self, w: &World, index: usize, stage: &Stage, outcome: &StageOutcome) -> SinkResult {
         self.write_all_now(w, true)?;
         self.stage_record(w, index, &stage.name, Some(outcome))?;
-        self.flush(w.step)
+        self.flush(w.step)?;
+        if let Some(dir) = &self.states_dir {
+            let provenance = crate::io::state_file::Provenance {
+                run_id: self.info.run_id(),
+                scene_name: self.info.scene_name.clone(),
+                stage: Some((index as u32, stage.name.clone())),
+                step: w.step,
+                time_s: w.time_s,
+            };
+            let path = dir.join(crate::io::state_file::stage_file_name(index, &stage.name));
+            crate::io::state_file::write(&path, w, self.shear_box.as_ref(), &provenance).map_err(err)?;
+        }
+        Ok(())
     }
 
     fn breakage(&mut self, w: &World, event: &BreakageEvent) -> SinkResult {

@@ -30,6 +30,8 @@ pub struct RunInfo {
     pub threads: u32,
     /// The specimen file the scene starts from, if any.
     pub specimen_source: Option<crate::io::scene::SpecimenSource>,
+    /// The state file the scene starts from, if any (provenance: `io::state_file::Provenance`).
+    pub state_source: Option<crate::io::scene::SpecimenSource>,
 }
 
 /// Source revision baked in at build time (see build.rs), or `unknown`.
@@ -57,6 +59,7 @@ impl RunInfo {
             seed: scene.seed,
             threads: rayon::current_num_threads() as u32,
             specimen_source: scene.source_specimen.clone(),
+            state_source: scene.source_state.clone(),
         }
     }
 
@@ -135,6 +138,10 @@ impl RunInfo {
         if let Some(s) = &self.specimen_source {
             let provenance: serde_json::Value = serde_json::from_str(&s.provenance).unwrap_or_default();
             put("specimen_source", json!({ "path": s.path, "sha256": s.sha256, "provenance": provenance }).to_string());
+        }
+        if let Some(s) = &self.state_source {
+            let provenance: serde_json::Value = serde_json::from_str(&s.provenance).unwrap_or_default();
+            put("state_source", json!({ "path": s.path, "sha256": s.sha256, "provenance": provenance }).to_string());
         }
         m
     }

@@ -26,6 +26,7 @@ mod raw;
 mod shear;
 mod specimen;
 mod stages;
+mod state;
 mod walls;
 
 use raw::RawScene;
@@ -63,6 +64,8 @@ pub struct OutputSettings {
     pub log: LogSettings,
     /// Save the prepared specimen (`specimen.parquet`) when the scene prepares one.
     pub save_specimen: bool,
+    /// Save the state at every stage's end (`RUN_DIR/states/`, `io::state_file`).
+    pub save_states: bool,
     /// Write a checkpoint every this many steps (`simulate --resume` continues from the newest).
     pub checkpoint_interval_steps: Option<u64>,
     /// How many checkpoints to keep.
@@ -102,6 +105,8 @@ pub struct Scene {
     pub output: OutputSettings,
     pub specimen: Option<SpecimenPlan>,
     pub source_specimen: Option<SpecimenSource>,
+    /// The state file the scene starts from (`particles.state`; its provenance as JSON).
+    pub source_state: Option<SpecimenSource>,
     /// The simple-shear apparatus this scene builds: what it was asked for, and where its wall
     /// groups are in `world.walls` (what its measurements read).
     pub shear: Option<crate::lab::shear::ShearBoxSpec>,
@@ -226,6 +231,13 @@ fn build(raw: RawScene, file: &str, base_dir: Option<&Path>, toml_text: String) 
             &format!("{FORMAT_VERSION} (the version this build reads)"),
         ));
     }
+    if let Some(f) = &raw.particles.state {
+        let materials = match raw.materials.is_empty() {
+            true => None,
+            false => Some(materials::materials(&c, &raw.materials, raw.contact.allow_tension)?),
+        };
+        return from_state(&c, &raw, state::load(&c, &raw, f, base_dir)?, materials, toml_text);
+    }
     let materials = materials::materials(&c, &raw.materials, raw.contact.allow_tension)?;
     let names = materials::names(&c, &raw.materials, &raw.particles)?;
     let mut placed = particles::given(&c, &raw.particles, raw.seed, base_dir, &names)?;
@@ -254,7 +266,7 @@ fn build(raw: RawScene, file: &str, base_dir: Option<&Path>, toml_text: String) 
     if raw.stages.is_empty() && specimen.is_none() && shear.is_none() {
         return Err(c.invalid("stages", "[]", "at least one [[stages]] table"));
     }
-    stages.extend(stages::stages(&c, &raw.stages, &walls, &raw.walls)?);
+    stages.extend(stages::stages(&c, &raw.stages, &walls)?);
 
     let min_radius = placed.particles.iter().map(|p| p.radius_m).fold(f64::INFINITY, f64::min);
     let skin = numerics::verlet_skin(&c, raw.contact.verlet_skin_m, min_radius)?;
@@ -264,13 +276,7 @@ fn build(raw: RawScene, file: &str, base_dir: Option<&Path>, toml_text: String) 
     checks::initial_overlaps(&c, &placed.particles, &walls, guard.max_overlap_ratio, &placed.sources)?;
 
     let mut world = World::new(materials, skin);
-    world.breakage = raw.breakage.as_ref().map(|b| breakage::settings(&c, b, raw.seed)).transpose()?;
-    world.gravity_m_s2 = match raw.gravity_m_s2 {
-        Some(g) => c.vec("gravity_m_s2", g)?,
-        None => Vec2::ZERO,
-    };
-    world.time_step = time_step;
-    world.guard = guard;
+    settings(&c, &raw, &mut world, time_step, guard)?;
     let (shear, mut shear_box) = shear.unzip();
     world.walls = walls;
     // In order: each takes the next id, or keeps its own.
@@ -280,23 +286,97 @@ fn build(raw: RawScene, file: &str, base_dir: Option<&Path>, toml_text: String) 
     if let Some(sb) = shear_box.as_mut() {
         shear::set_initial_breakage_potential(sb, &world.particles);
     }
-    world
-        .refresh_time_step()
-        .map_err(|e| c.invalid("time_step.fixed_dt_s", raw.time_step.fixed_dt_s.unwrap_or(0.0), &e.to_string()))?;
+    refresh_time_step(&c, &raw, &mut world)?;
 
     Ok(Scene {
         file: file.to_string(),
         toml: toml_text,
-        name: raw.name.unwrap_or_else(|| {
-            Path::new(file).file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default()
-        }),
+        name: scene_name(&raw, file),
         seed: raw.seed,
         world,
         stages,
         output: output::settings(&c, &raw.output, specimen.is_some())?,
         specimen,
         source_specimen: placed.source_specimen,
+        source_state: None,
         shear,
         shear_box,
     })
+}
+
+/// The scene's own settings of the world: breakage, gravity, numerics.
+fn settings(
+    c: &Ctx,
+    raw: &RawScene,
+    world: &mut World,
+    time_step: crate::engine::world::TimeStepPolicy,
+    guard: crate::engine::world::GuardSettings,
+) -> Result<(), SceneError> {
+    world.breakage = raw.breakage.as_ref().map(|b| breakage::settings(c, b, raw.seed)).transpose()?;
+    world.gravity_m_s2 = match raw.gravity_m_s2 {
+        Some(g) => c.vec("gravity_m_s2", g)?,
+        None => Vec2::ZERO,
+    };
+    world.time_step = time_step;
+    world.guard = guard;
+    Ok(())
+}
+
+fn refresh_time_step(c: &Ctx, raw: &RawScene, world: &mut World) -> Result<(), SceneError> {
+    world
+        .refresh_time_step()
+        .map_err(|e| c.invalid("time_step.fixed_dt_s", raw.time_step.fixed_dt_s.unwrap_or(0.0), &e.to_string()))
+}
+
+/// A scene that starts from a state (`particles.state`, module `state`): the state's world
+/// with the scene's materials and settings, and the scene's stages over the state's walls.
+fn from_state(
+    c: &Ctx,
+    raw: &RawScene,
+    from: state::FromState,
+    materials: Option<Vec<crate::engine::world::Material>>,
+    toml_text: String,
+) -> Result<Scene, SceneError> {
+    let state::FromState { mut world, shear_box, source } = from;
+    if raw.stages.is_empty() {
+        return Err(c.invalid("stages", "[]", "at least one [[stages]] table"));
+    }
+    let stages = stages::stages(c, &raw.stages, &world.walls)?;
+    if let Some(m) = materials {
+        state::take_materials(c, &mut world, m)?;
+    }
+    let time_step = numerics::time_step(c, &raw.time_step)?;
+    let guard = numerics::guard(c, &raw.guard)?;
+    settings(c, raw, &mut world, time_step, guard)?;
+    // The skin the state's neighbour list was built with, unless the scene names another
+    // (then the list is rebuilt before the first step).
+    if let Some(s) = raw.contact.verlet_skin_m {
+        let skin = c.positive("contact.verlet_skin_m", s)?;
+        if skin != world.verlet.skin_m {
+            world.verlet.skin_m = skin;
+            world.verlet.invalidate();
+            world.forces_current = false;
+        }
+    }
+    refresh_time_step(c, raw, &mut world)?;
+    Ok(Scene {
+        file: c.file.to_string(),
+        toml: toml_text,
+        name: scene_name(raw, c.file),
+        seed: raw.seed,
+        world,
+        stages,
+        output: output::settings(c, &raw.output, false)?,
+        specimen: None,
+        source_specimen: None,
+        source_state: Some(source),
+        shear: None,
+        shear_box,
+    })
+}
+
+fn scene_name(raw: &RawScene, file: &str) -> String {
+    raw.name
+        .clone()
+        .unwrap_or_else(|| Path::new(file).file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default())
 }

@@ -1,4 +1,4 @@
-//! `[output]`: what the log writes and how often, checkpoints, and the saved specimen.
+//! `[output]`: what the log writes and how often, checkpoints, the saved specimen and states.
 
 use super::raw::{RawChannel, RawOutput};
 use super::{Ctx, OutputSettings, SceneError};
@@ -38,6 +38,7 @@ pub(super) fn settings(c: &Ctx, o: &RawOutput, prepares_specimen: bool) -> Resul
             flush_interval_steps: positive("output.flush_interval_steps", o.flush_interval_steps, 10_000)?,
         },
         save_specimen: o.specimen.unwrap_or(prepares_specimen),
+        save_states: o.states.unwrap_or(false),
         checkpoint_interval_steps: match o.checkpoint_interval_steps {
             None => None,
             Some(n) => Some(positive("output.checkpoint_interval_steps", Some(n), 1)?),

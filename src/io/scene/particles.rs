@@ -79,7 +79,7 @@ pub(super) fn given(
 }
 
 /// A file named in the scene: relative to the scene's folder, if it has one.
-fn resolve(base_dir: Option<&Path>, f: &str) -> PathBuf {
+pub(super) fn resolve(base_dir: Option<&Path>, f: &str) -> PathBuf {
     match base_dir {
         Some(d) if Path::new(f).is_relative() => d.join(f),
         _ => PathBuf::from(f),

@@ -18,6 +18,8 @@ pub(super) struct RawScene {
     pub(super) seed: u64,
     #[serde(default)]
     pub(super) gravity_m_s2: Option<[f64; 2]>,
+    /// Required, except with `particles.state` (whose materials then carry over).
+    #[serde(default)]
     pub(super) materials: BTreeMap<String, RawMaterial>,
     #[serde(default)]
     pub(super) contact: RawContact,
@@ -141,6 +143,8 @@ pub(super) struct RawParticles {
     pub(super) lattice: Vec<RawLattice>,
     /// A specimen file saved by an earlier run (`specimen.parquet`).
     pub(super) specimen: Option<String>,
+    /// A state file saved by an earlier run (`states/stage_….state`): the whole world.
+    pub(super) state: Option<String>,
 }
 
 #[derive(Deserialize, Debug, Clone)]
@@ -287,6 +291,7 @@ pub(super) struct RawOutput {
     pub(super) checkpoints_kept: Option<u64>,
     pub(super) breakage: Option<bool>,
     pub(super) specimen: Option<bool>,
+    pub(super) states: Option<bool>,
 }
 
 #[derive(Deserialize, Debug)]

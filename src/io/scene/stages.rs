@@ -1,30 +1,17 @@
 //! `[[stages]]`: the scene's own stages, each with its actions and stop criteria.
 
-use std::collections::BTreeMap;
-
-use super::raw::{RawStage, RawStopWhen, RawWallGroup};
+use super::raw::{RawStage, RawStopWhen};
 use super::{walls::motion, Ctx, SceneError};
 use crate::engine::boundary::Walls;
 use crate::engine::stage::{Stage, StageActions, StopWhen};
 
-/// Every `[[stages]]` table in order; `walls` are the scene's groups (its own, `raw_walls`, and
-/// an apparatus's), which a stage's `wall_motion` names.
-pub(super) fn stages(
-    c: &Ctx,
-    raw: &[RawStage],
-    walls: &Walls,
-    raw_walls: &BTreeMap<String, RawWallGroup>,
-) -> Result<Vec<Stage>, SceneError> {
-    raw.iter().enumerate().map(|(i, s)| stage(c, i, s, walls, raw_walls)).collect()
+/// Every `[[stages]]` table in order; `walls` are the scene's groups (its own and an
+/// apparatus's, or a state's), which a stage's `wall_motion` names.
+pub(super) fn stages(c: &Ctx, raw: &[RawStage], walls: &Walls) -> Result<Vec<Stage>, SceneError> {
+    raw.iter().enumerate().map(|(i, s)| stage(c, i, s, walls)).collect()
 }
 
-fn stage(
-    c: &Ctx,
-    i: usize,
-    s: &RawStage,
-    walls: &Walls,
-    raw_walls: &BTreeMap<String, RawWallGroup>,
-) -> Result<Stage, SceneError> {
+fn stage(c: &Ctx, i: usize, s: &RawStage, walls: &Walls) -> Result<Stage, SceneError> {
     let k = |f: &str| format!("stages[{i}].{f}");
     if s.max_steps.is_none() && s.max_time_s.is_none() {
         return Err(c.invalid(&k("max_time_s"), "(missing)", "max_time_s or max_steps, so the stage ends"));
@@ -39,7 +26,7 @@ fn stage(
             c.invalid(
                 &key,
                 format!("\"{g}\""),
-                &format!("a wall group, one of {:?}", raw_walls.keys().collect::<Vec<_>>()),
+                &format!("a wall group, one of {:?}", walls.groups.iter().map(|g| &g.name).collect::<Vec<_>>()),
             )
         })?;
         let length: f64 =
