@@ -24,7 +24,7 @@ assert provenance["stage"][1] == "shear", provenance
 macro = pl.read_parquet(run / "analysis" / "macro.parquet")
 first, last = macro.row(0, named=True), macro.row(-1, named=True)
 # The counters go on from the state's instant, and the first row is that instant.
-assert first["step"] == provenance["step"] and first["time_s"] == provenance["time_s"], (first, provenance)
+assert first["step"] == provenance["step"] and first["sim_time_s"] == provenance["time_s"], (first, provenance)
 # The shear box came with the state: γ is measured, and stays where the shear left it.
 assert macro["shear_strain"].null_count() == 0
 assert abs(last["shear_strain"] - first["shear_strain"]) < 1e-3, (first["shear_strain"], last["shear_strain"])
