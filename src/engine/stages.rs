@@ -227,6 +227,16 @@ pub fn run(w: &mut World, stages: &[Stage], sink: &mut dyn EventSink) -> Result<
     run_from(w, stages, sink, None)
 }
 
+/// What `run` does before its first stage: Δt and the forces at the start, the ledger's initial
+/// energies (at step 0), and the sink told. A caller that runs stages one at a time
+/// (`run_stage`) starts with this and ends with `EventSink::run_ended`.
+pub fn start_run(w: &mut World, first: Option<&Stage>, sink: &mut dyn EventSink) -> Result<(), EngineError> {
+    w.refresh_time_step()?;
+    ensure_forces(w)?;
+    start_ledger(w);
+    sink.run_started(w, first).map_err(|e| EngineError::Sink { step: w.step, message: e.to_string() })
+}
+
 /// `run`, or (`resume`) its continuation from a checkpoint's world and cursor: bit for bit what
 /// the uninterrupted run would have done from there. Outcomes are those of the stages run here.
 pub fn run_from(
@@ -237,11 +247,7 @@ pub fn run_from(
 ) -> Result<Vec<StageOutcome>, EngineError> {
     let result = (|| {
         if resume.is_none() {
-            w.refresh_time_step()?;
-            ensure_forces(w)?;
-            start_ledger(w);
-            sink.run_started(w, stages.first())
-                .map_err(|e| EngineError::Sink { step: w.step, message: e.to_string() })?;
+            start_run(w, stages.first(), sink)?;
         }
         let first = resume.map_or(0, |c| c.stage);
         if resume.is_some() && first >= stages.len() {
