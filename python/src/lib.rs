@@ -341,19 +341,7 @@ impl Simulation {
         let w = &self.scene.world;
         let report = crushdem::lab::specimen::report(w, &plan.spec, &plan.draw, plan.first_box_group);
         report.check(&plan.spec).map_err(RunError::new_err)?;
-        let provenance = serde_json::json!({
-            "run_id": self.info.run_id(),
-            "scene_name": self.scene.name,
-            "scene_file": self.scene.file,
-            "scene_sha256": self.info.scene_sha256(),
-            "seed": self.scene.seed,
-            "crate_version": env!("CARGO_PKG_VERSION"),
-            "git_revision": crushdem::io::log::git_revision(),
-            "step": w.step,
-            "sim_time_s": w.time_s,
-            "spec": plan.spec.describe(),
-            "report": report,
-        });
+        let provenance = crushdem::io::specimen_file::provenance(&self.info, w, &plan.spec, &report);
         crushdem::io::specimen_file::write(&path, w, &provenance).map_err(|e| RunError::new_err(e.to_string()))
     }
 

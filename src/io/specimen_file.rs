@@ -12,7 +12,7 @@ use parquet::arrow::ArrowWriter;
 use parquet::basic::{Compression, ZstdLevel};
 use parquet::file::metadata::KeyValue;
 use parquet::file::properties::WriterProperties;
-use serde_json::Value;
+use serde_json::{json, Value};
 use sha2::{Digest, Sha256};
 
 use crate::engine::math::Vec2;
@@ -158,4 +158,28 @@ fn read_unguarded(path: &Path) -> Result<LoadedSpecimen, String> {
         }
     }
     Ok(LoadedSpecimen { particles, sha256, provenance })
+}
+
+/// The provenance a saved specimen carries (`crushdem.specimen`): the run that prepared it, the
+/// instant, the specification and the report that passed its check. One recipe for `simulate`
+/// and the Python bindings.
+pub fn provenance(
+    run: &crate::io::log::RunInfo,
+    w: &World,
+    spec: &crate::lab::specimen::SpecimenSpec,
+    report: &crate::lab::specimen::SpecimenReport,
+) -> Value {
+    json!({
+        "run_id": run.run_id(),
+        "scene_name": run.scene_name,
+        "scene_file": run.scene_file,
+        "scene_sha256": run.scene_sha256(),
+        "seed": run.seed,
+        "crate_version": env!("CARGO_PKG_VERSION"),
+        "git_revision": crate::io::log::git_revision(),
+        "step": w.step,
+        "sim_time_s": w.time_s,
+        "spec": spec.describe(),
+        "report": report,
+    })
 }

@@ -271,19 +271,7 @@ fn save_specimen(setup: &Setup, capture: &SpecimenCapture) -> Result<bool> {
     }
     if scene.output.save_specimen {
         let path = run_dir.join(SPECIMEN_FILE);
-        let provenance = serde_json::json!({
-            "run_id": setup.run_id,
-            "scene_name": scene.name,
-            "scene_file": scene.file,
-            "scene_sha256": setup.scene_sha,
-            "seed": scene.seed,
-            "crate_version": env!("CARGO_PKG_VERSION"),
-            "git_revision": crushdem::io::log::git_revision(),
-            "step": world.step,
-            "sim_time_s": world.time_s,
-            "spec": spec.describe(),
-            "report": report,
-        });
+        let provenance = specimen_file::provenance(setup.logger.info(), world, spec, report);
         specimen_file::write(&path, world, &provenance).map_err(|e| anyhow::anyhow!(e))?;
         say(format!("specimen        {}", path.display()));
     }

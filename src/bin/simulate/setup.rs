@@ -16,8 +16,6 @@ pub struct Setup {
     pub run_dir: PathBuf,
     pub names: Vec<&'static str>,
     pub logger: Logger,
-    pub run_id: String,
-    pub scene_sha: String,
     pub scene_dir: Option<PathBuf>,
     pub resume: Option<crushdem::engine::stage::Cursor>,
     /// Held until the process ends.
@@ -95,7 +93,6 @@ pub fn fresh(args: &Args) -> Result<Setup> {
     }
 
     let info = RunInfo::of_scene(&scene, &overrides);
-    let (info_run_id, info_scene_sha) = (info.run_id(), info.scene_sha256());
     let log_settings = scene.output.log.clone();
     let sink_err = |e: crushdem::engine::sink::SinkError| anyhow::anyhow!("{e}");
     let mut backends: Vec<Box<dyn Backend>> = Vec::new();
@@ -111,17 +108,7 @@ pub fn fresh(args: &Args) -> Result<Setup> {
     let logger = Logger::new(backends, log_settings, info).with_shear_box(scene.shear_box.clone());
     let scene_dir =
         args.scene.as_ref().and_then(|p| p.canonicalize().ok()).and_then(|p| p.parent().map(Path::to_path_buf));
-    Ok(Setup {
-        scene,
-        run_dir,
-        names,
-        logger,
-        run_id: info_run_id,
-        scene_sha: info_scene_sha,
-        scene_dir,
-        resume: None,
-        _lock: lock,
-    })
+    Ok(Setup { scene, run_dir, names, logger, scene_dir, resume: None, _lock: lock })
 }
 
 /// Where a resume builds its log: `run.mcap` stays the only complete copy until this file,
@@ -217,7 +204,6 @@ pub fn resume(run_dir: &Path, lock: RunLock) -> Result<Setup> {
         specimen_source: None,
         state_source: None,
     };
-    let (run_id, scene_sha) = (info.run_id(), info.scene_sha256());
     let next = run_dir.join(RESUMING);
     let settings = scene.output.log.clone();
     let sink_err = |e: crushdem::engine::sink::SinkError| anyhow::anyhow!("{e}");
@@ -237,8 +223,6 @@ pub fn resume(run_dir: &Path, lock: RunLock) -> Result<Setup> {
         run_dir: run_dir.to_path_buf(),
         names: vec!["run.mcap"],
         logger,
-        run_id,
-        scene_sha,
         scene_dir: ck.scene_dir,
         resume: Some(ck.cursor),
         _lock: lock,

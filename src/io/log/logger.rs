@@ -98,6 +98,11 @@ impl Logger {
         }
     }
 
+    /// The run this logger logs.
+    pub fn info(&self) -> &RunInfo {
+        &self.info
+    }
+
     /// Saves the state at every stage's end into `dir` (`state_file::stage_file_name`).
     pub fn states_into(&mut self, dir: std::path::PathBuf) {
         self.states_dir = Some(dir);
