@@ -330,6 +330,33 @@ fn hdf5_and_mcap_replay_into_the_same_tables() {
 }
 
 #[test]
+fn every_fuzz_seed_is_read_or_refused_without_a_panic() {
+    // The fuzz target's corpus (`fuzz/seeds/`, the inputs `cargo +nightly fuzz run replay` kept
+    // for new coverage, the crashers it found among them), replayed as the target does: frames
+    // or an error from `open` and its entries, and from `inspect`, never a panic.
+    let dir = scratch("fuzz-seeds");
+    let seeds = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz/seeds");
+    let mut paths: Vec<_> = std::fs::read_dir(&seeds).unwrap().map(|e| e.unwrap().path()).collect();
+    paths.sort();
+    assert!(paths.len() > 100, "{} seeds in {}", paths.len(), seeds.display());
+    let (mut opened, mut inspected) = (0, 0);
+    for seed in &paths {
+        let log = dir.join("run.mcap");
+        std::fs::copy(seed, &log).unwrap();
+        let outcome = std::panic::catch_unwind(|| {
+            let opened = replay::open(&log).map(|reader| reader.take_while(|e| e.is_ok()).count()).is_ok();
+            (opened, replay::inspect(&log).is_ok())
+        });
+        let (o, i) = outcome.unwrap_or_else(|_| panic!("reading the seed {} panicked", seed.display()));
+        opened += o as usize;
+        inspected += i as usize;
+    }
+    // The corpus reaches both sides of the reader: logs it reads and logs it refuses.
+    assert!(opened > 0 && opened < paths.len(), "{opened} of {} seeds opened", paths.len());
+    assert!(inspected > 0, "no seed inspected");
+}
+
+#[test]
 fn a_lying_string_length_is_damage_not_a_huge_allocation() {
     // Found by the fuzz target: a metadata record whose name claims 4 GiB.
     let dir = scratch("lying-length");
