@@ -491,7 +491,7 @@ fn a_higher_consolidation_friction_leaves_a_looser_specimen_and_shearing_restore
 /// (counted): one and two threads give the same particles, bit for bit, through the breakages.
 #[test]
 fn a_crushing_shear_is_bit_identical_on_one_and_two_threads() {
-    let sets = ["specimen.box_m=[0.0, 0.0, 0.17, 0.17]".to_string()];
+    let sets = ["specimen.box_m=[0.0, 0.0, 0.21, 0.21]".to_string()];
     let prep = Scene::from_file(&examples().join("shear_small_specimen.toml"), &sets).unwrap();
     let mut w = prep.world.clone();
     run(&mut w, &prep.stages, &mut Quiet).unwrap();
@@ -514,7 +514,8 @@ fn a_crushing_shear_is_bit_identical_on_one_and_two_threads() {
             let mut rec = Recorder { every: 10, sb: scene.shear_box.clone(), ..Default::default() };
             run(&mut w, &scene.stages, &mut rec).unwrap();
             let split = crushdem::engine::team::split_runs() - before;
-            assert!(w.contacts.pair_count() > crushdem::engine::team::CHUNK, "{} pairs", w.contacts.pair_count());
+            // More discs than a chunk: the pair loop runs in segments on two threads.
+            assert!(w.particles.len() > crushdem::engine::team::CHUNK, "{} discs", w.particles.len());
             assert_eq!(split > 0, threads > 1, "{threads} threads: {split} runs split");
             assert!(rec.created > 0, "nothing broke");
             let p = &w.particles;

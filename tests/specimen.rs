@@ -165,17 +165,17 @@ fn radius_growth_reaches_e0_exactly_and_restores_the_friction() {
 
 #[test]
 fn preparation_is_bit_identical_on_one_and_two_threads() {
-    // A box large enough that the pairs span several chunks: on two threads the pair loop is
-    // split over the team (counted), so a parallel preparation is compared with a serial one.
+    // A box of more discs than a chunk: on two threads the pair loop is split over the team
+    // (counted), so a parallel preparation is compared with a serial one.
     let on = |threads: usize| {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         pool.install(|| {
             let before = crushdem::engine::team::split_runs();
-            let sets = ["specimen.box_m=[0.0, 0.0, 0.13, 0.13]".to_string()];
+            let sets = ["specimen.box_m=[0.0, 0.0, 0.18, 0.18]".to_string()];
             let mut scene = Scene::from_file(&fixture("specimen_small.toml"), &sets).unwrap();
             let (_, w) = prepare(&mut scene);
             let split = crushdem::engine::team::split_runs() - before;
-            assert!(w.contacts.pair_count() > crushdem::engine::team::CHUNK, "{} pairs", w.contacts.pair_count());
+            assert!(w.particles.len() > crushdem::engine::team::CHUNK, "{} discs", w.particles.len());
             assert_eq!(split > 0, threads > 1, "{threads} threads: {split} runs split");
             let p = &w.particles;
             (0..p.len())

@@ -292,6 +292,61 @@ impl Take for DampedSums<'_> {
     }
 }
 
+/// A segment task's `Take` (`PairPass::segment`): each pair's force, and under the semi-implicit
+/// update (`DAMP`) an active contact's dashpots (`DampedSums`'s terms), added into the sides the
+/// segment owns; a pair with a side it does not own also goes into the per-pair buffers, which
+/// that side's gather reads (`LateSums`). In a `WHOLE` chunk the segment owns every side; else
+/// each pair's bit of `interior` says whether it owns both (then no owner is looked up).
+struct SegmentSums<'s, const WHOLE: bool, const DAMP: bool> {
+    s: u32,
+    out: &'s SharedSums<'s>,
+    owner: &'s [u32],
+    interior: &'s [u64],
+    force: &'s mut [PairForce],
+    pdamp: &'s mut [PairDamping],
+    inv_m: &'s [f64],
+    inv_i: &'s [f64],
+}
+
+impl<const WHOLE: bool, const DAMP: bool> Take for SegmentSums<'_, WHOLE, DAMP> {
+    #[inline(always)]
+    fn take(&mut self, q: usize, a: usize, b: usize, pf: PairForce, pd: PairDamping, normal: Option<Vec2>) {
+        // SAFETY (every unchecked access): q < the chunk's length, that of `force` and `pdamp`,
+        // and q / 64 < interior's; a, b < n, the length of `owner`, `inv_m`, `inv_i` and the
+        // sums (`by_chunks`). This task runs segment s, the only one that adds into what s owns.
+        let (own_a, own_b) = if WHOLE || unsafe { at(self.interior, q / 64) } >> (q % 64) & 1 != 0 {
+            (true, true)
+        } else {
+            unsafe { (at(self.owner, a) == self.s, at(self.owner, b) == self.s) }
+        };
+        let out = self.out;
+        unsafe {
+            if own_a {
+                out.add(a, -pf.on_j, pf.torque_i);
+            }
+            if own_b {
+                out.add(b, pf.on_j, pf.torque_j);
+            }
+            if let (true, Some(normal)) = (DAMP, normal) {
+                let ga = mobility(at(self.inv_m, a), at(self.inv_i, a), pd.arm_i_m);
+                let gb = mobility(at(self.inv_m, b), at(self.inv_i, b), pd.arm_j_m);
+                if own_a {
+                    out.damping(a, |d| add_dashpots(d, normal, &pd, pd.arm_i_m, ga, gb));
+                }
+                if own_b {
+                    out.damping(b, |d| add_dashpots(d, normal, &pd, -pd.arm_j_m, gb, ga));
+                }
+            }
+            if !(own_a && own_b) {
+                *self.force.get_unchecked_mut(q) = pf;
+                if DAMP {
+                    *self.pdamp.get_unchecked_mut(q) = pd;
+                }
+            }
+        }
+    }
+}
+
 /// The force and torque on a particle from its CSR entries `own`, in their order: its pairs
 /// (entry `2q` as pair q's first particle, `2q + 1` as its second), then its wall pairs (entry
 /// `npairs2 + k`), read through `pair(q)` and `wall(k)`; `each(e)` after each entry (the
@@ -470,108 +525,57 @@ impl<'a> PairPass<'a> {
         self.by_chunks_with::<ADVANCE, true>(pairs, state, DampedSums { f, tq, d, inv_m, inv_i })
     }
 
-    /// Segment `s`'s pairs: each pair's force added straight into those of its particles that
-    /// `s` owns, and into `force[q]` when one of them is not (a segment starts at a chunk);
-    /// `interior` is the segment's words of `Segments::interior`, `whole` its chunks' flags of
-    /// `Segments::whole`. A whole chunk (most) adds every pair as one thread does, without
-    /// looking at the bits (they were ≈ 4 % of the segment path's time per pair).
+    /// Segment `s`'s pairs: each pair's force (and under the semi-implicit update, `DAMP`, its
+    /// dashpots) added straight into those of its particles that `s` owns, and into the per-pair
+    /// buffers when one of them is not (a segment starts at a chunk); `interior` is the
+    /// segment's words of `Segments::interior`, `whole` its chunks' flags of `Segments::whole`.
+    /// A whole chunk (most) adds every pair as one thread does, without looking at the bits
+    /// (they were ≈ 4 % of the segment path's time per pair).
     #[inline(never)]
-    fn segment<const ADVANCE: bool>(
+    #[allow(clippy::too_many_arguments)]
+    fn segment<const ADVANCE: bool, const DAMP: bool>(
         self,
         s: u32,
         (pi, pj): (&[u32], &[u32]),
         (record, spring): (&mut [PairRecord], &mut [f64]),
-        force: &mut [PairForce],
+        (force, pdamp): (&mut [PairForce], &mut [PairDamping]),
         (owner, interior, whole): (&[u32], &[u64], &[bool]),
         out: &SharedSums<'_>,
     ) -> Vec<ForceSummary> {
         let npairs = pi.len();
-        let (pj, record, spring, force) =
-            (&pj[..npairs], &mut record[..npairs], &mut spring[..npairs], &mut force[..npairs]);
+        let (pj, record, spring, force, pdamp) =
+            (&pj[..npairs], &mut record[..npairs], &mut spring[..npairs], &mut force[..npairs], &mut pdamp[..npairs]);
+        let owner = &owner[..self.x.len()];
+        let (inv_m, inv_i) = (self.inv_m, self.inv_i);
         let mut sums = Vec::with_capacity(npairs.div_ceil(CHUNK));
         for (c, first) in (0..npairs).step_by(CHUNK).enumerate() {
             let end = (first + CHUNK).min(npairs);
             let pairs = (&pi[first..end], &pj[first..end]);
             let state = (&mut record[first..end], &mut spring[first..end]);
+            let (force, pdamp) = (&mut force[first..end], &mut pdamp[first..end]);
+            let interior = &interior[first / 64..end.div_ceil(64)];
             let chunk = if whole[c] {
-                // SAFETY: s owns both particles of every pair of the chunk (`whole`), and
-                // a, b < n, the sums' length (`by_chunks`).
-                self.by_chunks::<ADVANCE, false>(pairs, state, |_, a, b, pf, _, _| unsafe {
-                    out.add(a, -pf.on_j, pf.torque_i);
-                    out.add(b, pf.on_j, pf.torque_j);
-                })
+                let take = SegmentSums::<true, DAMP> { s, out, owner, interior, force, pdamp, inv_m, inv_i };
+                self.by_chunks_with::<ADVANCE, DAMP>(pairs, state, take)
             } else {
-                let words = &interior[first / 64..end.div_ceil(64)];
-                self.mixed_chunk::<ADVANCE>(s, pairs, state, &mut force[first..end], (owner, words), out)
+                let take = SegmentSums::<false, DAMP> { s, out, owner, interior, force, pdamp, inv_m, inv_i };
+                self.mixed_chunk::<ADVANCE, DAMP>(pairs, state, take)
             };
             sums.extend(chunk);
         }
         sums
     }
 
-    /// One chunk of `segment` with pairs of particles it does not own: each pair's bit of
-    /// `interior` says whether both are the segment's (then no owner is looked up).
+    /// One chunk of `segment` with pairs of particles it does not own (a function of its own:
+    /// the whole chunks' loop stays small).
     #[inline(never)]
-    fn mixed_chunk<const ADVANCE: bool>(
+    fn mixed_chunk<const ADVANCE: bool, const DAMP: bool>(
         self,
-        s: u32,
         pairs: (&[u32], &[u32]),
         state: (&mut [PairRecord], &mut [f64]),
-        force: &mut [PairForce],
-        (owner, interior): (&[u32], &[u64]),
-        out: &SharedSums<'_>,
+        take: SegmentSums<'_, false, DAMP>,
     ) -> Vec<ForceSummary> {
-        let owner = &owner[..self.x.len()];
-        let force = &mut force[..pairs.0.len()];
-        let interior = &interior[..pairs.0.len().div_ceil(64)];
-        self.by_chunks::<ADVANCE, false>(pairs, state, |q, a, b, pf, _, _| {
-            // SAFETY: q < the segment's length, so q / 64 < interior's (`by_chunks`).
-            if unsafe { at(interior, q / 64) } >> (q % 64) & 1 != 0 {
-                // SAFETY: s owns both (`interior`), and a, b < n, the sums' length.
-                unsafe {
-                    out.add(a, -pf.on_j, pf.torque_i);
-                    out.add(b, pf.on_j, pf.torque_j);
-                }
-                return;
-            }
-            // SAFETY: a, b < n, owner's length (`by_chunks`).
-            let (own_a, own_b) = unsafe { (at(owner, a) == s, at(owner, b) == s) };
-            // SAFETY: this task runs segment s, the only one that adds into what s owns, and
-            // a, b < n, the sums' length (`compute_forces` makes them from the force array).
-            unsafe {
-                if own_a {
-                    out.add(a, -pf.on_j, pf.torque_i);
-                }
-                if own_b {
-                    out.add(b, pf.on_j, pf.torque_j);
-                }
-            }
-            if !(own_a && own_b) {
-                // SAFETY: q < the segment's length, that of `force`.
-                unsafe { *force.get_unchecked_mut(q) = pf };
-            }
-        })
-    }
-
-    /// The pairs `(pi[q], pj[q])` of one chunk with their records, springs and dashpots (the
-    /// semi-implicit update's), each pair's force into `force[q]`; the chunk's sums. A function
-    /// of its own for the reason `by_chunks` gives.
-    #[inline(never)]
-    fn chunk<const ADVANCE: bool>(
-        self,
-        (pi, pj): (&[u32], &[u32]),
-        (record, spring, pdamp): (&mut [PairRecord], &mut [f64], &mut [PairDamping]),
-        force: &mut [PairForce],
-    ) -> ForceSummary {
-        let len = force.len();
-        let (pi, pj, record, spring, pdamp) =
-            (&pi[..len], &pj[..len], &mut record[..len], &mut spring[..len], &mut pdamp[..len]);
-        let sums = self.by_chunks::<ADVANCE, true>((pi, pj), (record, spring), |q, _, _, pf, pd, _| {
-            // SAFETY: q < len, the length of both (`by_chunks`).
-            unsafe { (*force.get_unchecked_mut(q), *pdamp.get_unchecked_mut(q)) = (pf, pd) };
-        });
-        debug_assert!(len <= CHUNK && sums.len() <= 1);
-        sums.into_iter().next().unwrap_or_default()
+        self.by_chunks_with::<ADVANCE, DAMP>(pairs, state, take)
     }
 
     /// Every disc–wall pair (few): each pair's force into `force[k]`, summed into the particles
@@ -1033,10 +1037,9 @@ impl ContactStore {
     /// drift `dt_s`. Without it (re-evaluation at an unchanged state, e.g. after a removal) the
     /// springs and the ledger stay as they are.
     ///
-    /// The pairs run on one thread (`pairs_one_thread`), in segments on several
-    /// (`pairs_by_segments`), or for the semi-implicit update in chunks that every particle
-    /// then gathers (`pairs_by_chunks`, `gather_semi_implicit`): each way adds a particle's
-    /// terms in the same order.
+    /// The pairs run on one thread (`pairs_one_thread`, `pairs_one_thread_damped`) or in
+    /// segments on several (`pairs_by_segments`): each way adds a particle's terms in the same
+    /// order.
     pub fn compute_forces(
         &mut self,
         p: &mut Particles,
@@ -1077,25 +1080,19 @@ impl ContactStore {
         // Zeroed here only if the kick did not (it clears them while it has their lines at hand);
         // the semi-implicit gather sets every sum.
         let (forces, clear) = ((&mut p.force[..n], &mut p.torque[..n]), !forces_cleared);
-        // The pairs' sums in pair order, then the wall pairs' sum.
-        // The tasks the team would run: the explicit loop's segments follow the particles, the
-        // semi-implicit pairs' chunks the pairs.
-        let tasks = if implicit { self.i.len() } else { n }.div_ceil(CHUNK);
-        let one_thread = crate::engine::team::runs_inline(tasks);
+        // The pairs' sums in pair order, then the wall pairs' sum. The segments the team would
+        // run follow the particles.
+        let one_thread = crate::engine::team::runs_inline(n.div_ceil(CHUNK));
         let sums = match (implicit, one_thread) {
             (true, true) => self.pairs_one_thread_damped(pass, advance, forces, clear, walls),
-            (true, false) => self.pairs_by_chunks(pass, advance, walls),
             (false, true) => self.pairs_one_thread(pass, advance, forces, clear, walls),
-            (false, false) => self.pairs_by_segments(pass, advance, forces, clear, walls),
+            (_, false) => self.pairs_by_segments(pass, (advance, implicit), forces, clear, walls),
         };
-        let sum = sums.into_iter().fold(ForceSummary::default(), ForceSummary::merge);
-        match (implicit, one_thread) {
-            (true, false) => self.gather_semi_implicit(p),
-            (true, true) => {}
-            // Every sum is complete: added in the pair loops, the wall pass and the groups.
-            (false, _) => self.self_damping.clear(),
+        // Every sum is complete: added in the pair loops, the wall pass and the groups.
+        if !implicit {
+            self.self_damping.clear();
         }
-        sum
+        sums.into_iter().fold(ForceSummary::default(), ForceSummary::merge)
     }
 
     /// One thread under explicit dashpots: each pair's force goes straight into its two
@@ -1135,9 +1132,9 @@ impl ContactStore {
 
     /// One thread, semi-implicit dashpots: `pairs_one_thread` with each particle's own dashpot
     /// matrix (`self_damping`) summed beside its force, in the same order — the gather's terms in
-    /// the gather's order (`gather_semi_implicit`), so the same bits, without the per-pair force
-    /// and dashpot buffers written and read back through the CSR index (that gather was half
-    /// of the semi-implicit step).
+    /// the gather's order (`LateSums`, for the particles near a cut on several threads), so the
+    /// same bits, without per-pair force and dashpot buffers written and read back through the
+    /// CSR index.
     fn pairs_one_thread_damped(
         &mut self,
         pass: PairPass,
@@ -1151,11 +1148,7 @@ impl ContactStore {
             f.fill(Vec2::ZERO);
             tq.fill(0.0);
         }
-        // A matrix per particle already there was zeroed by the kick (`Advance`).
-        if clear || self_damping.len() != f.len() {
-            self_damping.clear();
-            self_damping.resize(f.len(), SelfDamping::default());
-        }
+        reset_damping(self_damping, f.len(), clear);
         let (pairs, state) = ((&i[..], &j[..]), (&mut record[..], &mut spring_n[..]));
         let sums_into = (&mut f[..], &mut tq[..], &mut self_damping[..]);
         let mut sums = match advance {
@@ -1177,20 +1170,21 @@ impl ContactStore {
         sums
     }
 
-    /// Several threads, explicit dashpots: each segment's task adds straight into the particles
-    /// it owns, and only the pairs of the few particles near a cut go through the buffer and a
-    /// gather. The wall pairs are the last task. The gathers and the wall pairs' additions run
-    /// in groups, each as soon as the tasks it reads are done (`owners`, `LateSums`). The sums
-    /// per task, in task order.
+    /// Several threads: each segment's task adds straight into the particles it owns (forces,
+    /// and under the semi-implicit update, `implicit`, their own dashpot matrices), and only the
+    /// pairs of the few particles near a cut go through the per-pair buffers and a gather. The
+    /// wall pairs are the last task. The gathers and the wall pairs' additions run in groups,
+    /// each as soon as the tasks it reads are done (`owners`, `LateSums`). The sums per task, in
+    /// task order.
     fn pairs_by_segments(
         &mut self,
         pass: PairPass,
-        advance: bool,
+        (advance, implicit): (bool, bool),
         (f, tq): (&mut [Vec2], &mut [f64]),
         clear: bool,
         walls: &mut Walls,
     ) -> Vec<ForceSummary> {
-        let Self { i, j, force, record, spring_n, wi, wseg, wrecord, wspring_n, wforce, wdamp, .. } = self;
+        let Self { i, j, force, record, spring_n, pdamp, wi, wseg, wrecord, wspring_n, wforce, wdamp, .. } = self;
         let (pi, pj, wi) = (&i[..], &j[..], &wi[..]);
         let seg = &mut self.segments;
         seg.ensure(rayon::current_num_threads(), f.len(), (pi, pj), wi);
@@ -1202,44 +1196,63 @@ impl ContactStore {
                 tq.fill(0.0);
             });
         }
+        let damping = match implicit {
+            true => {
+                reset_damping(&mut self.self_damping, f.len(), clear);
+                Some(&mut self.self_damping[..])
+            }
+            false => None,
+        };
+        // The buffers the groups read once the tasks that wrote them are done.
+        let force = SharedBuffer::new(&mut force[..]);
+        let (record, pdamp) = (SharedBuffer::new(&mut record[..]), SharedBuffer::new(&mut pdamp[..]));
+        let (wforce, wrecord, wdamp) = (
+            SharedBuffer::new(&mut wforce[..]),
+            SharedBuffer::new(&mut wrecord[..]),
+            SharedBuffer::new(&mut wdamp[..]),
+        );
         let mut tasks = Vec::with_capacity(seg.bounds.len() + 1);
-        let (force, wforce) = (SharedBuffer::new(&mut force[..]), SharedBuffer::new(&mut wforce[..]));
-        let (mut record, mut spring) = (&mut record[..], &mut spring_n[..]);
+        let mut spring = &mut spring_n[..];
         for s in seg.bounds.windows(2) {
             let len = s[1] - s[0];
-            let (r0, r1) = std::mem::take(&mut record).split_at_mut(len);
             let (s0, s1) = std::mem::take(&mut spring).split_at_mut(len);
-            (record, spring) = (r1, s1);
-            // SAFETY: the segments do not overlap, nor the wall pairs' buffer this one.
-            let f0 = unsafe { force.slice(s[0], len) };
-            tasks.push(Task::Pairs(((&pi[s[0]..s[1]], &pj[s[0]..s[1]]), (r0, s0), f0)));
+            spring = s1;
+            // SAFETY: the segments do not overlap, and these are each buffer's only slices.
+            let (r0, f0, d0) = unsafe { (record.slice(s[0], len), force.slice(s[0], len), pdamp.slice(s[0], len)) };
+            tasks.push(Task::Pairs(((&pi[s[0]..s[1]], &pj[s[0]..s[1]]), (r0, s0), (f0, d0))));
         }
-        // SAFETY: the wall pairs' whole buffer, its only slice.
-        let wall_force = unsafe { wforce.slice(0, wi.len()) };
-        let state = WallState { wi, wseg, record: wrecord, spring: wspring_n, force: wall_force, damp: wdamp };
+        let nw = wi.len();
+        // SAFETY: the wall pairs' whole buffers, their only slices.
+        let (wall_record, wall_force, wall_damp) =
+            unsafe { (wrecord.slice(0, nw), wforce.slice(0, nw), wdamp.slice(0, nw)) };
+        let state = WallState { wi, wseg, record: wall_record, spring: wspring_n, force: wall_force, damp: wall_damp };
         tasks.push(Task::Walls(state, walls));
         let seg = &*seg;
         let (owner, interior, whole, bounds) = (&seg.owner[..], &seg.interior[..], &seg.whole[..], &seg.bounds[..]);
-        let sums = SharedSums::new(f, tq);
+        let sums = SharedSums::new(f, tq, damping);
         let late = LateSums {
             seg,
             done: AtomicU64::new(0),
             csr: (&self.start, &self.entries),
+            pairs: (pi, pj),
             wi,
-            npairs2: 2 * pi.len() as u32,
             buffers: (&force, &wforce),
+            damping: implicit.then_some(((&record, &pdamp), (&wrecord, &wdamp), (pass.inv_m, pass.inv_i))),
             sums: &sums,
         };
         let per_task = crate::engine::team::map(tasks, |s, task| {
             let out = match task {
-                Task::Pairs((pairs, state, force)) => {
+                Task::Pairs((pairs, state, buffers)) => {
                     let owners = (owner, &interior[bounds[s] / 64..], &whole[bounds[s] / CHUNK..]);
-                    match advance {
-                        true => pass.segment::<true>(s as u32, pairs, state, force, owners, &sums),
-                        false => pass.segment::<false>(s as u32, pairs, state, force, owners, &sums),
+                    let s = s as u32;
+                    match (advance, implicit) {
+                        (true, false) => pass.segment::<true, false>(s, pairs, state, buffers, owners, &sums),
+                        (false, false) => pass.segment::<false, false>(s, pairs, state, buffers, owners, &sums),
+                        (true, true) => pass.segment::<true, true>(s, pairs, state, buffers, owners, &sums),
+                        (false, true) => pass.segment::<false, true>(s, pairs, state, buffers, owners, &sums),
                     }
                 }
-                Task::Walls(state, walls) => vec![pass.walls((advance, false), state, walls)],
+                Task::Walls(state, walls) => vec![pass.walls((advance, implicit), state, walls)],
             };
             late.task_done(s);
             out
@@ -1247,117 +1260,105 @@ impl ContactStore {
         debug_assert_eq!(late.done.into_inner(), seg.all_bits(), "every task ran and every group with it");
         per_task.into_iter().flatten().collect()
     }
+}
 
-    /// The semi-implicit update's pairs, `CHUNK` at a time on the team, each pair's force and
-    /// dashpots into the per-pair buffers the gather reads; the wall pairs a task beside them.
-    /// The sums per chunk, then the wall pairs'.
-    fn pairs_by_chunks(&mut self, pass: PairPass, advance: bool, walls: &mut Walls) -> Vec<ForceSummary> {
-        let Self { i, j, force, record, spring_n, pdamp, wi, wseg, wrecord, wspring_n, wforce, wdamp, .. } = self;
-        let (pi, pj) = (&i[..], &j[..]);
-        let chunks = force
-            .chunks_mut(CHUNK)
-            .zip(record.chunks_mut(CHUNK))
-            .zip(spring_n.chunks_mut(CHUNK))
-            .zip(pdamp.chunks_mut(CHUNK));
-        let state = WallState { wi, wseg, record: wrecord, spring: wspring_n, force: wforce, damp: wdamp };
-        let tasks: Vec<_> = chunks.map(Task::Pairs).chain([Task::Walls(state, walls)]).collect();
-        crate::engine::team::map(tasks, |c, task| match task {
-            Task::Pairs((((force, record), spring), pdamp)) => {
-                let len = force.len();
-                let pairs = (&pi[c * CHUNK..][..len], &pj[c * CHUNK..][..len]);
-                match advance {
-                    true => pass.chunk::<true>(pairs, (record, spring, pdamp), force),
-                    false => pass.chunk::<false>(pairs, (record, spring, pdamp), force),
-                }
-            }
-            Task::Walls(state, walls) => pass.walls((advance, true), state, walls),
-        })
-    }
-
-    /// Semi-implicit, several threads: every particle gathered, each summing its own contacts
-    /// in pair order — forces and its own dashpot matrix (`add_dashpots`) in the same pass over
-    /// its contacts.
-    fn gather_semi_implicit(&mut self, p: &mut Particles) {
-        let npairs2 = 2 * self.i.len() as u32;
-        let (start, entries, force, wforce) = (&self.start, &self.entries, &self.force, &self.wforce);
-        let (record, pdamp, wrecord, wdamp) = (&self.record, &self.pdamp, &self.wrecord, &self.wdamp);
-        let (pi, pj, inv_m, inv_i) = (&self.i, &self.j, &p.inv_mass, &p.inv_inertia);
-        let gather = |a: usize, d: &mut SelfDamping| {
-            let own = &entries[start[a] as usize..start[a + 1] as usize];
-            let mut s = SelfDamping::default();
-            let (f, tq) = gather_forces(own, npairs2, (|q| force[q], |k| wforce[k]), |e| {
-                let (rec, pd, arm, other) = if e < npairs2 {
-                    let k = (e >> 1) as usize;
-                    let (rec, pd) = (&record[k], &pdamp[k]);
-                    if e & 1 == 0 {
-                        (rec, pd, pd.arm_i_m, Some((pj[k] as usize, pd.arm_j_m)))
-                    } else {
-                        (rec, pd, -pd.arm_j_m, Some((pi[k] as usize, pd.arm_i_m)))
-                    }
-                } else {
-                    let k = (e - npairs2) as usize;
-                    (&wrecord[k], &wdamp[k], wdamp[k].arm_i_m, None)
-                };
-                if rec.active {
-                    let g_other = other.map_or((0.0, 0.0), |(b, arm_b)| mobility(inv_m[b], inv_i[b], arm_b));
-                    add_dashpots(&mut s, rec.normal, pd, arm, mobility(inv_m[a], inv_i[a], arm), g_other);
-                }
-            });
-            *d = s;
-            (f, tq)
-        };
-        self.self_damping.resize(inv_m.len(), SelfDamping::default());
-        let chunks: Vec<_> = p
-            .force
-            .chunks_mut(CHUNK)
-            .zip(p.torque.chunks_mut(CHUNK))
-            .zip(self.self_damping.chunks_mut(CHUNK))
-            .collect();
-        crate::engine::team::map(chunks, |c, ((f_out, t_out), d_out)| {
-            for q in 0..f_out.len() {
-                (f_out[q], t_out[q]) = gather(c * CHUNK + q, &mut d_out[q]);
-            }
-        });
+/// Sizes the particles' own dashpot matrices to `n`, zeroed if `clear` or new (else the kick
+/// zeroed them, `Advance::forces_cleared`).
+fn reset_damping(d: &mut Vec<SelfDamping>, n: usize, clear: bool) {
+    if clear || d.len() != n {
+        d.clear();
+        d.resize(n, SelfDamping::default());
     }
 }
 
-/// What the tasks of a multi-thread explicit evaluation leave to the groups (`owners::Group`):
-/// the wall pairs' additions into their discs, and the sums of the discs near a cut from the
-/// per-pair buffer; each group is run by the task that completes the set of tasks it reads.
+/// What the tasks of a multi-thread evaluation leave to the groups (`owners::Group`): the wall
+/// pairs' additions into their discs, and the sums of the discs near a cut from the per-pair
+/// buffers — under the semi-implicit update their own dashpot matrices too, each term as one
+/// thread adds it (`pairs_one_thread_damped`); each group is run by the task that completes the
+/// set of tasks it reads.
 struct LateSums<'a> {
     seg: &'a Segments,
     /// The tasks done so far, as `Group::need` bits.
     done: AtomicU64,
     /// The CSR index (`start`, `entries`).
     csr: (&'a [u32], &'a [u32]),
+    pairs: (&'a [u32], &'a [u32]),
     wi: &'a [u32],
-    npairs2: u32,
     /// The pairs' and the wall pairs' force buffers.
     buffers: (&'a SharedBuffer<'a, PairForce>, &'a SharedBuffer<'a, PairForce>),
+    /// Semi-implicit: the pairs' and the wall pairs' records and dashpots, and the particles'
+    /// inverse masses and inertias.
+    damping: Option<LateDamping<'a>>,
     sums: &'a SharedSums<'a>,
 }
+
+/// `LateSums::damping`.
+type LateDamping<'a> = (
+    (&'a SharedBuffer<'a, PairRecord>, &'a SharedBuffer<'a, PairDamping>),
+    (&'a SharedBuffer<'a, PairRecord>, &'a SharedBuffer<'a, PairDamping>),
+    (&'a [f64], &'a [f64]),
+);
 
 impl LateSums<'_> {
     /// Task `s` is done: publishes its writes and runs the groups it completes (each exactly
     /// once: one `fetch_or` completes a group's set).
     fn task_done(&self, s: usize) {
-        let (seg, (start, entries), wi, npairs2, (force, wforce), sums) =
-            (self.seg, self.csr, self.wi, self.npairs2, self.buffers, self.sums);
+        let (seg, (start, entries), wi, (force, wforce), sums) = (self.seg, self.csr, self.wi, self.buffers, self.sums);
+        let npairs2 = 2 * self.pairs.0.len() as u32;
         let bit = seg.task_bit(s);
         let before = self.done.fetch_or(bit, Ordering::AcqRel);
         let now = before | bit;
         for g in seg.groups.iter().filter(|g| g.need & !now == 0 && g.need & !before != 0) {
-            // SAFETY (all three): the tasks that wrote what the group reads are done (their
+            // SAFETY (all below): the tasks that wrote what the group reads are done (their
             // `fetch_or`s were seen); its particles are owned by a segment that is done or by
             // none, and no other group has them; indices are the store's own.
             for &k in &seg.wall_pairs[g.walls.0 as usize..g.walls.1 as usize] {
-                let pf = unsafe { wforce.get(k as usize) };
-                unsafe { sums.add(wi[k as usize] as usize, -pf.on_j, pf.torque_i) };
+                let (k, a) = (k as usize, wi[k as usize] as usize);
+                let pf = unsafe { wforce.get(k) };
+                unsafe { sums.add(a, -pf.on_j, pf.torque_i) };
+                if let Some((_, (wrecord, wdamp), (inv_m, inv_i))) = self.damping {
+                    let rec = unsafe { wrecord.get(k) };
+                    if rec.active {
+                        let pd = unsafe { wdamp.get(k) };
+                        let own = mobility(inv_m[a], inv_i[a], pd.arm_i_m);
+                        let add = |d: &mut SelfDamping| add_dashpots(d, rec.normal, &pd, pd.arm_i_m, own, (0.0, 0.0));
+                        unsafe { sums.damping(a, add) };
+                    }
+                }
             }
             for &a in &seg.mixed[g.mixed.0 as usize..g.mixed.1 as usize] {
-                let own = &entries[start[a as usize] as usize..start[a as usize + 1] as usize];
-                let (f, t) = unsafe { gather_forces(own, npairs2, (|q| force.get(q), |k| wforce.get(k)), |_| {}) };
-                unsafe { sums.set(a as usize, f, t) };
+                let a = a as usize;
+                let own = &entries[start[a] as usize..start[a + 1] as usize];
+                let (pair, wall) = (|q| unsafe { force.get(q) }, |k| unsafe { wforce.get(k) });
+                let Some(((record, pdamp), (wrecord, wdamp), (inv_m, inv_i))) = self.damping else {
+                    let (f, t) = gather_forces(own, npairs2, (pair, wall), |_| {});
+                    unsafe { sums.set(a, f, t) };
+                    continue;
+                };
+                let (pi, pj) = self.pairs;
+                let mut d = SelfDamping::default();
+                let (f, t) = gather_forces(own, npairs2, (pair, wall), |e| {
+                    let (rec, pd, arm, other) = if e < npairs2 {
+                        let k = (e >> 1) as usize;
+                        let (rec, pd) = unsafe { (record.get(k), pdamp.get(k)) };
+                        match e & 1 {
+                            0 => (rec, pd, pd.arm_i_m, Some((pj[k] as usize, pd.arm_j_m))),
+                            _ => (rec, pd, -pd.arm_j_m, Some((pi[k] as usize, pd.arm_i_m))),
+                        }
+                    } else {
+                        let k = (e - npairs2) as usize;
+                        let (rec, pd) = unsafe { (wrecord.get(k), wdamp.get(k)) };
+                        (rec, pd, pd.arm_i_m, None)
+                    };
+                    if rec.active {
+                        let g_other = other.map_or((0.0, 0.0), |(b, arm_b)| mobility(inv_m[b], inv_i[b], arm_b));
+                        add_dashpots(&mut d, rec.normal, &pd, arm, mobility(inv_m[a], inv_i[a], arm), g_other);
+                    }
+                });
+                unsafe {
+                    sums.set(a, f, t);
+                    sums.damping(a, |m| *m = d);
+                }
             }
         }
     }

@@ -18,6 +18,7 @@
 //! finishes last). A chunk of pairs none of whose particles is near a cut (`whole`) adds as one
 //! thread does, without the per-pair `interior` bit.
 
+use crate::engine::integrate::SelfDamping;
 use crate::engine::math::Vec2;
 use crate::engine::team::CHUNK;
 
@@ -163,14 +164,17 @@ impl Segments {
     }
 }
 
-/// The particles' force and torque arrays, written by several tasks at once: each particle by
-/// the one task whose segment owns it.
+/// The particles' force and torque arrays, and under the semi-implicit update their own dashpot
+/// matrices, written by several tasks at once: each particle by the one task whose segment owns
+/// it.
 pub struct SharedSums<'a> {
     f: *mut Vec2,
     tq: *mut f64,
+    /// Null without the matrices.
+    d: *mut SelfDamping,
     n: usize,
     /// The arrays stay mutably borrowed, by this alone, for as long as it lives.
-    _arrays: std::marker::PhantomData<(&'a mut [Vec2], &'a mut [f64])>,
+    _arrays: std::marker::PhantomData<(&'a mut [Vec2], &'a mut [f64], &'a mut [SelfDamping])>,
 }
 
 // SAFETY: the arrays are borrowed mutably for `'a` (nothing else reaches them meanwhile), and
@@ -179,9 +183,16 @@ unsafe impl Send for SharedSums<'_> {}
 unsafe impl Sync for SharedSums<'_> {}
 
 impl<'a> SharedSums<'a> {
-    pub fn new(f: &'a mut [Vec2], tq: &'a mut [f64]) -> SharedSums<'a> {
+    pub fn new(f: &'a mut [Vec2], tq: &'a mut [f64], d: Option<&'a mut [SelfDamping]>) -> SharedSums<'a> {
         assert_eq!(f.len(), tq.len(), "force and torque arrays of different lengths");
-        SharedSums { f: f.as_mut_ptr(), tq: tq.as_mut_ptr(), n: f.len(), _arrays: std::marker::PhantomData }
+        let d = match d {
+            Some(d) => {
+                assert_eq!(d.len(), f.len(), "dashpot matrices for a different number of particles");
+                d.as_mut_ptr()
+            }
+            None => std::ptr::null_mut(),
+        };
+        SharedSums { f: f.as_mut_ptr(), tq: tq.as_mut_ptr(), d, n: f.len(), _arrays: std::marker::PhantomData }
     }
 
     /// Adds `df` and `dt` to particle `k`'s force and torque.
@@ -211,6 +222,17 @@ impl<'a> SharedSums<'a> {
             *self.f.add(k) = f;
             *self.tq.add(k) = t;
         }
+    }
+
+    /// Applies `change` to particle `k`'s own dashpot matrix.
+    ///
+    /// # Safety
+    /// As for `add`, and the sums were made with the matrices.
+    #[inline(always)]
+    pub unsafe fn damping(&self, k: usize, change: impl FnOnce(&mut SelfDamping)) {
+        debug_assert!(k < self.n && !self.d.is_null());
+        // SAFETY: as for `add`; the matrices exist (the contract).
+        change(unsafe { &mut *self.d.add(k) })
     }
 }
 
