@@ -5,9 +5,11 @@
 //! forms alternated round by round on copies of one settled bed, medians over the rounds.
 //!
 //! `RAYON_NUM_THREADS=1 cargo bench --bench peers -- [--sizes 2000,20000] [--steps 4000]
-//! [--rounds 3] [--dashpot explicit|semi_implicit|both] [--forms scalar,avx2] [--settle 3000]`
-//! (the defaults; `--forms` takes the names `CRUSHDEM_SIMD` takes, the default every form this
-//! processor runs; `--settle`: the steps under gravity before timing). The bench binary run by
+//! [--rounds 3] [--dashpot explicit|semi_implicit|both] [--forms scalar,avx2] [--settle 3000]
+//! [--threads 1,2]` (the defaults; `--forms` takes the names `CRUSHDEM_SIMD` takes, the default
+//! every form this processor runs; `--settle`: the steps under gravity before timing;
+//! `--threads`: thread counts alternated with the forms, each on a pool of its own, each
+//! count's ratio to the first's printed — by default the pool's, `RAYON_NUM_THREADS`). The bench binary run by
 //! itself with `--settle 300 --steps 100 --rounds 1` is the short run a profiler takes
 //! (`valgrind --tool=callgrind --toggle-collect=peers::timed`).
 
@@ -60,8 +62,14 @@ fn main() {
             .collect(),
         None => Path::ALL.into_iter().filter(|p| p.runs_here()).collect(),
     };
+    let threads: Vec<usize> = arg(&args, "--threads").map_or_else(
+        || vec![rayon::current_num_threads()],
+        |list| list.split(',').map(|t| t.trim().parse().expect("--threads: numbers")).collect(),
+    );
+    let pools: Vec<rayon::ThreadPool> =
+        threads.iter().map(|&t| rayon::ThreadPoolBuilder::new().num_threads(t).build().expect("a pool")).collect();
     println!("{}", common::machine());
-    println!("{steps} steps, {rounds} rounds, {} threads", rayon::current_num_threads());
+    println!("{steps} steps, {rounds} rounds, threads {threads:?}");
     for &n in &sizes {
         let settled = common::peers(n, settle);
         let active = settled.contacts.record.iter().filter(|r| r.active).count();
@@ -72,27 +80,40 @@ fn main() {
             settled.dt_s
         );
         for &dashpot in &dashpots {
-            let mut rates: Vec<Vec<f64>> = vec![Vec::new(); forms.len()];
+            // One series per (thread count, form), alternated round by round.
+            let series: Vec<(usize, Path)> =
+                (0..threads.len()).flat_map(|t| forms.iter().map(move |&f| (t, f))).collect();
+            let mut rates: Vec<Vec<f64>> = vec![Vec::new(); series.len()];
             for _ in 0..rounds {
-                for (k, &form) in forms.iter().enumerate() {
+                for (k, &(t, form)) in series.iter().enumerate() {
                     simd::set_path(form).expect("a form this processor runs");
                     let mut w = settled.clone();
                     w.time_step.dashpot = dashpot;
-                    // One warm-up step, then the timed steps.
-                    crushdem::engine::stepper::step(&mut w).expect("step");
-                    rates[k].push(n as f64 * steps as f64 / timed(&mut w, steps));
+                    let rate = pools[t].install(|| {
+                        // One warm-up step, then the timed steps.
+                        crushdem::engine::stepper::step(&mut w).expect("step");
+                        n as f64 * steps as f64 / timed(&mut w, steps)
+                    });
+                    rates[k].push(rate);
                 }
             }
             let medians: Vec<f64> = rates.iter().map(|r| common::median(r.clone())).collect();
-            for (k, form) in forms.iter().enumerate() {
+            for (k, &(t, form)) in series.iter().enumerate() {
                 let each: Vec<String> = rates[k].iter().map(|r| format!("{r:.3e}")).collect();
+                // Against the first form on the same threads, and the same form on the first count.
+                let first_form = medians[t * forms.len()];
+                let first_count = medians[k % forms.len()];
                 println!(
-                    "  {:<13} {form:>7}: {:.3e} particle-steps/s (rounds {}), {:.2}× {}",
+                    "  {:<13} {:>6} {:>2} threads: {:.3e} particle-steps/s (rounds {}), {:.2}× {}, {:.2}× {} threads",
                     dashpot.name(),
+                    form.name(),
+                    threads[t],
                     medians[k],
                     each.join(" "),
-                    medians[k] / medians[0],
-                    forms[0]
+                    medians[k] / first_form,
+                    forms[0],
+                    medians[k] / first_count,
+                    threads[0]
                 );
             }
         }
