@@ -78,7 +78,7 @@ impl Scene {
     /// The names of its stages, in order (an apparatus's first).
     #[getter]
     fn stages(&self) -> PyResult<Vec<String>> {
-        Ok(self.get()?.stages.iter().map(|s| s.name.clone()).collect())
+        Ok(stage_names(&self.get()?.stages))
     }
 
     /// The effective scene text (after the overrides), as the log stores it.
@@ -238,14 +238,7 @@ impl Simulation {
             return Err(RunError::new_err("this run is finished"));
         }
         let index = self.next_stage;
-        let result = self.with_sink(|w, stages, sink| {
-            let first = stages.first().cloned();
-            let started = std::mem::replace(&mut sink.1, true);
-            if !started {
-                crushdem::engine::stages::start_run(w, first.as_ref(), &mut sink.0)?;
-            }
-            crushdem::engine::stages::run_stage(w, index, &stage, &mut sink.0)
-        });
+        let result = self.with_sink(|w, sink| crushdem::engine::stages::run_stage(w, index, &stage, sink));
         match result {
             Ok(o) => {
                 self.next_stage += 1;
@@ -273,12 +266,8 @@ impl Simulation {
         if self.logger.is_some() {
             return Err(RunError::new_err("step() is not logged: run stages, or make a Simulation without log_dir"));
         }
+        self.with_sink(|_, _| Ok(())).map_err(|e| run_error(&e))?;
         let w = &mut self.scene.world;
-        if !self.started {
-            let first = self.scene.stages.first().cloned();
-            crushdem::engine::stages::start_run(w, first.as_ref(), &mut NullSink).map_err(|e| run_error(&e))?;
-            self.started = true;
-        }
         for k in 0..n {
             if k % 100 == 0 {
                 Python::attach(|py| py.check_signals())?;
@@ -294,15 +283,9 @@ impl Simulation {
         if self.finished {
             return Ok(());
         }
-        if !self.started {
-            let r = self.with_sink(|w, stages, sink| {
-                let first = stages.first().cloned();
-                sink.1 = true;
-                crushdem::engine::stages::start_run(w, first.as_ref(), &mut sink.0)
-            });
-            if let Err(e) = r {
-                return Err(self.fail(e));
-            }
+        // A run never stepped still starts (its log then holds the start), as `simulate` would.
+        if let Err(e) = self.with_sink(|_, _| Ok(())) {
+            return Err(self.fail(e));
         }
         self.finished = true;
         if let Some(l) = self.logger.as_mut() {
@@ -314,13 +297,7 @@ impl Simulation {
     /// Saves the whole physical state (`particles.state` starts a scene from it).
     fn save_state(&self, path: PathBuf) -> PyResult<()> {
         let w = &self.scene.world;
-        let provenance = crushdem::io::state_file::Provenance {
-            run_id: self.info.run_id(),
-            scene_name: self.scene.name.clone(),
-            stage: self.last_stage.clone(),
-            step: w.step,
-            time_s: w.time_s,
-        };
+        let provenance = crushdem::io::state_file::Provenance::of(&self.info, w, self.last_stage.clone());
         crushdem::io::state_file::write(&path, w, self.scene.shear_box.as_ref(), &provenance)
             .map_err(|e| RunError::new_err(e.to_string()))
     }
@@ -423,21 +400,24 @@ impl Simulation {
 }
 
 impl Simulation {
-    /// Runs `f` with the world, the stages and the sink (the log and Ctrl-C), and whether the
-    /// run has started (which `f` may set).
+    /// Runs `f` with the world and the sink (the log and Ctrl-C), the run started first if it
+    /// was not (`start_run`: Δt, the forces, the ledger, the log's start).
     fn with_sink<T>(
         &mut self,
-        f: impl FnOnce(&mut World, &[Stage], &mut (Tee<'_>, bool)) -> Result<T, EngineError>,
+        f: impl FnOnce(&mut World, &mut dyn EventSink) -> Result<T, EngineError>,
     ) -> Result<T, EngineError> {
         let mut null = NullSink;
         let log: &mut dyn EventSink = match self.logger.as_mut() {
             Some(l) => l,
             None => &mut null,
         };
-        let mut sink = (Tee(vec![log, &mut self.signals]), self.started);
-        let r = f(&mut self.scene.world, &self.scene.stages, &mut sink);
-        self.started = sink.1;
-        r
+        let mut sink = Tee(vec![log, &mut self.signals]);
+        let w = &mut self.scene.world;
+        if !self.started {
+            crushdem::engine::stages::start_run(w, self.scene.stages.first(), &mut sink)?;
+            self.started = true;
+        }
+        f(w, &mut sink)
     }
 
     /// A run that stopped: the log is finalised with the state where it stopped; Ctrl-C comes

@@ -29,6 +29,14 @@ pub struct Provenance {
     pub time_s: f64,
 }
 
+impl Provenance {
+    /// The state of `w` now, in run `run`, after `stage` (index and name) if at a stage's end:
+    /// one recipe for the logger's `output.states` and the bindings' `save_state`.
+    pub fn of(run: &crate::io::log::RunInfo, w: &World, stage: Option<(u32, String)>) -> Provenance {
+        Provenance { run_id: run.run_id(), scene_name: run.scene_name.clone(), stage, step: w.step, time_s: w.time_s }
+    }
+}
+
 #[derive(Serialize, Deserialize)]
 pub struct State {
     pub format: u32,

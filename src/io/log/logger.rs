@@ -289,13 +289,8 @@ impl EventSink for Logger {
         self.stage_record(w, index, &stage.name, Some(outcome))?;
         self.flush(w.step)?;
         if let Some(dir) = &self.states_dir {
-            let provenance = crate::io::state_file::Provenance {
-                run_id: self.info.run_id(),
-                scene_name: self.info.scene_name.clone(),
-                stage: Some((index as u32, stage.name.clone())),
-                step: w.step,
-                time_s: w.time_s,
-            };
+            let provenance =
+                crate::io::state_file::Provenance::of(&self.info, w, Some((index as u32, stage.name.clone())));
             let path = dir.join(crate::io::state_file::stage_file_name(index, &stage.name));
             crate::io::state_file::write(&path, w, self.shear_box.as_ref(), &provenance).map_err(err)?;
         }
