@@ -125,3 +125,44 @@ fn undamped_bouncing_conserves_energy_over_many_impacts() {
     // Leapfrog is symplectic: the energy error between impacts is O((ωΔt)²) and does not grow.
     assert!(worst < wdt * wdt, "energy error {worst:e} after {impacts} impacts");
 }
+
+/// The semi-implicit update scales each side's share of a contact's dashpot so that the contact's
+/// own relative normal rate takes the backward-Euler step `u' = u / (1 + k η G)` over a kick of
+/// span k, G the sum of the sides' inverse masses (a wall's is zero): a dashpot far too stiff for
+/// the step (h η G = 40) stops the pair instead of reversing it (unscaled, the rate would come
+/// out ≈ −0.9 u on two discs). Two steps from contact, unequal discs: the first kick spans half a
+/// step (the leapfrog's start), the second a whole one. The spring (1e-3 N/m over 1 µm) moves the
+/// second rate by ≈ 1e-10 of itself (k G k_n δ / (1 + k η G) against the rate), so the relative
+/// error allowed (1e-8) is rounding and the spring; the unscaled dashpot misses by far more.
+#[test]
+fn a_stiff_dashpot_takes_the_backward_euler_step() {
+    let (ri, rj, u0, h) = (0.004, 0.0025, 0.1, 1e-5);
+    for disc_disc in [true, false] {
+        let g = 1.0 / mass(ri) + if disc_disc { 1.0 / mass(rj) } else { 0.0 };
+        let eta = 40.0 / (h * g);
+        let damping = Damping::Constant { normal_n_s_m: eta, tangential_n_s_m: 0.0 };
+        let mut w = world(law(1e-3, 0.0, damping, 0.0, true));
+        // Disc i moves at u0 into disc j (or the wall) it overlaps by 1 µm.
+        disc(&mut w, Vec2::new(0.0, 0.0), ri, Vec2::new(u0, 0.0), 0.0);
+        if disc_disc {
+            disc(&mut w, Vec2::new(ri + rj - 1e-6, 0.0), rj, Vec2::ZERO, 0.0);
+        } else {
+            fixed_wall(&mut w, "wall", &[(Vec2::new(ri - 1e-6, -1.0), Vec2::new(ri - 1e-6, 1.0))]);
+        }
+        w.time_step.fixed_dt_s = Some(h);
+        w.time_step.dashpot = Dashpot::SemiImplicit;
+        crushdem::engine::stages::run(&mut w, &[], &mut NullSink).unwrap();
+        let mut expected = u0;
+        for kick_s in [0.5 * h, h] {
+            step(&mut w).unwrap();
+            let v = &w.particles.v;
+            let approach = if disc_disc { v[0].x - v[1].x } else { v[0].x };
+            expected /= 1.0 + kick_s * eta * g;
+            assert!(
+                (approach - expected).abs() < 1e-8 * expected,
+                "disc–disc {disc_disc}, step {}: approach speed {approach} m/s, backward Euler {expected}",
+                w.step
+            );
+        }
+    }
+}

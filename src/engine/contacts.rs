@@ -91,14 +91,51 @@ impl PairRecord {
     }
 }
 
-/// The dashpots acting on a contact (the kernel's rate derivatives) and both lever arms:
-/// what the semi-implicit update builds each particle's own dashpot matrix from.
+/// A contact's dashpots as each side takes them into its own dashpot matrix (`add_dashpots`),
+/// and both lever arms: what the semi-implicit update builds the matrices from. Side i's
+/// normal share is `η_n (g_i + g_j) / g_i` (`share`, g the sides' `mobility`; a wall's is zero),
+/// side j's likewise: then the contact's own relative rate takes the backward-Euler step
+/// `u' = u / (1 + h η (g_i + g_j))` — L-stable, so a stiff dashpot stops a pair instead of
+/// reversing it (unscaled, the pair would get the trapezoidal `(1 − hc)/(1 + hc)`, which rebounds
+/// at large hc). Computed where the pair is evaluated (the lanes divide several at a time).
 #[derive(serde::Serialize, serde::Deserialize, Clone, Copy, Debug, Default, PartialEq)]
 pub struct PairDamping {
-    pub eta_n: f64,
-    pub eta_s: f64,
+    pub eta_n_i: f64,
+    pub eta_s_i: f64,
+    pub eta_n_j: f64,
+    pub eta_s_j: f64,
     pub arm_i_m: f64,
     pub arm_j_m: f64,
+}
+
+impl PairDamping {
+    /// The shares of the acting dashpots `eta_n`, `eta_s` of a contact between sides with lever
+    /// arms `arm_i_m`, `arm_j_m` and inverse masses and inertias `i`, `j` (the lanes do these
+    /// operations in this order).
+    #[inline(always)]
+    fn sides(eta_n: f64, eta_s: f64, (arm_i_m, arm_j_m): (f64, f64), i: (f64, f64), j: (f64, f64)) -> PairDamping {
+        let (gi, gj) = (mobility(i.0, i.1, arm_i_m), mobility(j.0, j.1, arm_j_m));
+        PairDamping {
+            eta_n_i: share(eta_n, gi.0, gj.0),
+            eta_s_i: share(eta_s, gi.1, gj.1),
+            eta_n_j: share(eta_n, gj.0, gi.0),
+            eta_s_j: share(eta_s, gj.1, gi.1),
+            arm_i_m,
+            arm_j_m,
+        }
+    }
+
+    /// A disc–wall contact's: the wall's mobilities are zero, and it has no matrix of its own.
+    #[inline(always)]
+    fn wall(eta_n: f64, eta_s: f64, arm_m: f64, (inv_m, inv_i): (f64, f64)) -> PairDamping {
+        let g = mobility(inv_m, inv_i, arm_m);
+        PairDamping {
+            eta_n_i: share(eta_n, g.0, 0.0),
+            eta_s_i: share(eta_s, g.1, 0.0),
+            arm_i_m: arm_m,
+            ..PairDamping::default()
+        }
+    }
 }
 
 /// Empties `v` for `n` new items with a little headroom, giving back a capacity far above it:
@@ -271,22 +308,18 @@ struct DampedSums<'s> {
     f: &'s mut [Vec2],
     tq: &'s mut [f64],
     d: &'s mut [SelfDamping],
-    inv_m: &'s [f64],
-    inv_i: &'s [f64],
 }
 
 impl Take for DampedSums<'_> {
     #[inline(always)]
     fn take(&mut self, _: usize, a: usize, b: usize, pf: PairForce, pd: PairDamping, normal: Option<Vec2>) {
-        let Self { f, tq, d, inv_m, inv_i } = self;
+        let Self { f, tq, d } = self;
         // SAFETY: a, b < n, the length of every slice here (`by_chunks`, `sum_damped_into`).
         unsafe {
             add_force(f, tq, a, b, &pf);
             if let Some(normal) = normal {
-                let ga = mobility(at(inv_m, a), at(inv_i, a), pd.arm_i_m);
-                let gb = mobility(at(inv_m, b), at(inv_i, b), pd.arm_j_m);
-                add_dashpots(d.get_unchecked_mut(a), normal, &pd, pd.arm_i_m, ga, gb);
-                add_dashpots(d.get_unchecked_mut(b), normal, &pd, -pd.arm_j_m, gb, ga);
+                add_dashpots(d.get_unchecked_mut(a), normal, (pd.eta_n_i, pd.eta_s_i), pd.arm_i_m);
+                add_dashpots(d.get_unchecked_mut(b), normal, (pd.eta_n_j, pd.eta_s_j), -pd.arm_j_m);
             }
         }
     }
@@ -304,15 +337,13 @@ struct SegmentSums<'s, const WHOLE: bool, const DAMP: bool> {
     interior: &'s [u64],
     force: &'s mut [PairForce],
     pdamp: &'s mut [PairDamping],
-    inv_m: &'s [f64],
-    inv_i: &'s [f64],
 }
 
 impl<const WHOLE: bool, const DAMP: bool> Take for SegmentSums<'_, WHOLE, DAMP> {
     #[inline(always)]
     fn take(&mut self, q: usize, a: usize, b: usize, pf: PairForce, pd: PairDamping, normal: Option<Vec2>) {
         // SAFETY (every unchecked access): q < the chunk's length, that of `force` and `pdamp`,
-        // and q / 64 < interior's; a, b < n, the length of `owner`, `inv_m`, `inv_i` and the
+        // and q / 64 < interior's; a, b < n, the length of `owner` and the
         // sums (`by_chunks`). This task runs segment s, the only one that adds into what s owns.
         let (own_a, own_b) = if WHOLE || unsafe { at(self.interior, q / 64) } >> (q % 64) & 1 != 0 {
             (true, true)
@@ -328,13 +359,11 @@ impl<const WHOLE: bool, const DAMP: bool> Take for SegmentSums<'_, WHOLE, DAMP> 
                 out.add(b, pf.on_j, pf.torque_j);
             }
             if let (true, Some(normal)) = (DAMP, normal) {
-                let ga = mobility(at(self.inv_m, a), at(self.inv_i, a), pd.arm_i_m);
-                let gb = mobility(at(self.inv_m, b), at(self.inv_i, b), pd.arm_j_m);
                 if own_a {
-                    out.damping(a, |d| add_dashpots(d, normal, &pd, pd.arm_i_m, ga, gb));
+                    out.damping(a, |d| add_dashpots(d, normal, (pd.eta_n_i, pd.eta_s_i), pd.arm_i_m));
                 }
                 if own_b {
-                    out.damping(b, |d| add_dashpots(d, normal, &pd, -pd.arm_j_m, gb, ga));
+                    out.damping(b, |d| add_dashpots(d, normal, (pd.eta_n_j, pd.eta_s_j), -pd.arm_j_m));
                 }
             }
             if !(own_a && own_b) {
@@ -381,26 +410,26 @@ fn gather_forces(
 }
 
 /// A side's mobilities along a contact's normal and slip rates, `(1/m, 1/m + R²/I)`: what the
-/// semi-implicit dashpots are scaled by (`add_dashpots`).
+/// semi-implicit dashpots are scaled by (`PairDamping`).
 #[inline(always)]
 fn mobility(inv_m: f64, inv_i: f64, arm_m: f64) -> (f64, f64) {
     (inv_m, inv_m + arm_m * arm_m * inv_i)
 }
 
-/// Adds an active contact's dashpots `pd` (unit normal `normal`) to one side's own dashpot
-/// matrix `s`; `arm_m` signs the side's lever arm, `own` and `other` are the two sides'
-/// `mobility` (a wall's is zero). Each side's share is scaled by `(g_i + g_j) / g_side`: then
-/// the contact's own relative rate takes the backward-Euler step `u' = u / (1 + h η (g_i + g_j))`
-/// — L-stable, so a stiff dashpot stops a pair instead of reversing it (unscaled, the pair
-/// would get the trapezoidal `(1 − hc)/(1 + hc)`, which rebounds at large hc). The slip rate's
-/// gradient in this particle's (v, ω) is ∓(t, R_i) on side i and ±(t, −R_j) on side j; only its
-/// outer product matters. The one place these terms are written, so the gather and the
-/// one-thread pair loop add the same bits.
+/// A side's share `eta (g_own + g_other) / g_own` of a dashpot `eta` (`PairDamping`).
 #[inline(always)]
-fn add_dashpots(s: &mut SelfDamping, normal: Vec2, pd: &PairDamping, arm_m: f64, own: (f64, f64), other: (f64, f64)) {
-    let (gn, gt) = own;
-    let (on, ot) = other;
-    s.add(normal, pd.eta_n * (gn + on) / gn, normal.perp(), arm_m, pd.eta_s * (gt + ot) / gt);
+fn share(eta: f64, own: f64, other: f64) -> f64 {
+    eta * (own + other) / own
+}
+
+/// Adds one side's share `(eta_n, eta_s)` of an active contact's dashpots (`PairDamping`; unit
+/// normal `normal`) to that side's own dashpot matrix `s`; `arm_m` signs the side's lever arm:
+/// the slip rate's gradient in this particle's (v, ω) is ∓(t, R_i) on side i and ±(t, −R_j) on
+/// side j, and only its outer product matters. The one place these terms are written, so the
+/// gather and the one-thread pair loop add the same bits.
+#[inline(always)]
+fn add_dashpots(s: &mut SelfDamping, normal: Vec2, (eta_n, eta_s): (f64, f64), arm_m: f64) {
+    s.add(normal, eta_n, normal.perp(), arm_m, eta_s);
 }
 
 /// `s[k]` without a bounds check (the pair loop's were ~5 % of its instructions: one check per
@@ -462,12 +491,12 @@ impl<'a> PairPass<'a> {
         if let (Some(proof), Some(params)) = (self.lanes, self.uniform) {
             return self.by_chunks_lanes::<ADVANCE, DAMP>(proof, params, pairs, state, take);
         }
-        self.by_chunks_scalar::<ADVANCE>(pairs, state, take)
+        self.by_chunks_scalar::<ADVANCE, DAMP>(pairs, state, take)
     }
 
     /// `by_chunks` one pair at a time.
     #[inline(always)]
-    fn by_chunks_scalar<const ADVANCE: bool>(
+    fn by_chunks_scalar<const ADVANCE: bool, const DAMP: bool>(
         self,
         (pi, pj): (&[u32], &[u32]),
         (record, spring): (&mut [PairRecord], &mut [f64]),
@@ -480,7 +509,7 @@ impl<'a> PairPass<'a> {
             let mut sum = ForceSummary::default();
             for q in first..(first + CHUNK).min(npairs) {
                 let (a, b) = (pi[q] as usize, pj[q] as usize);
-                let (pf, pd) = self.eval::<ADVANCE>(a, b, &mut record[q], &mut spring[q], &mut sum);
+                let (pf, pd) = self.eval::<ADVANCE, DAMP>(a, b, &mut record[q], &mut spring[q], &mut sum);
                 let rec = &record[q];
                 take.take(q, a, b, pf, pd, rec.active.then_some(rec.normal));
             }
@@ -521,8 +550,7 @@ impl<'a> PairPass<'a> {
     ) -> Vec<ForceSummary> {
         let n = self.x.len();
         let (f, tq, d) = (&mut f[..n], &mut tq[..n], &mut d[..n]);
-        let (inv_m, inv_i) = (self.inv_m, self.inv_i);
-        self.by_chunks_with::<ADVANCE, true>(pairs, state, DampedSums { f, tq, d, inv_m, inv_i })
+        self.by_chunks_with::<ADVANCE, true>(pairs, state, DampedSums { f, tq, d })
     }
 
     /// Segment `s`'s pairs: each pair's force (and under the semi-implicit update, `DAMP`, its
@@ -546,7 +574,6 @@ impl<'a> PairPass<'a> {
         let (pj, record, spring, force, pdamp) =
             (&pj[..npairs], &mut record[..npairs], &mut spring[..npairs], &mut force[..npairs], &mut pdamp[..npairs]);
         let owner = &owner[..self.x.len()];
-        let (inv_m, inv_i) = (self.inv_m, self.inv_i);
         let mut sums = Vec::with_capacity(npairs.div_ceil(CHUNK));
         for (c, first) in (0..npairs).step_by(CHUNK).enumerate() {
             let end = (first + CHUNK).min(npairs);
@@ -555,10 +582,10 @@ impl<'a> PairPass<'a> {
             let (force, pdamp) = (&mut force[first..end], &mut pdamp[first..end]);
             let interior = &interior[first / 64..end.div_ceil(64)];
             let chunk = if whole[c] {
-                let take = SegmentSums::<true, DAMP> { s, out, owner, interior, force, pdamp, inv_m, inv_i };
+                let take = SegmentSums::<true, DAMP> { s, out, owner, interior, force, pdamp };
                 self.by_chunks_with::<ADVANCE, DAMP>(pairs, state, take)
             } else {
-                let take = SegmentSums::<false, DAMP> { s, out, owner, interior, force, pdamp, inv_m, inv_i };
+                let take = SegmentSums::<false, DAMP> { s, out, owner, interior, force, pdamp };
                 self.mixed_chunk::<ADVANCE, DAMP>(pairs, state, take)
             };
             sums.extend(chunk);
@@ -583,7 +610,8 @@ impl<'a> PairPass<'a> {
     /// contact sums. On several threads, a task of its own beside the pairs' (it writes no
     /// particle's sums).
     fn walls(self, (advance, implicit): (bool, bool), state: WallState, walls: &mut Walls) -> ForceSummary {
-        let (x, v, spin, r, inv_m, mat, ids) = (self.x, self.v, self.w, self.r, self.inv_m, self.mat, self.ids);
+        let (x, v, spin, r, inv_m, inv_i, mat, ids) =
+            (self.x, self.v, self.w, self.r, self.inv_m, self.inv_i, self.mat, self.ids);
         let WallState { wi, wseg, record, spring, force, damp } = state;
         let mut sum = ForceSummary::default();
         for g in &mut walls.groups {
@@ -630,7 +658,7 @@ impl<'a> PairPass<'a> {
             force[k] = PairForce { on_j: on_wall, torque_i: -g.arm1_m * out.tangential_n, torque_j: 0.0 };
             record[k] = PairRecord::new(&g, &out, rate, slip);
             if implicit {
-                damp[k] = PairDamping { eta_n: out.eta_n_eff, eta_s: out.eta_s_eff, arm_i_m: g.arm1_m, arm_j_m: 0.0 };
+                damp[k] = PairDamping::wall(out.eta_n_eff, out.eta_s_eff, g.arm1_m, (inv_m[a], inv_i[a]));
             }
             group.force_n += on_wall;
             group.contact_stiffness_n_m += params.kn;
@@ -643,10 +671,10 @@ impl<'a> PairPass<'a> {
     }
 
     /// Books the work the previous force did over the step just taken, then evaluates the
-    /// pair `(a, b)` at the current positions: updates its record, spring and dashpots and
-    /// the sums, and returns the force (zero for a pair apart).
+    /// pair `(a, b)` at the current positions: updates its record, spring and the sums, and
+    /// returns the force (zero for a pair apart) and with `DAMP` its dashpots' shares.
     #[inline(always)]
-    fn eval<const ADVANCE: bool>(
+    fn eval<const ADVANCE: bool, const DAMP: bool>(
         &self,
         a: usize,
         b: usize,
@@ -705,7 +733,13 @@ impl<'a> PairPass<'a> {
             torque_i: -g.arm1_m * out.tangential_n,
             torque_j: -g.arm2_m * out.tangential_n,
         };
-        (force, PairDamping { eta_n: out.eta_n_eff, eta_s: out.eta_s_eff, arm_i_m: g.arm1_m, arm_j_m: g.arm2_m })
+        if !DAMP {
+            return (force, PairDamping::default());
+        }
+        // SAFETY: as above.
+        let (inv_m, inv_i) = unsafe { (|k| at(self.inv_m, k), |k| at(self.inv_i, k)) };
+        let arms = (g.arm1_m, g.arm2_m);
+        (force, PairDamping::sides(out.eta_n_eff, out.eta_s_eff, arms, (inv_m(a), inv_i(a)), (inv_m(b), inv_i(b))))
     }
 }
 
@@ -1163,8 +1197,7 @@ impl ContactStore {
             f[a] -= pf.on_j;
             tq[a] += pf.torque_i;
             if rec.active {
-                let own = mobility(pass.inv_m[a], pass.inv_i[a], pd.arm_i_m);
-                add_dashpots(&mut self_damping[a], rec.normal, pd, pd.arm_i_m, own, (0.0, 0.0));
+                add_dashpots(&mut self_damping[a], rec.normal, (pd.eta_n_i, pd.eta_s_i), pd.arm_i_m);
             }
         }
         sums
@@ -1237,7 +1270,7 @@ impl ContactStore {
             pairs: (pi, pj),
             wi,
             buffers: (&force, &wforce),
-            damping: implicit.then_some(((&record, &pdamp), (&wrecord, &wdamp), (pass.inv_m, pass.inv_i))),
+            damping: implicit.then_some(((&record, &pdamp), (&wrecord, &wdamp))),
             sums: &sums,
         };
         let per_task = crate::engine::team::map(tasks, |s, task| {
@@ -1286,8 +1319,7 @@ struct LateSums<'a> {
     wi: &'a [u32],
     /// The pairs' and the wall pairs' force buffers.
     buffers: (&'a SharedBuffer<'a, PairForce>, &'a SharedBuffer<'a, PairForce>),
-    /// Semi-implicit: the pairs' and the wall pairs' records and dashpots, and the particles'
-    /// inverse masses and inertias.
+    /// Semi-implicit: the pairs' and the wall pairs' records and dashpots.
     damping: Option<LateDamping<'a>>,
     sums: &'a SharedSums<'a>,
 }
@@ -1296,7 +1328,6 @@ struct LateSums<'a> {
 type LateDamping<'a> = (
     (&'a SharedBuffer<'a, PairRecord>, &'a SharedBuffer<'a, PairDamping>),
     (&'a SharedBuffer<'a, PairRecord>, &'a SharedBuffer<'a, PairDamping>),
-    (&'a [f64], &'a [f64]),
 );
 
 impl LateSums<'_> {
@@ -1316,12 +1347,12 @@ impl LateSums<'_> {
                 let (k, a) = (k as usize, wi[k as usize] as usize);
                 let pf = unsafe { wforce.get(k) };
                 unsafe { sums.add(a, -pf.on_j, pf.torque_i) };
-                if let Some((_, (wrecord, wdamp), (inv_m, inv_i))) = self.damping {
+                if let Some((_, (wrecord, wdamp))) = self.damping {
                     let rec = unsafe { wrecord.get(k) };
                     if rec.active {
                         let pd = unsafe { wdamp.get(k) };
-                        let own = mobility(inv_m[a], inv_i[a], pd.arm_i_m);
-                        let add = |d: &mut SelfDamping| add_dashpots(d, rec.normal, &pd, pd.arm_i_m, own, (0.0, 0.0));
+                        let add =
+                            |d: &mut SelfDamping| add_dashpots(d, rec.normal, (pd.eta_n_i, pd.eta_s_i), pd.arm_i_m);
                         unsafe { sums.damping(a, add) };
                     }
                 }
@@ -1330,29 +1361,26 @@ impl LateSums<'_> {
                 let a = a as usize;
                 let own = &entries[start[a] as usize..start[a + 1] as usize];
                 let (pair, wall) = (|q| unsafe { force.get(q) }, |k| unsafe { wforce.get(k) });
-                let Some(((record, pdamp), (wrecord, wdamp), (inv_m, inv_i))) = self.damping else {
+                let Some(((record, pdamp), (wrecord, wdamp))) = self.damping else {
                     let (f, t) = gather_forces(own, npairs2, (pair, wall), |_| {});
                     unsafe { sums.set(a, f, t) };
                     continue;
                 };
-                let (pi, pj) = self.pairs;
                 let mut d = SelfDamping::default();
                 let (f, t) = gather_forces(own, npairs2, (pair, wall), |e| {
-                    let (rec, pd, arm, other) = if e < npairs2 {
+                    let (rec, pd, side_j) = if e < npairs2 {
                         let k = (e >> 1) as usize;
                         let (rec, pd) = unsafe { (record.get(k), pdamp.get(k)) };
-                        match e & 1 {
-                            0 => (rec, pd, pd.arm_i_m, Some((pj[k] as usize, pd.arm_j_m))),
-                            _ => (rec, pd, -pd.arm_j_m, Some((pi[k] as usize, pd.arm_i_m))),
-                        }
+                        (rec, pd, e & 1 != 0)
                     } else {
                         let k = (e - npairs2) as usize;
-                        let (rec, pd) = unsafe { (wrecord.get(k), wdamp.get(k)) };
-                        (rec, pd, pd.arm_i_m, None)
+                        unsafe { (wrecord.get(k), wdamp.get(k), false) }
                     };
                     if rec.active {
-                        let g_other = other.map_or((0.0, 0.0), |(b, arm_b)| mobility(inv_m[b], inv_i[b], arm_b));
-                        add_dashpots(&mut d, rec.normal, &pd, arm, mobility(inv_m[a], inv_i[a], arm), g_other);
+                        match side_j {
+                            false => add_dashpots(&mut d, rec.normal, (pd.eta_n_i, pd.eta_s_i), pd.arm_i_m),
+                            true => add_dashpots(&mut d, rec.normal, (pd.eta_n_j, pd.eta_s_j), -pd.arm_j_m),
+                        }
                     }
                 });
                 unsafe {

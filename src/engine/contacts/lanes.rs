@@ -91,11 +91,14 @@ pub(super) struct Out<const N: usize> {
     slip: [f64; N],
     spring: [f64; N],
     smaller_r: [f64; N],
-    /// The acting dashpots and lever arms (`PairDamping`; only when asked for).
+    /// The acting dashpots and lever arms (only when asked for), then each side's shares
+    /// (`PairDamping`: side i's in place of the acting ones, `Block::sides`).
     eta_n: [f64; N],
     eta_s: [f64; N],
     arm_i: [f64; N],
     arm_j: [f64; N],
+    eta_n_j: [f64; N],
+    eta_s_j: [f64; N],
 }
 
 impl<const N: usize> Out<N> {
@@ -122,6 +125,8 @@ impl<const N: usize> Out<N> {
             eta_s: z,
             arm_i: z,
             arm_j: z,
+            eta_n_j: z,
+            eta_s_j: z,
         }
     }
 }
@@ -158,6 +163,49 @@ pub(super) trait Block<const N: usize>: Copy {
         spring: &[f64],
         out: &mut Out<N>,
     ) -> Option<Masks>;
+
+    /// After `block` gave `Some` with `DAMP`: each side's shares of the acting dashpots in
+    /// `out` (`side_dashpots`).
+    ///
+    /// # Safety
+    /// As `block`'s, and every particle index of pairs `q..q + N` is below the pass's count.
+    unsafe fn sides(self, pass: &PairPass<'_>, q: usize, pairs: (&[u32], &[u32]), out: &mut Out<N>);
+}
+
+/// `PairDamping::sides` on the `N` lanes of `out`, `M` at a time: the acting dashpots
+/// `out.eta_n`, `out.eta_s` become side i's shares, side j's go to `out.eta_n_j`, `out.eta_s_j`
+/// (the same operations in the same order, lane by lane).
+///
+/// # Safety
+/// The processor runs `w`'s form; `M` divides `N`; every particle index of pairs `q..q + N` is
+/// below the length of `pass.inv_m` and `pass.inv_i`, and those pairs exist.
+#[inline(always)]
+pub(super) unsafe fn side_dashpots<W: Wide<M>, const M: usize, const N: usize>(
+    w: W,
+    pass: &PairPass<'_>,
+    q: usize,
+    (pi, pj): (&[u32], &[u32]),
+    out: &mut Out<N>,
+) {
+    for h in (0..N).step_by(M) {
+        // SAFETY (every unchecked read and gather): the pairs and their particles exist (caller).
+        let lanes =
+            |p: &[u32]| -> [usize; M] { std::array::from_fn(|l| unsafe { *p.get_unchecked(q + h + l) } as usize) };
+        let (ia, ib) = (lanes(pi), lanes(pj));
+        let at = |s: &[f64], k: &[usize; M]| unsafe { w.gather(k.map(|k| s.as_ptr().add(k))) };
+        let (ma, mb, ja, jb) = (at(pass.inv_m, &ia), at(pass.inv_m, &ib), at(pass.inv_i, &ia), at(pass.inv_i, &ib));
+        let get = |a: &[f64; N]| unsafe { w.load(a.as_ptr().add(h)) };
+        let (eta_n, eta_s, arm_i, arm_j) = (get(&out.eta_n), get(&out.eta_s), get(&out.arm_i), get(&out.arm_j));
+        // `mobility`, then `share` for each side.
+        let (gt_a, gt_b) = (w.add(ma, w.mul(w.mul(arm_i, arm_i), ja)), w.add(mb, w.mul(w.mul(arm_j, arm_j), jb)));
+        let (gn, gt) = (w.add(ma, mb), w.add(gt_a, gt_b));
+        let (en, es) = (w.mul(eta_n, gn), w.mul(eta_s, gt));
+        let put = |a: &mut [f64; N], v| w.store((&mut a[h..h + M]).try_into().expect("M lanes"), v);
+        put(&mut out.eta_n, w.div(en, ma));
+        put(&mut out.eta_s, w.div(es, gt_a));
+        put(&mut out.eta_n_j, w.div(en, mb));
+        put(&mut out.eta_s_j, w.div(es, gt_b));
+    }
 }
 
 /// Offsets of a `Vec2`'s and a `PairRecord`'s fields, in `f64`s.
@@ -336,6 +384,12 @@ impl<W: Wide<N>, const N: usize> Block<N> for W {
         }
         Some(Masks { was_active, had_tangential, contact, sliding, b_smaller: w.bits(b_smaller) })
     }
+
+    #[inline(always)]
+    unsafe fn sides(self, pass: &PairPass<'_>, q: usize, pairs: (&[u32], &[u32]), out: &mut Out<N>) {
+        // SAFETY: the caller's contract.
+        unsafe { side_dashpots::<W, N, N>(self, pass, q, pairs, out) }
+    }
 }
 
 impl PairPass<'_> {
@@ -446,13 +500,17 @@ impl PairPass<'_> {
                     let stop = if q + N <= end { q + N } else { end };
                     for k in q..stop {
                         let (a, b) = (pi[k] as usize, pj[k] as usize);
-                        let (pf, pd) = self.eval::<ADVANCE>(a, b, &mut record[k], &mut spring[k], &mut sum);
+                        let (pf, pd) = self.eval::<ADVANCE, DAMP>(a, b, &mut record[k], &mut spring[k], &mut sum);
                         let rec = &record[k];
                         take.take(k, a, b, pf, pd, rec.active.then_some(rec.normal));
                     }
                     q = stop;
                     continue;
                 };
+                if DAMP {
+                    // SAFETY: `block` checked every index of these pairs (it gave `Some`).
+                    unsafe { block.sides(&self, q, (pi, pj), &mut out) };
+                }
                 for l in 0..N {
                     let k = q + l;
                     let bit = 1u8 << l;
@@ -486,8 +544,10 @@ impl PairPass<'_> {
                     let on_j = Vec2::new(out.on_j_x[l], out.on_j_y[l]);
                     let pd = match DAMP {
                         true => PairDamping {
-                            eta_n: out.eta_n[l],
-                            eta_s: out.eta_s[l],
+                            eta_n_i: out.eta_n[l],
+                            eta_s_i: out.eta_s[l],
+                            eta_n_j: out.eta_n_j[l],
+                            eta_s_j: out.eta_s_j[l],
                             arm_i_m: out.arm_i[l],
                             arm_j_m: out.arm_j[l],
                         },

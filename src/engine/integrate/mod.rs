@@ -110,28 +110,26 @@ pub struct SelfDamping {
 impl SelfDamping {
     /// Adds a contact with normal dashpot `eta_n` along `n`, and tangential dashpot `eta_s`
     /// along `u = (t_x, t_y, arm)` (the slip rate's gradient in this particle's velocities).
-    /// Entry k gains `(coefficient · a) · b`, written as one loop over the nine so that the
+    /// Entry k gains `(coefficient · a) · b`, written as loops over the entries so that the
     /// compiler may add several at a time (the same operations per entry either way).
+    ///
+    /// A zero `eta_s` (a sliding contact, or a law without a tangential dashpot) is skipped: its
+    /// terms are ±0, and adding ±0 changes no entry — they start at +0 and a sum is −0 only
+    /// when both its terms are, so no entry is ever −0 (for finite `t` and `arm_m`).
     #[inline(always)]
     pub fn add(&mut self, n: Vec2, eta_n: f64, t: Vec2, arm_m: f64, eta_s: f64) {
-        let e = [eta_n, eta_n, eta_n, eta_s, eta_s, eta_s, eta_s, eta_s, eta_s];
-        let a = [n.x, n.x, n.y, t.x, t.x, t.y, t.x, t.y, arm_m];
-        let b = [n.x, n.y, n.y, t.x, t.y, t.y, arm_m, arm_m, arm_m];
-        let c = self.entries_mut();
-        for k in 0..9 {
-            c[k] += e[k] * a[k] * b[k];
+        let (a, b) = ([n.x, n.x, n.y], [n.x, n.y, n.y]);
+        for k in 0..3 {
+            self.normal[k] += eta_n * a[k] * b[k];
         }
-    }
-    /// The nine entries, normal then tangential.
-    #[inline(always)]
-    fn entries_mut(&mut self) -> &mut [f64; 9] {
-        const _: () = assert!(
-            std::mem::size_of::<SelfDamping>() == 72
-                && std::mem::offset_of!(SelfDamping, normal) == 0
-                && std::mem::offset_of!(SelfDamping, tangential) == 24
-        );
-        // SAFETY: `repr(C)`: nine `f64`s, normal then tangential (asserted above).
-        unsafe { &mut *(self as *mut SelfDamping as *mut [f64; 9]) }
+        if eta_s == 0.0 {
+            return;
+        }
+        let a = [t.x, t.x, t.y, t.x, t.y, arm_m];
+        let b = [t.x, t.y, t.y, arm_m, arm_m, arm_m];
+        for k in 0..6 {
+            self.tangential[k] += eta_s * a[k] * b[k];
+        }
     }
     fn is_zero(&self) -> bool {
         self.normal == [0.0; 3] && self.tangential == [0.0; 6]
@@ -628,6 +626,38 @@ fn finish_chunk(first: usize, (x, v, w): (&[Vec2], &[Vec2], &[f64]), mut s: Step
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_zero_tangential_dashpot_skipped_changes_no_bit() {
+        // `SelfDamping::add` skips the six tangential terms of a contact with η_s = 0: against
+        // all nine added, whatever the contacts' directions and arms (their ±0 products
+        // included) and whether other contacts have a tangential dashpot, each entry's bits.
+        let mut rng = crate::engine::math::Rng::new(11);
+        for _ in 0..200 {
+            let (mut skipped, mut full) = (SelfDamping::default(), SelfDamping::default());
+            for _ in 0..1 + rng.next_u64() % 6 {
+                let a = rng.range(0.0, std::f64::consts::TAU);
+                let n = Vec2::new(a.cos(), a.sin());
+                let arm = if rng.uniform() < 0.5 { -1.0 } else { 1.0 } * rng.range(1e-3, 5e-3);
+                let eta_n = rng.range(0.0, 5e3);
+                let eta_s = if rng.uniform() < 0.6 { 0.0 } else { rng.range(0.0, 2e3) };
+                skipped.add(n, eta_n, n.perp(), arm, eta_s);
+                let t = n.perp();
+                let e = [eta_n, eta_n, eta_n, eta_s, eta_s, eta_s, eta_s, eta_s, eta_s];
+                let x = [n.x, n.x, n.y, t.x, t.x, t.y, t.x, t.y, arm];
+                let y = [n.x, n.y, n.y, t.x, t.y, t.y, arm, arm, arm];
+                for k in 0..9 {
+                    let term = e[k] * x[k] * y[k];
+                    match k {
+                        0..3 => full.normal[k] += term,
+                        _ => full.tangential[k - 3] += term,
+                    }
+                }
+            }
+            let bits = |d: &SelfDamping| d.normal.iter().chain(&d.tangential).map(|v| v.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&skipped), bits(&full), "{skipped:?} against {full:?}");
+        }
+    }
 
     #[test]
     fn implicit_kick_solves_its_system_and_books_the_correction() {

@@ -19,7 +19,7 @@ const MAGIC: &[u8; 16] = b"crushdem.ckpt.1\n";
 /// A world is far below this uncompressed (≈ 1 KiB per particle); more is a damaged stream.
 const MAX_UNCOMPRESSED_BYTES: u64 = 4 << 30;
 /// Bumped when `Checkpoint` or anything in the world changes shape.
-pub const CHECKPOINT_FORMAT: u32 = 5;
+pub const CHECKPOINT_FORMAT: u32 = 6;
 
 #[derive(Serialize, Deserialize)]
 pub struct Checkpoint {

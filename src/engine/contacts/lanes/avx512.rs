@@ -33,6 +33,15 @@ impl Block<8> for Avx512 {
         // SAFETY: the caller's contract, and n ≤ MAX_PARTICLES (`by_chunks_lanes` checks it).
         unsafe { pass.block_avx512::<ADVANCE, DAMP>(p, q, pairs, record, spring, out) }
     }
+
+    /// Four lanes at a time with AVX2, which every AVX-512F processor has (`avx512f` implies it).
+    #[inline(always)]
+    unsafe fn sides(self, pass: &PairPass<'_>, q: usize, pairs: (&[u32], &[u32]), out: &mut Out<8>) {
+        // SAFETY: the caller's contract; AVX2 as said.
+        unsafe {
+            super::side_dashpots::<_, 4, 8>(crate::engine::simd::avx2::Avx2::new_unchecked(), pass, q, pairs, out)
+        }
+    }
 }
 
 impl PairPass<'_> {
