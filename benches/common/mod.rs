@@ -87,15 +87,22 @@ pub fn packing_with(n: usize, spec: &Packing) -> World {
 /// `settle_steps` steps under gravity load the contacts.
 #[allow(dead_code)] // not every bench uses it
 pub fn peers(n: usize, settle_steps: u64) -> World {
+    peers_with(n, settle_steps, 0.0)
+}
+
+/// `peers` with a tangential dashpot of `eta_s_n_s_m` (the study's is 1.6e3 N·s/m); a bed with
+/// one settles under the semi-implicit dashpots, as the explicit ones are unstable there at this Δt.
+#[allow(dead_code)] // not every bench uses it
+pub fn peers_with(n: usize, settle_steps: u64, eta_s_n_s_m: f64) -> World {
     let law = ContactLaw {
         normal_stiffness_n_m: 3.5e7,
         tangential_stiffness_n_m: 1.2e7,
-        damping: Damping::Constant { normal_n_s_m: 696.35, tangential_n_s_m: 0.0 },
+        damping: Damping::Constant { normal_n_s_m: 696.35, tangential_n_s_m: eta_s_n_s_m },
         friction: 0.5,
         allow_tension: false,
     };
     let mut w = World::new(vec![Material { name: "grain".into(), density_kg_m3: 1900.0, law }], 0.0005);
-    w.time_step.dashpot = Dashpot::Explicit;
+    w.time_step.dashpot = if eta_s_n_s_m > 0.0 { Dashpot::SemiImplicit } else { Dashpot::Explicit };
     w.time_step.fixed_dt_s = Some(3e-6);
     w.time_step.allow_beyond_limit = true;
     w.gravity_m_s2 = Vec2::new(0.0, -9.81);
