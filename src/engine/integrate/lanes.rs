@@ -1,12 +1,14 @@
-//! The semi-implicit kick of several particles at once, on the vector unit (`simd::Wide`): lane
-//! l is particle `q + l`, and every lane does `implicit_kick`'s IEEE operations in its order, so
-//! the result is bit-identical to one particle at a time (tested). A particle's kick is a chain
-//! of dependent operations with two divisions; side by side in lanes, the chains of neighbouring
-//! particles overlap instead of following one another.
+//! The kicks of several particles at once, on the vector unit (`simd::Wide`): lane l is particle
+//! `q + l`, and every lane does `implicit_kick`'s (or `explicit_kick`'s) and `finish`'s IEEE
+//! operations in their order, each lane's terms then added to the step's sums in particle order,
+//! so the result is bit-identical to one particle at a time (tested). A semi-implicit kick is a
+//! chain of dependent operations with two divisions; side by side in lanes, the chains of
+//! neighbouring particles overlap instead of following one another. The explicit kick and the
+//! drift are few operations per particle, on values the lanes load and store four at a time.
 
 use std::mem::offset_of;
 
-use super::SelfDamping;
+use super::{Kick, Kicked, SelfDamping, StepSummary};
 use crate::engine::math::Vec2;
 use crate::engine::simd::Wide;
 
@@ -109,6 +111,153 @@ pub(super) unsafe fn implicit_kicks<W: Wide<N>, const N: usize>(
         w.store(o, v);
     }
     std::array::from_fn(|l| (Vec2::new(out[0][l], out[1][l]), out[2][l], out[3][l], out[4][l]))
+}
+
+/// One chunk's particles for the kicks (each slice from the chunk's first particle, all of one
+/// length).
+pub(super) struct Chunk<'a> {
+    pub x: &'a mut [Vec2],
+    pub v: &'a mut [Vec2],
+    pub w: &'a mut [f64],
+    pub force: &'a mut [Vec2],
+    pub torque: &'a mut [f64],
+    pub inv_m: &'a [f64],
+    pub inv_i: &'a [f64],
+    pub mass: &'a [f64],
+    pub verlet_ref: Option<&'a [Vec2]>,
+}
+
+/// The explicit kick and `finish` of particles `0..len / N · N` of the chunk, `N` at a time,
+/// lane l particle `q + l` (`explicit_kick`'s operations, then `finish_lanes`). Returns where
+/// the particles left to the scalar loop start.
+///
+/// # Safety
+/// The processor runs `w`'s form; every slice of `c` has `c.x`'s length.
+#[inline(always)]
+pub(super) unsafe fn explicit_kicks<W: Wide<N>, const N: usize>(
+    w: W,
+    c: &mut Chunk,
+    k: &Kick,
+    s: &mut StepSummary,
+    probe: &mut f64,
+) -> usize {
+    let groups = c.x.len() / N * N;
+    let kick = w.splat(k.kick_s);
+    let (gx, gy) = (w.splat(k.gravity.x), w.splat(k.gravity.y));
+    let (add, mul) = (|a, b| w.add(a, b), |a, b| w.mul(a, b));
+    for q in (0..groups).step_by(N) {
+        // SAFETY (every load and gather): particles q..q + N exist in every slice (q + N ≤ len,
+        // the caller's lengths); a `Vec2` is two `f64`s, x then y.
+        let load = |v: &[f64]| unsafe { w.load(v.as_ptr().add(q)) };
+        let ((fx, fy), (vx, vy)) = unsafe { (w.gather2(pairs(c.force, q)), w.gather2(pairs(c.v, q))) };
+        let inv_m = load(c.inv_m);
+        let vkx = add(vx, mul(add(mul(fx, inv_m), gx), kick));
+        let vky = add(vy, mul(add(mul(fy, inv_m), gy), kick));
+        let spin = load(c.w);
+        let wk = if k.rotation { add(spin, mul(mul(load(c.torque), load(c.inv_i)), kick)) } else { spin };
+        // SAFETY: as above.
+        unsafe { finish_lanes(w, c, q, (vkx, vky, wk), k, s, probe) };
+    }
+    groups
+}
+
+/// Lane l: the address of `v[q + l]`'s first value.
+#[inline(always)]
+fn pairs<const N: usize>(v: &[Vec2], q: usize) -> [*const f64; N] {
+    std::array::from_fn(|l| v.as_ptr().wrapping_add(q + l) as *const f64)
+}
+
+/// `finish` of particles `q..q + N`, kicked to velocities `(vkx, vky)` and spins `wk`: its IEEE
+/// operations lane by lane in its order, each lane's terms then added to the step's sums `s` and
+/// `probe` in particle order — the bits of one particle at a time (tested).
+///
+/// # Safety
+/// The processor runs `w`'s form; particles `q..q + N` exist in every slice of `c`.
+#[inline(always)]
+pub(super) unsafe fn finish_lanes<W: Wide<N>, const N: usize>(
+    w: W,
+    c: &mut Chunk,
+    q: usize,
+    (vkx, vky, wk): (W::F, W::F, W::F),
+    k: &Kick,
+    s: &mut StepSummary,
+    probe: &mut f64,
+) {
+    let (dt, half, zero) = (w.splat(k.dt_s), w.splat(0.5), w.splat(0.0));
+    let (add, sub, mul) = (|a, b| w.add(a, b), |a, b| w.sub(a, b), |a, b| w.mul(a, b));
+    // SAFETY (every load, gather and store): particles q..q + N exist in every slice (caller).
+    unsafe {
+        if k.clear_forces {
+            let f = c.force.as_mut_ptr().add(q) as *mut f64;
+            w.store_at(f, zero);
+            w.store_at(f.add(N), zero);
+            w.store_at(c.torque.as_mut_ptr().add(q), zero);
+        }
+    }
+    let (sx, sy) = (mul(vkx, dt), mul(vky, dt));
+    let (px, py) = unsafe { w.gather2(pairs(c.x, q)) };
+    let (nx, ny) = (add(px, sx), add(py, sy));
+    let m = unsafe { w.load(c.mass.as_ptr().add(q)) };
+    let mut ke = mul(mul(half, m), add(mul(vkx, vkx), mul(vky, vky)));
+    unsafe {
+        w.store2(c.v.as_mut_ptr().add(q) as *mut f64, vkx, vky);
+        w.store2(c.x.as_mut_ptr().add(q) as *mut f64, nx, ny);
+        if k.rotation {
+            w.store_at(c.w.as_mut_ptr().add(q), wk);
+            ke = add(ke, w.div(mul(mul(half, wk), wk), w.load(c.inv_i.as_ptr().add(q))));
+        }
+    }
+    let gravity = mul(m, add(mul(w.splat(k.gravity.x), sx), mul(w.splat(k.gravity.y), sy)));
+    let step2 = add(mul(sx, sx), mul(sy, sy));
+    let term = add(add(add(nx, vkx), add(ny, vky)), wk);
+    let mut out = [[0.0; N]; 5];
+    for (o, v) in out.iter_mut().zip([ke, gravity, step2, term]) {
+        w.store(o, v);
+    }
+    if let Some(r) = c.verlet_ref {
+        // SAFETY: as above (the reference has the chunk's length).
+        let (rx, ry) = unsafe { w.gather2(pairs(r, q)) };
+        let (dx, dy) = (sub(nx, rx), sub(ny, ry));
+        w.store(&mut out[4], add(mul(dx, dx), mul(dy, dy)));
+    }
+    let [ke, gravity, step2, term, drift2] = out;
+    for l in 0..N {
+        s.kinetic_j += ke[l];
+        s.gravity_work_j += gravity[l];
+        if step2[l] > s.max_step2_m2 {
+            s.max_step2_m2 = step2[l];
+        }
+        if c.verlet_ref.is_some() && drift2[l] > s.max_drift2_m2 {
+            s.max_drift2_m2 = drift2[l];
+        }
+        *probe += term[l];
+    }
+}
+
+/// `finish_lanes` of a group of `N` particles from `q` kicked one by one (`Kicked`, the
+/// semi-implicit kick's): their velocities and spins gathered into lanes.
+///
+/// # Safety
+/// As `finish_lanes`'.
+#[inline(always)]
+pub(super) unsafe fn finish_kicked<W: Wide<N>, const N: usize>(
+    w: W,
+    c: &mut Chunk,
+    q: usize,
+    kicked: &Kicked<N>,
+    k: &Kick,
+    s: &mut StepSummary,
+    probe: &mut f64,
+) {
+    let mut lanes = [[0.0; N]; 3];
+    for (l, (vk, wk, _)) in kicked.iter().enumerate() {
+        (lanes[0][l], lanes[1][l], lanes[2][l]) = (vk.x, vk.y, *wk);
+    }
+    // SAFETY: three arrays of N values; the rest is the caller's.
+    unsafe {
+        let [vx, vy, wk] = lanes.map(|a| w.load(a.as_ptr()));
+        finish_lanes(w, c, q, (vx, vy, wk), k, s, probe)
+    }
 }
 
 #[cfg(test)]

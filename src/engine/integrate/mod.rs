@@ -362,7 +362,7 @@ pub fn leapfrog(p: &mut Particles, k: &Kick, damping: Option<&mut [SelfDamping]>
             .zip(damping)
             .collect();
     let sums = crate::engine::team::map(chunks, |c, ((((x, v), w), loads), damping)| {
-        kick_chunk(c * CHUNK, (x, v, w), loads, bodies, damping, k)
+        kick_chunk(c * CHUNK, (x, v, w), loads, bodies, damping, k, crate::engine::simd::path())
     });
     sums.into_iter().fold(StepSummary::default(), |a, b| StepSummary {
         kinetic_j: a.kinetic_j + b.kinetic_j,
@@ -379,8 +379,9 @@ pub fn leapfrog(p: &mut Particles, k: &Kick, damping: Option<&mut [SelfDamping]>
 type Bodies<'a> = (&'a [f64], &'a [f64], &'a [f64]);
 
 /// Kicks and drifts the particles `first..` of one chunk: positions, velocities and spins, with
-/// their forces and torques; semi-implicit, several particles at a time on the vector unit where
-/// the processor has one (`implicit_chunk`, `engine::simd`).
+/// their forces and torques; several particles at a time on the vector unit where `form` (the
+/// pair loop's, `engine::simd::path`) has one: four with AVX2 (also on AVX-512 processors), two
+/// with NEON (`lanes`), the same bits as one at a time.
 #[inline(always)]
 fn kick_chunk(
     first: usize,
@@ -389,6 +390,7 @@ fn kick_chunk(
     (inv_m, inv_i, mass): Bodies,
     damping: Option<&mut [SelfDamping]>,
     k: &Kick,
+    form: Path,
 ) -> StepSummary {
     let mut s = StepSummary::default();
     // Every slice cut to the chunk's length: one bounds check per index covers them all.
@@ -399,7 +401,24 @@ fn kick_chunk(
     let verlet_ref = k.verlet_ref.map(|r| &r[first..][..len]);
     let mut probe = 0.0;
     let Some(damping) = damping else {
-        for q in 0..len {
+        let mut c = lanes::Chunk { x, v, w, force, torque, inv_m, inv_i, mass, verlet_ref };
+        // Whole groups of the lanes' width, then the rest one at a time (in particle order).
+        let start = match form {
+            // SAFETY: the processor has AVX2 (every AVX-512 processor has); the slices are cut
+            // to one length above.
+            #[cfg(target_arch = "x86_64")]
+            Path::Avx2 | Path::Avx512 if std::arch::is_x86_feature_detected!("avx2") => unsafe {
+                explicit_chunk_avx2(&mut c, k, &mut s, &mut probe)
+            },
+            // SAFETY: NEON is part of aarch64; the slices are of one length.
+            #[cfg(target_arch = "aarch64")]
+            Path::Neon => unsafe {
+                lanes::explicit_kicks(crate::engine::simd::neon::Neon::new(), &mut c, k, &mut s, &mut probe)
+            },
+            _ => 0,
+        };
+        let lanes::Chunk { x, v, w, force, torque, .. } = c;
+        for q in start..len {
             let (vk, wk) = explicit_kick((v[q], w[q]), (force[q], torque[q]), (inv_m[q], inv_i[q]), k);
             let (xq, vq, wq, fq, tq) = (&mut x[q], &mut v[q], &mut w[q], &mut force[q], &mut torque[q]);
             finish(
@@ -415,8 +434,8 @@ fn kick_chunk(
         }
         return finish_chunk(first, (x, v, w), s, probe);
     };
-    let chunk = ImplicitChunk { x, v, w, force, torque, inv_m, inv_i, mass, damping, verlet_ref };
-    match crate::engine::simd::path() {
+    let chunk = (lanes::Chunk { x, v, w, force, torque, inv_m, inv_i, mass, verlet_ref }, damping);
+    match form {
         // SAFETY: the processor has AVX2 (every AVX-512 processor has).
         #[cfg(target_arch = "x86_64")]
         Path::Avx2 | Path::Avx512 if std::arch::is_x86_feature_detected!("avx2") => unsafe {
@@ -425,12 +444,24 @@ fn kick_chunk(
         #[cfg(target_arch = "aarch64")]
         Path::Neon => {
             let w = crate::engine::simd::neon::Neon::new();
-            // SAFETY: particles q..q + 2 exist (`implicit_chunk`).
-            implicit_chunk::<2>(first, chunk, k, (s, probe), |at, q| unsafe {
-                lanes::implicit_kicks(w, at, q, (k.gravity, k.kick_s, k.rotation))
-            })
+            // SAFETY (both): particles q..q + 2 exist (`implicit_chunk`).
+            implicit_chunk::<2>(
+                first,
+                chunk,
+                k,
+                (s, probe),
+                |at, q| unsafe { lanes::implicit_kicks(w, at, q, (k.gravity, k.kick_s, k.rotation)) },
+                |c, q, kicked, s, probe| unsafe { lanes::finish_kicked(w, c, q, kicked, k, s, probe) },
+            )
         }
-        _ => implicit_chunk::<1>(first, chunk, k, (s, probe), |at, q| [implicit_one(at, q, k)]),
+        _ => implicit_chunk::<1>(
+            first,
+            chunk,
+            k,
+            (s, probe),
+            |at, q| [implicit_one(at, q, k)],
+            |c, q, kicked, s, probe| finish_one(c, q, kicked[0], k, s, probe),
+        ),
     }
 }
 
@@ -480,18 +511,34 @@ fn implicit_one(at: &KickInputs, p: usize, k: &Kick) -> (Vec2, f64, f64, f64) {
     (at.v[p] + dv, at.w[p] + dw, en, et)
 }
 
-/// One chunk's particles for the semi-implicit kick (`kick_chunk`'s slices).
-struct ImplicitChunk<'a> {
-    x: &'a mut [Vec2],
-    v: &'a mut [Vec2],
-    w: &'a mut [f64],
-    force: &'a mut [Vec2],
-    torque: &'a mut [f64],
-    inv_m: &'a [f64],
-    inv_i: &'a [f64],
-    mass: &'a [f64],
-    damping: &'a mut [SelfDamping],
-    verlet_ref: Option<&'a [Vec2]>,
+/// One chunk's particles for the semi-implicit kick: `kick_chunk`'s slices, and their own
+/// dashpot matrices.
+type ImplicitChunk<'a> = (lanes::Chunk<'a>, &'a mut [SelfDamping]);
+
+/// `finish` of particle `q` of a chunk, kicked to `(vk, wk)`.
+#[inline(always)]
+fn finish_one(
+    c: &mut lanes::Chunk,
+    q: usize,
+    (vk, wk, _): (Vec2, f64, Option<(f64, f64)>),
+    k: &Kick,
+    s: &mut StepSummary,
+    probe: &mut f64,
+) {
+    let lanes::Chunk { x, v, w, force, torque, inv_i, mass, verlet_ref, .. } = c;
+    let (xq, vq, wq, fq, tq) = (&mut x[q], &mut v[q], &mut w[q], &mut force[q], &mut torque[q]);
+    finish((xq, vq, wq), (fq, tq), (mass[q], inv_i[q]), (vk, wk), verlet_ref.map(|r| r[q]), k, s, probe);
+}
+
+/// `lanes::explicit_kicks` four particles at a time with AVX2.
+///
+/// # Safety
+/// The processor has AVX2; every slice of `c` has `c.x`'s length.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn explicit_chunk_avx2(c: &mut lanes::Chunk, k: &Kick, s: &mut StepSummary, probe: &mut f64) -> usize {
+    // SAFETY: the processor has AVX2, and the lengths are the caller's.
+    unsafe { lanes::explicit_kicks(crate::engine::simd::avx2::Avx2::new_unchecked(), c, k, s, probe) }
 }
 
 /// `implicit_chunk` four particles at a time with AVX2.
@@ -504,34 +551,40 @@ unsafe fn implicit_chunk_avx2(first: usize, c: ImplicitChunk, k: &Kick, s: StepS
     // SAFETY: the processor has AVX2 (caller).
     let w = unsafe { crate::engine::simd::avx2::Avx2::new_unchecked() };
     let (gravity, h, rotation) = (k.gravity, k.kick_s, k.rotation);
-    // SAFETY: particles q..q + 4 exist (`implicit_chunk`).
-    implicit_chunk::<4>(first, c, k, (s, probe), |at, q| unsafe {
-        lanes::implicit_kicks(w, at, q, (gravity, h, rotation))
-    })
+    // SAFETY (both): particles q..q + 4 exist (`implicit_chunk`).
+    implicit_chunk::<4>(
+        first,
+        c,
+        k,
+        (s, probe),
+        |at, q| unsafe { lanes::implicit_kicks(w, at, q, (gravity, h, rotation)) },
+        |c, q, kicked, s, probe| unsafe { lanes::finish_kicked(w, c, q, kicked, k, s, probe) },
+    )
 }
 
 /// The semi-implicit kick of one chunk: `N` particles at a time by `group` (their kicked
 /// velocities, spins and corrections' works, `implicit_one`'s for each) where all `N` have
-/// contacts, one at a time otherwise (`kick_one`); then every particle finished, and its
-/// correction's work added, in order.
+/// contacts, one at a time otherwise (`kick_one`); then the corrections' works added in order,
+/// and the particles finished: a whole group by `finish_group` (`finish` of each, in order),
+/// the chunk's tail one at a time.
 #[inline(always)]
 fn implicit_chunk<const N: usize>(
     first: usize,
-    c: ImplicitChunk,
+    (mut c, damping): ImplicitChunk,
     k: &Kick,
     (mut s, mut probe): (StepSummary, f64),
     group: impl Fn(&KickInputs, usize) -> [(Vec2, f64, f64, f64); N],
+    finish_group: impl Fn(&mut lanes::Chunk, usize, &Kicked<N>, &mut StepSummary, &mut f64),
 ) -> StepSummary {
-    let ImplicitChunk { x, v, w, force, torque, inv_m, inv_i, mass, damping, verlet_ref } = c;
-    let len = x.len();
-    let (v, w, force, torque) = (&mut v[..len], &mut w[..len], &mut force[..len], &mut torque[..len]);
-    let (inv_m, inv_i, mass, damping) = (&inv_m[..len], &inv_i[..len], &mass[..len], &mut damping[..len]);
+    let len = c.x.len();
+    let damping = &mut damping[..len];
     let mut q = 0;
     while q < len {
         let end = (q + N).min(len);
-        let kicked = kick_group(&KickInputs { damping, mass, inv_m, inv_i, force, torque, v, w }, (q, end), k, &group);
-        for p in q..end {
-            let (vk, wk, work) = kicked[p - q];
+        let lanes::Chunk { v, w, force, torque, inv_m, inv_i, mass, .. } = &c;
+        let at = KickInputs { damping, mass, inv_m, inv_i, force, torque, v, w };
+        let kicked = kick_group(&at, (q, end), k, &group);
+        for (p, &(_, _, work)) in (q..end).zip(&kicked) {
             if let Some((en, et)) = work {
                 s.implicit_normal_j += en;
                 s.implicit_tangential_j += et;
@@ -539,20 +592,17 @@ fn implicit_chunk<const N: usize>(
             if k.clear_forces {
                 damping[p] = SelfDamping::default();
             }
-            let (xp, vp, wp, fp, tp) = (&mut x[p], &mut v[p], &mut w[p], &mut force[p], &mut torque[p]);
-            finish(
-                (xp, vp, wp),
-                (fp, tp),
-                (mass[p], inv_i[p]),
-                (vk, wk),
-                verlet_ref.map(|r| r[p]),
-                k,
-                &mut s,
-                &mut probe,
-            );
+        }
+        if end - q == N {
+            finish_group(&mut c, q, &kicked, &mut s, &mut probe);
+        } else {
+            for p in q..end {
+                finish_one(&mut c, p, kicked[p - q], k, &mut s, &mut probe);
+            }
         }
         q = end;
     }
+    let lanes::Chunk { x, v, w, .. } = c;
     finish_chunk(first, (x, v, w), s, probe)
 }
 
@@ -626,6 +676,83 @@ fn finish_chunk(first: usize, (x, v, w): (&[Vec2], &[Vec2], &[f64]), mut s: Step
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    #[cfg_attr(
+        not(host_has_lanes),
+        ignore = "needs AVX2, AVX-512F or NEON, which this processor lacks (the lanes never run here)"
+    )]
+    fn every_form_kicks_a_chunk_with_the_bits_of_one_particle_at_a_time() {
+        // `kick_chunk` in every form this processor runs against the scalar one, explicit and
+        // semi-implicit, with and without rotation, the Verlet reference and the clearing: every
+        // position, velocity, spin, force, torque, dashpot matrix and sum, bit for bit. 61
+        // particles, no multiple of any width: the lanes' groups and the scalar tail both run;
+        // every fifth has no contact (semi-implicit, its group is kicked one at a time).
+        let n = 61;
+        let mut rng = crate::engine::math::Rng::new(29);
+        let r: Vec<f64> = (0..n).map(|_| rng.range(1e-3, 6e-3)).collect();
+        let mass: Vec<f64> = r.iter().map(|r| 2650.0 * std::f64::consts::PI * r * r).collect();
+        let inv_m: Vec<f64> = mass.iter().map(|m| 1.0 / m).collect();
+        let inv_i: Vec<f64> = mass.iter().zip(&r).map(|(m, r)| 2.0 / (m * r * r)).collect();
+        let vec2 = |rng: &mut crate::engine::math::Rng, s: f64| Vec2::new(rng.range(-s, s), rng.range(-s, s));
+        let x: Vec<Vec2> = (0..n).map(|_| vec2(&mut rng, 1.0)).collect();
+        let reference: Vec<Vec2> = x.iter().map(|p| *p + vec2(&mut rng, 1e-3)).collect();
+        let (v, f): (Vec<Vec2>, Vec<Vec2>) = (0..n).map(|_| (vec2(&mut rng, 1.0), vec2(&mut rng, 50.0))).unzip();
+        let (spin, torque): (Vec<f64>, Vec<f64>) =
+            (0..n).map(|_| (rng.range(-100.0, 100.0), rng.range(-0.1, 0.1))).unzip();
+        let damping: Vec<SelfDamping> = (0..n)
+            .map(|p| {
+                let mut c = SelfDamping::default();
+                for _ in 0..if p % 5 == 2 { 0 } else { 1 + p % 4 } {
+                    let a = rng.range(0.0, std::f64::consts::TAU);
+                    let n = Vec2::new(a.cos(), a.sin());
+                    let eta_s = if p % 3 == 0 { 0.0 } else { rng.range(0.0, 2e3) };
+                    c.add(n, rng.range(0.0, 5e3), n.perp(), r[p] * rng.range(-1.0, 1.0), eta_s);
+                }
+                c
+            })
+            .collect();
+        let run = |form: Path, implicit: bool, (rotation, verlet, clear): (bool, bool, bool)| {
+            let (mut x, mut v, mut w, mut f, mut t, mut d) =
+                (x.clone(), v.clone(), spin.clone(), f.clone(), torque.clone(), damping.clone());
+            let verlet_ref = verlet.then_some(&reference[..]);
+            let k = Kick {
+                gravity: Vec2::new(0.0, -9.81),
+                kick_s: 2e-5,
+                dt_s: 1.9e-5,
+                rotation,
+                verlet_ref,
+                clear_forces: clear,
+            };
+            let bodies = (&inv_m[..], &inv_i[..], &mass[..]);
+            let d_in = implicit.then_some(&mut d[..]);
+            let s = kick_chunk(0, (&mut x, &mut v, &mut w), (&mut f, &mut t), bodies, d_in, &k, form);
+            let sums = [
+                s.kinetic_j,
+                s.gravity_work_j,
+                s.implicit_normal_j,
+                s.implicit_tangential_j,
+                s.max_drift2_m2,
+                s.max_step2_m2,
+            ];
+            let values = x.iter().chain(&v).chain(&f).flat_map(|p| [p.x, p.y]).chain(w).chain(t);
+            let matrices = d.iter().flat_map(|c| c.normal.iter().chain(&c.tangential).copied().collect::<Vec<_>>());
+            (values.chain(matrices).chain(sums).map(f64::to_bits).collect::<Vec<_>>(), s.non_finite)
+        };
+        let forms: Vec<Path> = [Path::Avx2, Path::Avx512, Path::Neon].into_iter().filter(|p| p.runs_here()).collect();
+        assert!(!forms.is_empty(), "this processor runs no form of the lanes: they cannot be compared here");
+        for implicit in [false, true] {
+            for flags in [(true, true, true), (false, true, false), (true, false, true)] {
+                let scalar = run(Path::Scalar, implicit, flags);
+                for &form in &forms {
+                    assert!(
+                        run(form, implicit, flags) == scalar,
+                        "{form}, implicit {implicit}, (rotation, verlet, clear) {flags:?}"
+                    );
+                }
+            }
+        }
+    }
 
     #[test]
     fn a_zero_tangential_dashpot_skipped_changes_no_bit() {

@@ -128,4 +128,19 @@ unsafe impl Wide<4> for Avx2 {
             (_mm256_unpacklo_pd(ac, bd), _mm256_unpackhi_pd(ac, bd))
         }
     }
+    #[inline(always)]
+    unsafe fn store_at(self, p: *mut f64, v: __m256d) {
+        // SAFETY: four writable values (caller).
+        unsafe { _mm256_storeu_pd(p, v) }
+    }
+    #[inline(always)]
+    unsafe fn store2(self, p: *mut f64, a: __m256d, b: __m256d) {
+        // SAFETY: eight writable values (caller).
+        unsafe {
+            // [a0 b0 a2 b2] and [a1 b1 a3 b3]: their low halves are pairs 0 and 1, the high 2 and 3.
+            let (lo, hi) = (_mm256_unpacklo_pd(a, b), _mm256_unpackhi_pd(a, b));
+            _mm256_storeu_pd(p, _mm256_permute2f128_pd::<0x20>(lo, hi));
+            _mm256_storeu_pd(p.add(4), _mm256_permute2f128_pd::<0x31>(lo, hi));
+        }
+    }
 }

@@ -8,9 +8,9 @@
 //! one instead (to measure or test a form); a form the processor does not run, or a value that is
 //! none of these, gives the scalar loop and a note (`Selection::note`). The loop runs several
 //! pairs at a time only where one law with constant dashpots covers every pair
-//! (`LawTable::uniform`); elsewhere the scalar loop runs whatever is selected. The semi-implicit
-//! kick follows the same choice: four particles at a time with AVX2 (on AVX-512 processors too),
-//! two with NEON, one otherwise.
+//! (`LawTable::uniform`); elsewhere the scalar loop runs whatever is selected. The kick (explicit
+//! and semi-implicit) follows the same choice: four particles at a time with AVX2 (on AVX-512
+//! processors too), two with NEON, one otherwise.
 //!
 //! The vector operations themselves (`Wide`, and its AVX2 and NEON forms) are here, shared by
 //! the pair loop's lanes and the kick.

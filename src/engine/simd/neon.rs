@@ -120,4 +120,17 @@ unsafe impl Wide<2> for Neon {
             (vzip1q_f64(a, b), vzip2q_f64(a, b))
         }
     }
+    #[inline(always)]
+    unsafe fn store_at(self, p: *mut f64, v: float64x2_t) {
+        // SAFETY: two writable values (caller).
+        unsafe { vst1q_f64(p, v) }
+    }
+    #[inline(always)]
+    unsafe fn store2(self, p: *mut f64, a: float64x2_t, b: float64x2_t) {
+        // SAFETY: four writable values (caller).
+        unsafe {
+            vst1q_f64(p, vzip1q_f64(a, b));
+            vst1q_f64(p.add(2), vzip2q_f64(a, b));
+        }
+    }
 }

@@ -51,4 +51,15 @@ pub(crate) unsafe trait Wide<const N: usize>: Copy {
     /// # Safety
     /// Each `p[l]..p[l] + 2` are readable `f64`s.
     unsafe fn gather2(self, p: [*const f64; N]) -> (Self::F, Self::F);
+    /// `N` consecutive values to `p`.
+    ///
+    /// # Safety
+    /// `p..p + N` are writable `f64`s.
+    unsafe fn store_at(self, p: *mut f64, v: Self::F);
+    /// Lane l of `a` and of `b` to `p + 2l` and `p + 2l + 1` (`N` consecutive pairs, as a
+    /// `Vec2` array holds them).
+    ///
+    /// # Safety
+    /// `p..p + 2N` are writable `f64`s.
+    unsafe fn store2(self, p: *mut f64, a: Self::F, b: Self::F);
 }
