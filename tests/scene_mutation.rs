@@ -144,10 +144,14 @@ proptest! {
         let outcome = catch_unwind(AssertUnwindSafe(|| {
             match Scene::from_str(&text, &file, path.parent(), &sets) {
                 Ok(mut s) => {
-                    // A few steps of each stage: no panic, and whatever error comes is the run's.
+                    // A few steps of each stage (and of each relaxation after a breakage, which
+                    // has its own cap): no panic, and whatever error comes is the run's.
                     for st in &mut s.stages {
                         st.max_steps = Some(st.max_steps.unwrap_or(u64::MAX).min(30));
                         st.stop_when.required = false;
+                    }
+                    if let Some(b) = s.world.breakage.as_mut() {
+                        b.relaxation_max_steps = b.relaxation_max_steps.min(30);
                     }
                     let _ = crushdem::engine::stages::run(&mut s.world, &s.stages, &mut crushdem::engine::sink::NullSink);
                     Ok(())
