@@ -99,6 +99,12 @@ pub(crate) fn seal<T: Serialize + ?Sized>(magic: &[u8; 16], value: &T) -> Result
 
 /// `seal`'s value back, after checking the magic (`what` names the kind of file) and the CRC.
 pub(crate) fn unseal<T: serde::de::DeserializeOwned>(bytes: &[u8], magic: &[u8; 16], what: &str) -> Result<T, String> {
+    bincode::deserialize(&unseal_raw(bytes, magic, what)?).map_err(|e| e.to_string())
+}
+
+/// `unseal`'s bytes before they are decoded (bincode: a struct's fields in order, so a leading
+/// `u32` is its first four bytes).
+fn unseal_raw(bytes: &[u8], magic: &[u8; 16], what: &str) -> Result<Vec<u8>, String> {
     if bytes.len() < magic.len() + 4 || &bytes[..magic.len()] != magic {
         return Err(format!("not a {what}"));
     }
@@ -112,7 +118,7 @@ pub(crate) fn unseal<T: serde::de::DeserializeOwned>(bytes: &[u8], magic: &[u8; 
     let decoder = zstd::stream::read::Decoder::new(&body[magic.len()..]).map_err(|e| e.to_string())?;
     std::io::Read::read_to_end(&mut std::io::Read::take(decoder, MAX_UNCOMPRESSED_BYTES), &mut raw)
         .map_err(|e| e.to_string())?;
-    bincode::deserialize(&raw).map_err(|e| e.to_string())
+    Ok(raw)
 }
 
 /// Writes `bytes` to `path` through a temporary name, synced and renamed, so that the file is
@@ -153,11 +159,13 @@ pub fn list(dir: &Path) -> Result<Vec<PathBuf>, CheckpointError> {
 pub fn read(path: &Path) -> Result<Checkpoint, CheckpointError> {
     let bytes = std::fs::read(path).map_err(io(path))?;
     let invalid = |reason: String| CheckpointError::Invalid { path: path.to_path_buf(), reason };
-    let ck: Checkpoint = unseal(&bytes, MAGIC, "crushdem checkpoint").map_err(invalid)?;
-    if ck.format != CHECKPOINT_FORMAT {
-        return Err(invalid(format!("format {} (this build reads {CHECKPOINT_FORMAT})", ck.format)));
+    let raw = unseal_raw(&bytes, MAGIC, "crushdem checkpoint").map_err(invalid)?;
+    // The format first: another format's world has another shape, which would not decode.
+    let format: u32 = bincode::deserialize(&raw).map_err(|e| invalid(e.to_string()))?;
+    if format != CHECKPOINT_FORMAT {
+        return Err(invalid(format!("format {format} (this build reads {CHECKPOINT_FORMAT})")));
     }
-    Ok(ck)
+    bincode::deserialize(&raw).map_err(|e| invalid(e.to_string()))
 }
 
 /// The newest readable checkpoint of `dir` that `fits` (e.g. belongs to this run), with the
@@ -180,5 +188,31 @@ pub fn newest(
         Err(CheckpointError::None { dir: dir.to_path_buf() })
     } else {
         Err(CheckpointError::NoneReadable { dir: dir.to_path_buf(), reasons: skipped })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_checkpoint_of_another_format_is_refused_by_its_format() {
+        // An earlier format's world has another shape: the format is read before the rest, so
+        // the error says which format the file has, not that its bytes would not decode.
+        let dir = std::env::temp_dir().join(format!("crushdem-ckpt-format-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("step_000000000001.ckpt");
+        let older = seal(MAGIC, &(CHECKPOINT_FORMAT - 1, "a world of another shape")).unwrap();
+        std::fs::write(&path, older).unwrap();
+        let err = read(&path).err().expect("refused").to_string();
+        assert!(
+            err.contains(&format!("format {} (this build reads {CHECKPOINT_FORMAT})", CHECKPOINT_FORMAT - 1)),
+            "{err}"
+        );
+        // This format with a body that does not decode: the decoder's error.
+        std::fs::write(&path, seal(MAGIC, &(CHECKPOINT_FORMAT, "not a world")).unwrap()).unwrap();
+        let err = read(&path).err().expect("refused").to_string();
+        assert!(!err.contains("this build reads"), "{err}");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }
