@@ -125,6 +125,16 @@ impl PairDamping {
         }
     }
 
+    /// Side j's share (else side i's, a wall pair's only side) and its signed lever arm, as
+    /// `add_dashpots` takes them: side j's arm enters negated (the slip rate's gradient).
+    #[inline(always)]
+    fn side(&self, j: bool) -> ((f64, f64), f64) {
+        match j {
+            false => ((self.eta_n_i, self.eta_s_i), self.arm_i_m),
+            true => ((self.eta_n_j, self.eta_s_j), -self.arm_j_m),
+        }
+    }
+
     /// A disc–wall contact's: the wall's mobilities are zero, and it has no matrix of its own.
     #[inline(always)]
     fn wall(eta_n: f64, eta_s: f64, arm_m: f64, (inv_m, inv_i): (f64, f64)) -> PairDamping {
@@ -318,8 +328,8 @@ impl Take for DampedSums<'_> {
         unsafe {
             add_force(f, tq, a, b, &pf);
             if let Some(normal) = normal {
-                add_dashpots(d.get_unchecked_mut(a), normal, (pd.eta_n_i, pd.eta_s_i), pd.arm_i_m);
-                add_dashpots(d.get_unchecked_mut(b), normal, (pd.eta_n_j, pd.eta_s_j), -pd.arm_j_m);
+                add_dashpots(d.get_unchecked_mut(a), normal, pd.side(false));
+                add_dashpots(d.get_unchecked_mut(b), normal, pd.side(true));
             }
         }
     }
@@ -360,10 +370,10 @@ impl<const WHOLE: bool, const DAMP: bool> Take for SegmentSums<'_, WHOLE, DAMP> 
             }
             if let (true, Some(normal)) = (DAMP, normal) {
                 if own_a {
-                    out.damping(a, |d| add_dashpots(d, normal, (pd.eta_n_i, pd.eta_s_i), pd.arm_i_m));
+                    out.damping(a, |d| add_dashpots(d, normal, pd.side(false)));
                 }
                 if own_b {
-                    out.damping(b, |d| add_dashpots(d, normal, (pd.eta_n_j, pd.eta_s_j), -pd.arm_j_m));
+                    out.damping(b, |d| add_dashpots(d, normal, pd.side(true)));
                 }
             }
             if !(own_a && own_b) {
@@ -422,13 +432,13 @@ fn share(eta: f64, own: f64, other: f64) -> f64 {
     eta * (own + other) / own
 }
 
-/// Adds one side's share `(eta_n, eta_s)` of an active contact's dashpots (`PairDamping`; unit
-/// normal `normal`) to that side's own dashpot matrix `s`; `arm_m` signs the side's lever arm:
+/// Adds one side's share `(eta_n, eta_s)` of an active contact's dashpots with its signed lever
+/// arm `arm_m` (`PairDamping::side`; unit normal `normal`) to that side's own dashpot matrix `s`:
 /// the slip rate's gradient in this particle's (v, ω) is ∓(t, R_i) on side i and ±(t, −R_j) on
 /// side j, and only its outer product matters. The one place these terms are written, so the
 /// gather and the one-thread pair loop add the same bits.
 #[inline(always)]
-fn add_dashpots(s: &mut SelfDamping, normal: Vec2, (eta_n, eta_s): (f64, f64), arm_m: f64) {
+fn add_dashpots(s: &mut SelfDamping, normal: Vec2, ((eta_n, eta_s), arm_m): ((f64, f64), f64)) {
     s.add(normal, eta_n, normal.perp(), arm_m, eta_s);
 }
 
@@ -1197,7 +1207,7 @@ impl ContactStore {
             f[a] -= pf.on_j;
             tq[a] += pf.torque_i;
             if rec.active {
-                add_dashpots(&mut self_damping[a], rec.normal, (pd.eta_n_i, pd.eta_s_i), pd.arm_i_m);
+                add_dashpots(&mut self_damping[a], rec.normal, pd.side(false));
             }
         }
         sums
@@ -1267,7 +1277,7 @@ impl ContactStore {
             seg,
             done: AtomicU64::new(0),
             csr: (&self.start, &self.entries),
-            pairs: (pi, pj),
+            npairs2: 2 * pi.len() as u32,
             wi,
             buffers: (&force, &wforce),
             damping: implicit.then_some(((&record, &pdamp), (&wrecord, &wdamp))),
@@ -1315,7 +1325,8 @@ struct LateSums<'a> {
     done: AtomicU64,
     /// The CSR index (`start`, `entries`).
     csr: (&'a [u32], &'a [u32]),
-    pairs: (&'a [u32], &'a [u32]),
+    /// Twice the pair count: CSR entries below it are pairs' sides, the rest wall pairs.
+    npairs2: u32,
     wi: &'a [u32],
     /// The pairs' and the wall pairs' force buffers.
     buffers: (&'a SharedBuffer<'a, PairForce>, &'a SharedBuffer<'a, PairForce>),
@@ -1334,8 +1345,8 @@ impl LateSums<'_> {
     /// Task `s` is done: publishes its writes and runs the groups it completes (each exactly
     /// once: one `fetch_or` completes a group's set).
     fn task_done(&self, s: usize) {
-        let (seg, (start, entries), wi, (force, wforce), sums) = (self.seg, self.csr, self.wi, self.buffers, self.sums);
-        let npairs2 = 2 * self.pairs.0.len() as u32;
+        let (seg, (start, entries), wi, npairs2, (force, wforce), sums) =
+            (self.seg, self.csr, self.wi, self.npairs2, self.buffers, self.sums);
         let bit = seg.task_bit(s);
         let before = self.done.fetch_or(bit, Ordering::AcqRel);
         let now = before | bit;
@@ -1351,8 +1362,7 @@ impl LateSums<'_> {
                     let rec = unsafe { wrecord.get(k) };
                     if rec.active {
                         let pd = unsafe { wdamp.get(k) };
-                        let add =
-                            |d: &mut SelfDamping| add_dashpots(d, rec.normal, (pd.eta_n_i, pd.eta_s_i), pd.arm_i_m);
+                        let add = |d: &mut SelfDamping| add_dashpots(d, rec.normal, pd.side(false));
                         unsafe { sums.damping(a, add) };
                     }
                 }
@@ -1377,10 +1387,7 @@ impl LateSums<'_> {
                         unsafe { (wrecord.get(k), wdamp.get(k), false) }
                     };
                     if rec.active {
-                        match side_j {
-                            false => add_dashpots(&mut d, rec.normal, (pd.eta_n_i, pd.eta_s_i), pd.arm_i_m),
-                            true => add_dashpots(&mut d, rec.normal, (pd.eta_n_j, pd.eta_s_j), -pd.arm_j_m),
-                        }
+                        add_dashpots(&mut d, rec.normal, pd.side(side_j));
                     }
                 });
                 unsafe {

@@ -417,21 +417,11 @@ fn kick_chunk(
             },
             _ => 0,
         };
-        let lanes::Chunk { x, v, w, force, torque, .. } = c;
         for q in start..len {
-            let (vk, wk) = explicit_kick((v[q], w[q]), (force[q], torque[q]), (inv_m[q], inv_i[q]), k);
-            let (xq, vq, wq, fq, tq) = (&mut x[q], &mut v[q], &mut w[q], &mut force[q], &mut torque[q]);
-            finish(
-                (xq, vq, wq),
-                (fq, tq),
-                (mass[q], inv_i[q]),
-                (vk, wk),
-                verlet_ref.map(|r| r[q]),
-                k,
-                &mut s,
-                &mut probe,
-            );
+            let (vk, wk) = explicit_kick((c.v[q], c.w[q]), (c.force[q], c.torque[q]), (inv_m[q], inv_i[q]), k);
+            finish_one(&mut c, q, (vk, wk, None), k, &mut s, &mut probe);
         }
+        let lanes::Chunk { x, v, w, .. } = c;
         return finish_chunk(first, (x, v, w), s, probe);
     };
     let chunk = (lanes::Chunk { x, v, w, force, torque, inv_m, inv_i, mass, verlet_ref }, damping);
